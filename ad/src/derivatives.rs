@@ -1,0 +1,208 @@
+//! Exact derivatives of small local functions by forward-mode dual numbers.
+//!
+//! A [`VectorFn`] is written once, generic over [`Scalar`]; [`Evaluator`] is its
+//! object-safe `f64` view, implemented for every `VectorFn`, and it is the one place that
+//! chooses which dual types run:
+//!
+//! * Jacobian: `DualSVec64<K>` passes over chunks of K input columns, with K the
+//!   smallest of 1, 2, 4, 8, 16 that covers the inputs (chunks of 16 beyond that);
+//! * Hessian of wᵀf: one `Dual2SVec64<K>` pass for up to [`DUAL2_MAX`] inputs (the whole
+//!   symmetric Hessian at once), `HyperDualSVec64<8, 8>` passes over the upper-triangular
+//!   chunk pairs beyond that.
+//!
+//! Only statically sized duals are used: dynamically sized ones allocate on every
+//! arithmetic operation and are an order of magnitude slower. Keep local functions
+//! small (per muscle, per contact point, per node) and assemble sparse matrices from them
+//! ([`crate::assembly`]).
+
+use crate::Scalar;
+use num_dual::{Dual2SVec64, DualSVec64, HyperDualSVec64};
+
+/// A small vector function y = f(x), written once for every scalar type.
+///
+/// Implementations must be pure (same input, same output) and must write every output.
+pub trait VectorFn: Send + Sync {
+    /// Number of inputs.
+    fn n_in(&self) -> usize;
+    /// Number of outputs.
+    fn n_out(&self) -> usize;
+    /// Evaluate `y = f(x)`; `x.len() == n_in()`, `y.len() == n_out()`.
+    fn eval<D: Scalar>(&self, x: &[D], y: &mut [D]);
+}
+
+/// The object-safe, `f64`-only view of a [`VectorFn`]: values, dense Jacobian and dense
+/// Hessian of the weighted sum of outputs.
+///
+/// Dense local blocks are row-major: `jac[i * n_in + j] = ∂y_i/∂x_j`,
+/// `hess[i * n_in + j] = ∂²(Σ_k w_k y_k)/∂x_i∂x_j` (symmetric, both triangles written).
+pub trait Evaluator: Send + Sync {
+    /// Number of inputs.
+    fn n_in(&self) -> usize;
+    /// Number of outputs.
+    fn n_out(&self) -> usize;
+    /// `y = f(x)`.
+    fn values(&self, x: &[f64], y: &mut [f64]);
+    /// `y = f(x)` and the dense m×n Jacobian.
+    fn jacobian(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]);
+    /// The dense n×n Hessian of wᵀf(x).
+    fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]);
+}
+
+/// Largest input count for which the Hessian is taken in one `Dual2SVec64` pass.
+pub const DUAL2_MAX: usize = 16;
+/// Chunk width of the hyper-dual passes used for Hessians of larger functions.
+const HYPER_CHUNK: usize = 8;
+
+impl<F: VectorFn> Evaluator for F {
+    fn n_in(&self) -> usize {
+        VectorFn::n_in(self)
+    }
+    fn n_out(&self) -> usize {
+        VectorFn::n_out(self)
+    }
+    fn values(&self, x: &[f64], y: &mut [f64]) {
+        self.eval(x, y)
+    }
+    fn jacobian(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) {
+        jacobian_dense(self, x, y, jac)
+    }
+    fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
+        hessian_dense(self, x, w, hess)
+    }
+}
+
+/// Values and dense row-major Jacobian of `f` at `x`.
+pub fn jacobian_dense<F: VectorFn + ?Sized>(f: &F, x: &[f64], y: &mut [f64], jac: &mut [f64]) {
+    let n = f.n_in();
+    let m = f.n_out();
+    assert_eq!(x.len(), n, "jacobian: x has {} entries, the function takes {n}", x.len());
+    assert_eq!(jac.len(), m * n, "jacobian: output has {} entries, needs {}", jac.len(), m * n);
+    assert_eq!(y.len(), m, "jacobian: y has {} entries, the function gives {m}", y.len());
+    if n == 0 {
+        f.eval(x, y);
+        return;
+    }
+    match n {
+        1 => jac_pass::<F, 1>(f, x, 0, y, jac),
+        2 => jac_pass::<F, 2>(f, x, 0, y, jac),
+        3..=4 => jac_pass::<F, 4>(f, x, 0, y, jac),
+        5..=8 => jac_pass::<F, 8>(f, x, 0, y, jac),
+        _ => {
+            let mut c0 = 0;
+            while c0 < n {
+                jac_pass::<F, 16>(f, x, c0, y, jac);
+                c0 += 16;
+            }
+        }
+    }
+}
+
+/// One forward pass seeding columns `c0 .. c0 + K` (clipped to n).
+fn jac_pass<F: VectorFn + ?Sized, const K: usize>(f: &F, x: &[f64], c0: usize, y: &mut [f64], jac: &mut [f64]) {
+    let n = x.len();
+    let m = y.len();
+    let xd: Vec<DualSVec64<K>> = x
+        .iter()
+        .enumerate()
+        .map(|(j, &v)| {
+            let d = DualSVec64::<K>::from_re(v);
+            if j >= c0 && j < c0 + K {
+                d.derivative(j - c0)
+            } else {
+                d
+            }
+        })
+        .collect();
+    let mut yd = vec![DualSVec64::<K>::from_re(0.0); m];
+    f.eval(&xd, &mut yd);
+    let width = K.min(n - c0);
+    for (i, yi) in yd.iter().enumerate() {
+        y[i] = yi.re;
+        let row = &mut jac[i * n + c0..i * n + c0 + width];
+        match &yi.eps.0 {
+            Some(e) => row.copy_from_slice(&e.as_slice()[..width]),
+            None => row.fill(0.0),
+        }
+    }
+}
+
+/// Dense symmetric row-major Hessian of wᵀf at `x`.
+pub fn hessian_dense<F: VectorFn + ?Sized>(f: &F, x: &[f64], w: &[f64], hess: &mut [f64]) {
+    let n = f.n_in();
+    let m = f.n_out();
+    assert_eq!(x.len(), n, "hessian: x has {} entries, the function takes {n}", x.len());
+    assert_eq!(w.len(), m, "hessian: w has {} entries, the function gives {m}", w.len());
+    assert_eq!(hess.len(), n * n, "hessian: output has {} entries, needs {}", hess.len(), n * n);
+    match n {
+        0 => {}
+        1 => hess_dual2::<F, 1>(f, x, w, hess),
+        2 => hess_dual2::<F, 2>(f, x, w, hess),
+        3..=4 => hess_dual2::<F, 4>(f, x, w, hess),
+        5..=8 => hess_dual2::<F, 8>(f, x, w, hess),
+        9..=DUAL2_MAX => hess_dual2::<F, 16>(f, x, w, hess),
+        _ => {
+            let nc = n.div_ceil(HYPER_CHUNK);
+            for bi in 0..nc {
+                for bj in bi..nc {
+                    hess_hyper_block(f, x, w, bi * HYPER_CHUNK, bj * HYPER_CHUNK, hess);
+                }
+            }
+        }
+    }
+}
+
+fn hess_dual2<F: VectorFn + ?Sized, const K: usize>(f: &F, x: &[f64], w: &[f64], hess: &mut [f64]) {
+    let n = x.len();
+    let xd: Vec<Dual2SVec64<K>> =
+        x.iter().enumerate().map(|(j, &v)| Dual2SVec64::<K>::from_re(v).derivative(j)).collect();
+    let mut yd = vec![Dual2SVec64::<K>::from_re(0.0); w.len()];
+    f.eval(&xd, &mut yd);
+    hess.fill(0.0);
+    for (yi, &wi) in yd.iter().zip(w) {
+        if wi == 0.0 {
+            continue;
+        }
+        if let Some(h) = &yi.v2.0 {
+            for i in 0..n {
+                for j in 0..n {
+                    hess[i * n + j] += wi * h[(i, j)];
+                }
+            }
+        }
+    }
+}
+
+/// The block rows r0..r0+8 × columns c0..c0+8 of the Hessian (and its mirror).
+fn hess_hyper_block<F: VectorFn + ?Sized>(f: &F, x: &[f64], w: &[f64], r0: usize, c0: usize, hess: &mut [f64]) {
+    const K: usize = HYPER_CHUNK;
+    let n = x.len();
+    let xd: Vec<HyperDualSVec64<K, K>> = x
+        .iter()
+        .enumerate()
+        .map(|(j, &v)| {
+            let mut d = HyperDualSVec64::<K, K>::from_re(v);
+            if j >= r0 && j < r0 + K {
+                d = d.derivative1(j - r0);
+            }
+            if j >= c0 && j < c0 + K {
+                d = d.derivative2(j - c0);
+            }
+            d
+        })
+        .collect();
+    let mut yd = vec![HyperDualSVec64::<K, K>::from_re(0.0); w.len()];
+    f.eval(&xd, &mut yd);
+    let (rw, cw) = (K.min(n - r0), K.min(n - c0));
+    for a in 0..rw {
+        for b in 0..cw {
+            let mut s = 0.0;
+            for (yi, &wi) in yd.iter().zip(w) {
+                if let Some(h) = &yi.eps1eps2.0 {
+                    s += wi * h[(a, b)];
+                }
+            }
+            hess[(r0 + a) * n + c0 + b] = s;
+            hess[(c0 + b) * n + r0 + a] = s;
+        }
+    }
+}
