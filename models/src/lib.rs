@@ -1,1 +1,88 @@
-//! models
+//! # models — muscles, muscle energy models and musculoskeletal models
+//!
+//! Every function here is generic over [`ad::Scalar`], so the same code gives values
+//! (`f64`) and exact derivatives (dual numbers). Parameters are plain data, loaded and
+//! validated once ([`muscle_table`]); evaluation never fails, validation does, with an
+//! error that names the muscle and the field ([`ModelError`]).
+//!
+//! * [`muscle`]: the three-element Hill muscle of gait2d (activation dynamics and the
+//!   implicit contraction residual F_SEE − F_CE − F_PEE = 0).
+//! * [`metabolics`]: muscle energy models behind one trait — Umberger (2003/2010, with the
+//!   switches and presets of the literature), the continuous model of Koelewijn, Dorschky
+//!   & van den Bogert (2018), and Bhargava, Houdijk, Lichtwark & Wilson, Margaria,
+//!   Minetti & Alexander — and whole-body rates of a trajectory.
+#![warn(missing_docs)]
+
+pub mod metabolics;
+pub mod muscle;
+pub mod muscle_table;
+
+/// Errors of parameter loading and input validation in this crate.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// A parameter is missing, not a number, or outside its physical range.
+    #[error("parameter `{field}` of {owner}: {reason}")]
+    Parameter {
+        /// Which muscle, segment or model the parameter belongs to.
+        owner: String,
+        /// The parameter's name as in the file.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A file could not be read or parsed.
+    #[error("{path}: {reason}")]
+    File {
+        /// The file.
+        path: String,
+        /// What went wrong (with the line where known).
+        reason: String,
+    },
+    /// An input value (state, control) is NaN or outside its domain.
+    #[error("input `{field}` = {value} {reason}")]
+    Input {
+        /// Which input.
+        field: String,
+        /// Its value.
+        value: f64,
+        /// What domain it violates.
+        reason: String,
+    },
+    /// A name (preset, model, option) is not known.
+    #[error("unknown {kind} `{name}`; known: {known}")]
+    UnknownName {
+        /// What kind of name.
+        kind: String,
+        /// The name given.
+        name: String,
+        /// The names that are accepted.
+        known: String,
+    },
+}
+
+/// Check that a parameter is finite and positive.
+pub(crate) fn require_positive(owner: &str, field: &str, v: f64) -> Result<f64, ModelError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(ModelError::Parameter {
+            owner: owner.into(),
+            field: field.into(),
+            reason: format!("must be a finite positive number, got {v}"),
+        })
+    }
+}
+
+/// Check that a parameter is finite and within [lo, hi].
+pub(crate) fn require_range(owner: &str, field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, ModelError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(ModelError::Parameter {
+            owner: owner.into(),
+            field: field.into(),
+            reason: format!("must lie in [{lo}, {hi}], got {v}"),
+        })
+    }
+}

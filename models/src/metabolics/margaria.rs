@@ -1,0 +1,42 @@
+//! Margaria (1968): metabolic cost as mechanical CE work at 25 % efficiency when
+//! shortening and −120 % when lengthening. The work rate P = −F_CE·v_CE goes in `work`
+//! and the rest of Ė in `shortening_lengthening`; there is no activation heat.
+//! Smoothed variant: the velocity switch through ṽ_S/ṽ_L (ε in L_CE,opt/s).
+
+use super::{EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
+use ad::smooth::{smooth_max0, smooth_min0};
+use ad::Scalar;
+
+/// The Margaria (1968) efficiency model.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Margaria1968 {
+    /// `None`: as published; `Some(ε)`: smoothed.
+    pub smoothing: Option<f64>,
+}
+
+impl EnergyModel for Margaria1968 {
+    fn name(&self) -> String {
+        if self.smoothing.is_some() { "MAR68S" } else { "MAR68" }.into()
+    }
+
+    fn rate<D: Scalar>(&self, p: &MuscleEnergyParams, s: &MuscleState<D>) -> EnergyRate<D> {
+        let kw = p.k_w();
+        let v = s.vce_norm;
+        let power = -(s.fce_norm * v) * kw;
+        let total = match self.smoothing {
+            None => {
+                if v.value() <= 0.0 {
+                    power / 0.25
+                } else {
+                    -power / 1.2
+                }
+            }
+            Some(eps) => {
+                let p_short = -(s.fce_norm * smooth_min0(v, eps)) * kw;
+                let p_len = -(s.fce_norm * smooth_max0(v, eps)) * kw;
+                p_short / 0.25 - p_len / 1.2
+            }
+        };
+        EnergyRate { activation_maintenance: D::cst(0.0), shortening_lengthening: total - power, work: power, total }
+    }
+}
