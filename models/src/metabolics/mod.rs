@@ -215,6 +215,15 @@ pub trait EnergyModel: Send + Sync {
     }
 }
 
+impl<M: EnergyModel> EnergyModel for &M {
+    fn name(&self) -> String {
+        (*self).name()
+    }
+    fn rate<D: Scalar>(&self, p: &MuscleEnergyParams, s: &MuscleState<D>) -> EnergyRate<D> {
+        (*self).rate(p, s)
+    }
+}
+
 /// Any of the energy models, chosen by preset name at run time (configs, command lines).
 #[derive(Clone, Debug, PartialEq)]
 pub enum AnyEnergyModel {
