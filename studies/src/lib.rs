@@ -1,1 +1,9 @@
-//! studies
+//! # studies — the paper's studies as programs
+//!
+//! One binary per study (`energy_curves`, and the reaching, gait and correlation studies
+//! as they land), sharing output helpers: [`plot`] writes SVG figures without any system
+//! library, [`output`] writes CSV and JSON files and reports where they went.
+#![warn(missing_docs)]
+
+pub mod output;
+pub mod plot;

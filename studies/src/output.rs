@@ -1,0 +1,51 @@
+//! Writing result files: CSV tables and JSON summaries, into folders created on demand.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The program version recorded in every result file.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Create `dir` (and parents) and return it.
+///
+/// # Errors
+/// The I/O error, with the folder named.
+pub fn ensure_dir(dir: &Path) -> Result<PathBuf, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create output folder {}: {e}", dir.display()))?;
+    Ok(dir.to_path_buf())
+}
+
+/// Write a CSV file with a header row and numeric columns of equal length.
+///
+/// # Errors
+/// Mismatched column lengths or an I/O error, with the file named.
+pub fn write_csv(path: &Path, header: &[&str], columns: &[&[f64]]) -> Result<(), String> {
+    if header.len() != columns.len() {
+        return Err(format!("{}: {} header names for {} columns", path.display(), header.len(), columns.len()));
+    }
+    let n = columns.first().map_or(0, |c| c.len());
+    if let Some(c) = columns.iter().position(|c| c.len() != n) {
+        return Err(format!("{}: column `{}` has {} rows, expected {n}", path.display(), header[c], columns[c].len()));
+    }
+    let mut s = header.join(",");
+    s.push('\n');
+    for i in 0..n {
+        for (k, c) in columns.iter().enumerate() {
+            if k > 0 {
+                s.push(',');
+            }
+            let _ = write!(s, "{}", c[i]);
+        }
+        s.push('\n');
+    }
+    std::fs::write(path, s).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// Write pretty-printed JSON.
+///
+/// # Errors
+/// An I/O error, with the file named.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    std::fs::write(path, text + "\n").map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
