@@ -1,1 +1,37 @@
-//! solvers
+//! # solvers — nonlinear programming by SQP on clarabel QPs
+//!
+//! [`Nlp`] is the interface between a problem (e.g. a direct-collocation transcription)
+//! and a solver: dimensions, bounds, values, and sparse first and second derivatives with
+//! patterns fixed before the first iteration. `solvers` never sees a model.
+//!
+//! [`Sqp`] is a trust-region Sℓ1QP method (Fletcher's sequential ℓ1 quadratic
+//! programming): every subproblem minimises a quadratic model of the exact penalty
+//! function f + ν·‖constraint violation‖₁ inside an ℓ∞ trust region. The subproblem is an
+//! *elastic* QP (slacks on the linearised constraints), so it is feasible even where the
+//! linearisation is inconsistent, e.g. at an initial guess without control authority. The
+//! penalty ν is steered (Byrd, Nocedal & Waltz 2008) by a feasibility LP so that every
+//! step makes the linearised infeasibility progress that is achievable; this is the
+//! feasibility-restoration behaviour, built into every step. The Hessian of the Lagrangian
+//! is exact and made positive semidefinite block by block ([`convexify`]), so the QP keeps
+//! its sparsity. A second-order correction counters the Maratos effect.
+//!
+//! # References
+//! * R. Fletcher, *Practical Methods of Optimization*, 2nd ed., Wiley 1987, ch. 14.
+//! * R. H. Byrd, J. Nocedal, R. A. Waltz, "Steering exact penalty methods for nonlinear
+//!   programming", Optimization Methods & Software 23 (2008).
+//! * A. Wächter, L. T. Biegler, "On the implementation of an interior-point filter
+//!   line-search algorithm", Math. Programming 106 (2006) — the scaled KKT error used here.
+#![warn(missing_docs)]
+// Index loops mirror the mathematics of sparse and dense linear algebra here.
+#![allow(clippy::needless_range_loop)]
+
+pub mod convexify;
+pub mod dense;
+pub mod nlp;
+pub mod qp;
+pub mod sqp;
+
+pub use dense::DenseNlp;
+pub use nlp::{EvalError, Nlp, NlpBounds};
+pub use qp::{ClarabelQp, Qp, QpError, QpSolution, QpSolver};
+pub use sqp::{IterInfo, NoObserver, Observer, Sqp, SqpResult, SqpSettings, SqpStats, SqpStatus, TablePrinter};

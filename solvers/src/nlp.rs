@@ -1,0 +1,61 @@
+//! The nonlinear program a solver sees:
+//!
+//! minimise f(x) subject to g_L ≤ c(x) ≤ g_U and x_L ≤ x ≤ x_U,
+//!
+//! with g_L = g_U marking an equality and infinite bounds marking absent sides.
+
+use ad::Pattern;
+
+/// Bounds of the variables and the constraints.
+#[derive(Clone, Copy, Debug)]
+pub struct NlpBounds<'a> {
+    /// Lower bounds of x (−∞ for none).
+    pub x_lower: &'a [f64],
+    /// Upper bounds of x (+∞ for none).
+    pub x_upper: &'a [f64],
+    /// Lower bounds of c(x).
+    pub g_lower: &'a [f64],
+    /// Upper bounds of c(x).
+    pub g_upper: &'a [f64],
+}
+
+/// An evaluation that could not produce a number (NaN, a model's domain error). The
+/// solver treats it as a rejected step and shortens the step; it never aborts on it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("evaluation failed: {0}")]
+pub struct EvalError(pub String);
+
+/// A nonlinear program with sparse exact derivatives.
+///
+/// The patterns must not change between calls. The Hessian is that of the Lagrangian
+/// σ·f(x) + Σ λ_i c_i(x), upper triangle, in the order of [`Nlp::hessian_pattern`].
+pub trait Nlp: Sync {
+    /// Number of variables.
+    fn n(&self) -> usize;
+    /// Number of constraints.
+    fn m(&self) -> usize;
+    /// Variable and constraint bounds.
+    fn bounds(&self) -> NlpBounds<'_>;
+    /// Pattern of ∂c/∂x (m × n).
+    fn jacobian_pattern(&self) -> &Pattern;
+    /// Upper-triangular pattern of the Hessian of the Lagrangian (n × n).
+    fn hessian_pattern(&self) -> &Pattern;
+    /// f(x).
+    fn objective(&self, x: &[f64]) -> Result<f64, EvalError>;
+    /// ∇f(x) into `g`.
+    fn gradient(&self, x: &[f64], g: &mut [f64]) -> Result<(), EvalError>;
+    /// c(x) into `c`.
+    fn constraints(&self, x: &[f64], c: &mut [f64]) -> Result<(), EvalError>;
+    /// Values of ∂c/∂x in pattern order into `v`.
+    fn jacobian_values(&self, x: &[f64], v: &mut [f64]) -> Result<(), EvalError>;
+    /// Values of ∇²(σ f + λᵀc) in pattern order into `v`.
+    fn hessian_values(&self, x: &[f64], sigma: f64, lambda: &[f64], v: &mut [f64]) -> Result<(), EvalError>;
+}
+
+/// Map a non-finite result to an [`EvalError`] naming what was evaluated.
+pub(crate) fn finite(what: &str, v: &[f64]) -> Result<(), EvalError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(EvalError(format!("{what}[{i}] = {}", v[i]))),
+    }
+}

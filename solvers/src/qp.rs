@@ -1,0 +1,187 @@
+//! Convex QP subproblems and their solution by clarabel.
+//!
+//! Form: minimise ½ zᵀPz + qᵀz subject to the first `n_eq` rows of A z = b and the
+//! remaining rows A z ≤ b. P is positive semidefinite and given as its upper triangle.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+/// A compressed-sparse-column matrix with values.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Csc {
+    /// Rows.
+    pub nrows: usize,
+    /// Columns.
+    pub ncols: usize,
+    /// Column pointers (`ncols + 1`).
+    pub colptr: Vec<usize>,
+    /// Row indices, sorted within columns.
+    pub rowidx: Vec<usize>,
+    /// Values.
+    pub values: Vec<f64>,
+}
+
+impl Csc {
+    /// y += self · x.
+    pub fn mul_add(&self, x: &[f64], y: &mut [f64]) {
+        for j in 0..self.ncols {
+            for k in self.colptr[j]..self.colptr[j + 1] {
+                y[self.rowidx[k]] += self.values[k] * x[j];
+            }
+        }
+    }
+    /// y += selfᵀ · x.
+    pub fn tmul_add(&self, x: &[f64], y: &mut [f64]) {
+        for j in 0..self.ncols {
+            let mut s = 0.0;
+            for k in self.colptr[j]..self.colptr[j + 1] {
+                s += self.values[k] * x[self.rowidx[k]];
+            }
+            y[j] += s;
+        }
+    }
+    /// xᵀ S x for a symmetric S stored as its upper triangle in `self`.
+    pub fn quad_upper(&self, x: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for j in 0..self.ncols {
+            for k in self.colptr[j]..self.colptr[j + 1] {
+                let i = self.rowidx[k];
+                let v = self.values[k] * x[i] * x[j];
+                s += if i == j { v } else { 2.0 * v };
+            }
+        }
+        s
+    }
+    fn to_clarabel(&self) -> CscMatrix<f64> {
+        CscMatrix::new(self.nrows, self.ncols, self.colptr.clone(), self.rowidx.clone(), self.values.clone())
+    }
+}
+
+/// A QP in the form of the module docs.
+#[derive(Clone, Copy, Debug)]
+pub struct Qp<'a> {
+    /// P (upper triangle), n × n.
+    pub p: &'a Csc,
+    /// q (n).
+    pub q: &'a [f64],
+    /// A, (n_eq + n_in) × n.
+    pub a: &'a Csc,
+    /// b (n_eq + n_in).
+    pub b: &'a [f64],
+    /// Number of equality rows (the first rows of A).
+    pub n_eq: usize,
+}
+
+/// A QP solution. Duals follow clarabel's convention: Pz + q + Aᵀy = 0 with y ≥ 0 on
+/// the inequality rows.
+#[derive(Clone, Debug, Default)]
+pub struct QpSolution {
+    /// Primal solution.
+    pub z: Vec<f64>,
+    /// Duals of all rows of A.
+    pub y: Vec<f64>,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Whether the solver reached full accuracy (`false`: reduced accuracy).
+    pub full_accuracy: bool,
+}
+
+/// Why a QP produced no usable solution.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum QpError {
+    /// The QP is infeasible.
+    #[error("QP infeasible")]
+    Infeasible,
+    /// The QP is unbounded below.
+    #[error("QP unbounded")]
+    Unbounded,
+    /// Numerical trouble, iteration or time limit, or bad data.
+    #[error("QP failed: {0}")]
+    Failed(String),
+}
+
+/// Something that solves [`Qp`]s.
+pub trait QpSolver {
+    /// Solve one QP.
+    ///
+    /// # Errors
+    /// [`QpError`] when no usable solution was found.
+    fn solve(&mut self, qp: &Qp<'_>) -> Result<QpSolution, QpError>;
+}
+
+/// clarabel's interior-point solver with quiet, accurate settings. Each QP is solved
+/// cold (clarabel takes no starting point).
+#[derive(Clone, Debug)]
+pub struct ClarabelQp {
+    /// Maximal interior-point iterations.
+    pub max_iter: u32,
+    /// Absolute and relative tolerances.
+    pub tol: f64,
+}
+
+impl Default for ClarabelQp {
+    fn default() -> Self {
+        Self { max_iter: 200, tol: 1e-9 }
+    }
+}
+
+impl QpSolver for ClarabelQp {
+    fn solve(&mut self, qp: &Qp<'_>) -> Result<QpSolution, QpError> {
+        let m = qp.a.nrows;
+        let mut cones = Vec::new();
+        if qp.n_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(qp.n_eq));
+        }
+        if m > qp.n_eq {
+            cones.push(SupportedConeT::NonnegativeConeT(m - qp.n_eq));
+        }
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(self.max_iter)
+            .tol_gap_abs(self.tol)
+            .tol_gap_rel(self.tol)
+            .tol_feas(self.tol)
+            .presolve_enable(false)
+            .build()
+            .map_err(|e| QpError::Failed(format!("settings: {e:?}")))?;
+        let mut solver = DefaultSolver::new(&qp.p.to_clarabel(), qp.q, &qp.a.to_clarabel(), qp.b, &cones, settings)
+            .map_err(|e| QpError::Failed(format!("setup: {e}")))?;
+        solver.solve();
+        let full = match solver.solution.status {
+            SolverStatus::Solved => true,
+            SolverStatus::AlmostSolved => false,
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => return Err(QpError::Infeasible),
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => return Err(QpError::Unbounded),
+            other => return Err(QpError::Failed(format!("{other:?}"))),
+        };
+        Ok(QpSolution {
+            z: solver.solution.x.clone(),
+            y: solver.solution.z.clone(),
+            iterations: solver.solution.iterations,
+            full_accuracy: full,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_qp_with_equality_and_inequality() {
+        // min ½(z0² + z1²) − z0 s.t. z0 + z1 = 1, z0 ≤ 0.3  → z = (0.3, 0.7)
+        let p = Csc { nrows: 2, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 1], values: vec![1.0, 1.0] };
+        let a = Csc { nrows: 2, ncols: 2, colptr: vec![0, 2, 3], rowidx: vec![0, 1, 0], values: vec![1.0, 1.0, 1.0] };
+        let sol = ClarabelQp::default().solve(&Qp { p: &p, q: &[-1.0, 0.0], a: &a, b: &[1.0, 0.3], n_eq: 1 }).unwrap();
+        assert!((sol.z[0] - 0.3).abs() < 1e-7 && (sol.z[1] - 0.7).abs() < 1e-7, "{:?}", sol.z);
+        // KKT: P z + q + Aᵀ y = 0
+        let r0 = sol.z[0] - 1.0 + sol.y[0] + sol.y[1];
+        let r1 = sol.z[1] + sol.y[0];
+        assert!(r0.abs() < 1e-7 && r1.abs() < 1e-7 && sol.y[1] >= 0.0);
+        // z0 + z1 = 1 with z0 ≤ 0 and z1 ≤ 0 is infeasible
+        let a2 = Csc { nrows: 3, ncols: 2, colptr: vec![0, 2, 4], rowidx: vec![0, 1, 0, 2], values: vec![1.0; 4] };
+        let r = ClarabelQp::default().solve(&Qp { p: &p, q: &[0.0, 0.0], a: &a2, b: &[1.0, 0.0, 0.0], n_eq: 1 });
+        assert_eq!(r.unwrap_err(), QpError::Infeasible);
+    }
+}

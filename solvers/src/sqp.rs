@@ -1,0 +1,996 @@
+//! The trust-region Sℓ1QP solver (see the crate docs for the method and references).
+
+use crate::convexify::Convexifier;
+use crate::nlp::{finite, EvalError, Nlp};
+use crate::qp::{ClarabelQp, Csc, Qp, QpError, QpSolution, QpSolver};
+use ad::Pattern;
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+/// Settings of the SQP solver. `Default` gives the values documented per field.
+#[derive(Clone, Debug)]
+pub struct SqpSettings {
+    /// Maximal major iterations (500).
+    pub max_iter: usize,
+    /// Tolerance on the constraint violation, max norm (1e-6).
+    pub tol_primal: f64,
+    /// Tolerance on the scaled dual infeasibility (1e-6), IPOPT's scaling.
+    pub tol_dual: f64,
+    /// Tolerance on the scaled complementarity (1e-6).
+    pub tol_compl: f64,
+    /// Initial trust-region radius in units of the variable scales (1).
+    pub initial_radius: f64,
+    /// Largest radius (1e6).
+    pub max_radius: f64,
+    /// Smallest radius before giving up (1e-12).
+    pub min_radius: f64,
+    /// Initial penalty parameter ν (10).
+    pub penalty_init: f64,
+    /// Largest penalty parameter (1e12).
+    pub penalty_max: f64,
+    /// Largest Hessian component convexified by eigenvalue clipping (200).
+    pub max_block: usize,
+    /// Eigenvalue floor of the convexified Hessian (1e-8).
+    pub eig_margin: f64,
+    /// Try a second-order correction when a step is rejected (true).
+    pub second_order_correction: bool,
+    /// Wall-time limit in seconds (none).
+    pub max_time_s: Option<f64>,
+    /// Trust-region scale of each variable (default max(1, |x0_j|)).
+    pub variable_scale: Option<Vec<f64>>,
+    /// Gradient-based scaling of the objective and each constraint at x0, as IPOPT does:
+    /// factor min(1, `scaling_max_gradient` / ‖∇·‖∞). The tolerances then apply to the
+    /// scaled problem (IPOPT's convention); results are reported unscaled.
+    pub gradient_scaling: bool,
+    /// Largest gradient entry after scaling (100).
+    pub scaling_max_gradient: f64,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 500,
+            tol_primal: 1e-6,
+            tol_dual: 1e-6,
+            tol_compl: 1e-6,
+            initial_radius: 1.0,
+            max_radius: 1e6,
+            min_radius: 1e-12,
+            penalty_init: 10.0,
+            penalty_max: 1e12,
+            max_block: 200,
+            eig_margin: 1e-8,
+            second_order_correction: true,
+            max_time_s: None,
+            variable_scale: None,
+            gradient_scaling: true,
+            scaling_max_gradient: 100.0,
+        }
+    }
+}
+
+/// How a solve ended. Every way to stop is a status, never a panic.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SqpStatus {
+    /// A KKT point within the tolerances.
+    Converged,
+    /// The iteration limit was reached.
+    IterationLimit,
+    /// The time limit was reached.
+    TimeLimit,
+    /// A stationary point of the constraint violation that is not feasible: no step
+    /// within the trust region reduces the linearised violation.
+    Infeasible,
+    /// The trust region shrank below its minimum without an acceptable step (the
+    /// trust-region counterpart of "line search failed").
+    StepFailed,
+    /// The QP subproblem could not be solved (the message says why).
+    QpFailed(String),
+    /// The problem could not be evaluated at the initial point (or its derivatives).
+    EvaluationError(String),
+    /// An observer asked to stop.
+    Interrupted,
+}
+
+impl SqpStatus {
+    /// A short machine-readable name (`"converged"`, `"iteration_limit"`, …).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Converged => "converged",
+            Self::IterationLimit => "iteration_limit",
+            Self::TimeLimit => "time_limit",
+            Self::Infeasible => "infeasible",
+            Self::StepFailed => "step_failed",
+            Self::QpFailed(_) => "qp_failed",
+            Self::EvaluationError(_) => "evaluation_error",
+            Self::Interrupted => "interrupted",
+        }
+    }
+    /// Whether the solve converged.
+    pub fn is_converged(&self) -> bool {
+        *self == Self::Converged
+    }
+}
+
+/// Counters and timings of a solve.
+#[derive(Clone, Debug, Default)]
+pub struct SqpStats {
+    /// Major iterations (derivative evaluations).
+    pub iterations: usize,
+    /// Accepted steps.
+    pub accepted_steps: usize,
+    /// QP (and LP) subproblems solved.
+    pub qp_solves: usize,
+    /// Interior-point iterations over all subproblems.
+    pub qp_iterations: u64,
+    /// Second-order corrections tried.
+    pub soc_tries: usize,
+    /// Total wall time [s].
+    pub time_total: f64,
+    /// Time in derivative evaluations (gradient, Jacobian, Hessian) [s].
+    pub time_derivatives: f64,
+    /// Time in function evaluations of trial points [s].
+    pub time_functions: f64,
+    /// Time convexifying Hessians [s].
+    pub time_convexify: f64,
+    /// Time building QPs [s].
+    pub time_qp_assembly: f64,
+    /// Time inside clarabel [s].
+    pub time_qp_solve: f64,
+    /// Final constraint violation (max norm).
+    pub primal_infeasibility: f64,
+    /// Final scaled dual infeasibility.
+    pub dual_infeasibility: f64,
+    /// Final scaled complementarity.
+    pub complementarity: f64,
+    /// Final penalty parameter.
+    pub penalty: f64,
+}
+
+/// Result of a solve: the last accepted point, its multipliers and the status.
+#[derive(Clone, Debug)]
+pub struct SqpResult {
+    /// Variables.
+    pub x: Vec<f64>,
+    /// Constraint multipliers (∇f + Jᵀλ − z = 0 at a KKT point).
+    pub lambda: Vec<f64>,
+    /// Bound multipliers (positive at a lower bound, negative at an upper bound).
+    pub z_bounds: Vec<f64>,
+    /// f(x).
+    pub objective: f64,
+    /// How it ended.
+    pub status: SqpStatus,
+    /// Counters and timings.
+    pub stats: SqpStats,
+}
+
+/// What an observer sees after every major iteration.
+#[derive(Clone, Debug)]
+pub struct IterInfo {
+    /// Iteration number (0 = the initial point).
+    pub iter: usize,
+    /// f(x).
+    pub objective: f64,
+    /// Constraint violation (max norm).
+    pub primal_inf: f64,
+    /// Scaled dual infeasibility.
+    pub dual_inf: f64,
+    /// Penalty parameter.
+    pub penalty: f64,
+    /// Trust-region radius.
+    pub radius: f64,
+    /// Scaled max norm of the accepted step.
+    pub step: f64,
+    /// Actual over predicted reduction of the accepted step.
+    pub ratio: f64,
+    /// Subproblems solved in this iteration.
+    pub qp_solves: usize,
+    /// Interior-point iterations in this iteration.
+    pub qp_iterations: u64,
+    /// Steps rejected in this iteration before acceptance.
+    pub rejected: usize,
+    /// Whether the accepted step was a second-order correction.
+    pub soc: bool,
+    /// Wall time since the start [s].
+    pub time: f64,
+}
+
+/// Progress callback; return `ControlFlow::Break(())` to stop (status `Interrupted`).
+pub trait Observer {
+    /// Called after each iteration.
+    fn on_iter(&mut self, info: &IterInfo) -> ControlFlow<()>;
+    /// Called once at the end.
+    fn on_finish(&mut self, _result: &SqpResult) {}
+}
+
+/// An observer that does nothing.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoObserver;
+
+impl Observer for NoObserver {
+    fn on_iter(&mut self, _: &IterInfo) -> ControlFlow<()> {
+        ControlFlow::Continue(())
+    }
+}
+
+/// Prints an iteration table to standard error (a header every 25 rows).
+#[derive(Clone, Debug, Default)]
+pub struct TablePrinter {
+    rows: usize,
+    /// Text put before every line (e.g. the name of the start).
+    pub prefix: String,
+}
+
+impl Observer for TablePrinter {
+    fn on_iter(&mut self, i: &IterInfo) -> ControlFlow<()> {
+        if self.rows.is_multiple_of(25) {
+            eprintln!(
+                "{}{:>5} {:>14} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7} {:>4} {:>5} {:>3} {:>8}",
+                self.prefix,
+                "iter",
+                "objective",
+                "inf_pr",
+                "inf_du",
+                "penalty",
+                "radius",
+                "step",
+                "ratio",
+                "qps",
+                "qpit",
+                "rej",
+                "time[s]"
+            );
+        }
+        self.rows += 1;
+        eprintln!(
+            "{}{:>5} {:>14.7e} {:>9.2e} {:>9.2e} {:>8.1e} {:>8.1e} {:>8.1e} {:>7.3} {:>4} {:>5} {:>3}{} {:>8.3}",
+            self.prefix,
+            i.iter,
+            i.objective,
+            i.primal_inf,
+            i.dual_inf,
+            i.penalty,
+            i.radius,
+            i.step,
+            i.ratio,
+            i.qp_solves,
+            i.qp_iterations,
+            i.rejected,
+            if i.soc { "s" } else { " " },
+            i.time
+        );
+        ControlFlow::Continue(())
+    }
+    fn on_finish(&mut self, r: &SqpResult) {
+        eprintln!(
+            "{}SQP {}: objective {:.10e}, {} iterations, {} QPs ({} IP iterations), {:.3} s",
+            self.prefix,
+            r.status.as_str(),
+            r.objective,
+            r.stats.iterations,
+            r.stats.qp_solves,
+            r.stats.qp_iterations,
+            r.stats.time_total
+        );
+    }
+}
+
+/// The SQP solver; `Sqp::default()` uses clarabel for the subproblems.
+#[derive(Clone, Debug, Default)]
+pub struct Sqp<Q: QpSolver = ClarabelQp> {
+    /// Settings.
+    pub settings: SqpSettings,
+    /// The QP solver.
+    pub qp: Q,
+}
+
+/// Kind of a constraint row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum RowKind {
+    Equality,
+    Inequality { lower: bool, upper: bool },
+    Free,
+}
+
+/// The elastic QP's fixed structure: variables z = [d, slacks], rows
+/// [equalities | inequality lower | inequality upper | d ≤ hi | −d ≤ −lo | −slack ≤ 0].
+struct ElasticStructure {
+    n: usize,
+    nz: usize,
+    /// QP row of each constraint's equality / lower / upper row.
+    eq_row: Vec<usize>,
+    lo_row: Vec<usize>,
+    up_row: Vec<usize>,
+    n_eq: usize,
+    n_rows: usize,
+    a: Csc,
+    /// For each Jacobian value k: the A value slots and signs it goes to.
+    jmap: Vec<[(usize, f64); 2]>,
+    /// First row of the d-bound block.
+    bound_row: usize,
+}
+
+const NONE: usize = usize::MAX;
+
+impl ElasticStructure {
+    fn new(n: usize, g_lower: &[f64], g_upper: &[f64], jac: &Pattern) -> Self {
+        let m = g_lower.len();
+        let kinds: Vec<RowKind> = (0..m)
+            .map(|i| {
+                let (l, u) = (g_lower[i], g_upper[i]);
+                if l == u {
+                    RowKind::Equality
+                } else if l.is_finite() || u.is_finite() {
+                    RowKind::Inequality { lower: l.is_finite(), upper: u.is_finite() }
+                } else {
+                    RowKind::Free
+                }
+            })
+            .collect();
+        let mut row = 0;
+        let (mut eq_row, mut lo_row, mut up_row) = (vec![NONE; m], vec![NONE; m], vec![NONE; m]);
+        for i in 0..m {
+            if kinds[i] == RowKind::Equality {
+                eq_row[i] = row;
+                row += 1;
+            }
+        }
+        let n_eq = row;
+        for i in 0..m {
+            if let RowKind::Inequality { lower: true, .. } = kinds[i] {
+                lo_row[i] = row;
+                row += 1;
+            }
+        }
+        for i in 0..m {
+            if let RowKind::Inequality { upper: true, .. } = kinds[i] {
+                up_row[i] = row;
+                row += 1;
+            }
+        }
+        // slack columns
+        let mut slack_entries: Vec<(usize, usize, f64)> = Vec::new(); // (row, col, value)
+        let mut col = n;
+        for i in 0..m {
+            match kinds[i] {
+                RowKind::Equality => {
+                    slack_entries.push((eq_row[i], col, -1.0));
+                    slack_entries.push((eq_row[i], col + 1, 1.0));
+                    col += 2;
+                }
+                RowKind::Inequality { lower, upper } => {
+                    if lower {
+                        slack_entries.push((lo_row[i], col, -1.0));
+                    }
+                    if upper {
+                        slack_entries.push((up_row[i], col, -1.0));
+                    }
+                    col += 1;
+                }
+                RowKind::Free => {}
+            }
+        }
+        let nz = col;
+        let bound_row = row;
+        let mut entries: Vec<(usize, usize, f64)> = Vec::new();
+        for j in 0..n {
+            entries.push((bound_row + j, j, 1.0));
+            entries.push((bound_row + n + j, j, -1.0));
+        }
+        let slack_row = bound_row + 2 * n;
+        for s in n..nz {
+            entries.push((slack_row + s - n, s, -1.0));
+        }
+        let n_rows = slack_row + nz - n;
+        entries.extend(slack_entries);
+        let jac_entries: Vec<(usize, usize)> = jac.entries().collect();
+        let mut all: Vec<(usize, usize)> = entries.iter().map(|&(r, c, _)| (r, c)).collect();
+        for &(i, j) in &jac_entries {
+            for r in [eq_row[i], lo_row[i], up_row[i]] {
+                if r != NONE {
+                    all.push((r, j));
+                }
+            }
+        }
+        let pat = Pattern::from_entries(n_rows, nz, all);
+        let mut values = vec![0.0; pat.nnz()];
+        for &(r, c, v) in &entries {
+            values[pat.find(r, c).expect("entry")] = v;
+        }
+        let jmap = jac_entries
+            .iter()
+            .map(|&(i, j)| {
+                let mut slots = [(NONE, 0.0); 2];
+                let mut t = 0;
+                if eq_row[i] != NONE {
+                    slots[t] = (pat.find(eq_row[i], j).expect("eq"), 1.0);
+                    t += 1;
+                }
+                if lo_row[i] != NONE {
+                    slots[t] = (pat.find(lo_row[i], j).expect("lo"), -1.0);
+                    t += 1;
+                }
+                if up_row[i] != NONE {
+                    slots[t] = (pat.find(up_row[i], j).expect("up"), 1.0);
+                }
+                slots
+            })
+            .collect();
+        let a =
+            Csc { nrows: n_rows, ncols: nz, colptr: pat.col_ptr().to_vec(), rowidx: pat.row_idx().to_vec(), values };
+        Self { n, nz, eq_row, lo_row, up_row, n_eq, n_rows, a, jmap, bound_row }
+    }
+
+    fn set_jacobian(&mut self, jv: &[f64]) {
+        for (k, slots) in self.jmap.iter().enumerate() {
+            for &(s, sign) in slots {
+                if s != NONE {
+                    self.a.values[s] = sign * jv[k];
+                }
+            }
+        }
+    }
+
+    /// Right-hand side for constraint values `c` and the step box [lo, hi].
+    fn rhs(&self, c: &[f64], gl: &[f64], gu: &[f64], lo: &[f64], hi: &[f64]) -> Vec<f64> {
+        let mut b = vec![0.0; self.n_rows];
+        for i in 0..c.len() {
+            if self.eq_row[i] != NONE {
+                b[self.eq_row[i]] = gl[i] - c[i];
+            }
+            if self.lo_row[i] != NONE {
+                b[self.lo_row[i]] = c[i] - gl[i];
+            }
+            if self.up_row[i] != NONE {
+                b[self.up_row[i]] = gu[i] - c[i];
+            }
+        }
+        for j in 0..self.n {
+            b[self.bound_row + j] = hi[j];
+            b[self.bound_row + self.n + j] = -lo[j];
+        }
+        b
+    }
+
+    /// Objective vector: `g` (or zero) for d, `penalty` for every slack.
+    fn linear_cost(&self, g: Option<&[f64]>, penalty: f64) -> Vec<f64> {
+        let mut q = vec![penalty; self.nz];
+        match g {
+            Some(g) => q[..self.n].copy_from_slice(g),
+            None => q[..self.n].fill(0.0),
+        }
+        q
+    }
+
+    /// P over z from the convexified Hessian over d (optionally scaled).
+    fn quad(&self, h: &Csc, scale: f64) -> Csc {
+        let mut colptr = h.colptr.clone();
+        let last = *colptr.last().unwrap_or(&0);
+        colptr.resize(self.nz + 1, last);
+        Csc {
+            nrows: self.nz,
+            ncols: self.nz,
+            colptr,
+            rowidx: h.rowidx.clone(),
+            values: h.values.iter().map(|v| v * scale).collect(),
+        }
+    }
+
+    /// Constraint multipliers from the QP duals.
+    fn multipliers(&self, y: &[f64], m: usize) -> Vec<f64> {
+        (0..m)
+            .map(|i| {
+                let mut l = 0.0;
+                if self.eq_row[i] != NONE {
+                    l += y[self.eq_row[i]];
+                }
+                if self.lo_row[i] != NONE {
+                    l -= y[self.lo_row[i]];
+                }
+                if self.up_row[i] != NONE {
+                    l += y[self.up_row[i]];
+                }
+                l
+            })
+            .collect()
+    }
+}
+
+/// ℓ1 violation of g_L ≤ c ≤ g_U, and its max norm.
+fn violation(c: &[f64], gl: &[f64], gu: &[f64]) -> (f64, f64) {
+    let (mut l1, mut inf) = (0.0f64, 0.0f64);
+    for i in 0..c.len() {
+        let v = (gl[i] - c[i]).max(c[i] - gu[i]).max(0.0);
+        l1 += v;
+        inf = inf.max(v);
+    }
+    (l1, inf)
+}
+
+/// Current-iterate data.
+struct Point {
+    x: Vec<f64>,
+    f: f64,
+    c: Vec<f64>,
+}
+
+fn eval_point<P: Nlp>(nlp: &P, x: Vec<f64>) -> Result<Point, EvalError> {
+    let f = nlp.objective(&x)?;
+    if !f.is_finite() {
+        return Err(EvalError(format!("objective = {f}")));
+    }
+    let mut c = vec![0.0; nlp.m()];
+    nlp.constraints(&x, &mut c)?;
+    finite("constraint", &c)?;
+    Ok(Point { x, f, c })
+}
+
+/// KKT errors at x for multipliers λ: (scaled dual infeasibility, scaled complementarity,
+/// bound multipliers).
+#[allow(clippy::too_many_arguments)]
+fn kkt_errors(
+    n: usize,
+    grad: &[f64],
+    jac: &Csc,
+    lambda: &[f64],
+    x: &[f64],
+    c: &[f64],
+    xl: &[f64],
+    xu: &[f64],
+    gl: &[f64],
+    gu: &[f64],
+) -> (f64, f64, Vec<f64>) {
+    let mut r = grad.to_vec();
+    jac.tmul_add(lambda, &mut r);
+    let mut z = vec![0.0; n];
+    let mut dual: f64 = 0.0;
+    let mut compl: f64 = 0.0;
+    for j in 0..n {
+        let at_lo = xl[j].is_finite() && x[j] - xl[j] <= 1e-7 * xl[j].abs().max(1.0);
+        let at_hi = xu[j].is_finite() && xu[j] - x[j] <= 1e-7 * xu[j].abs().max(1.0);
+        // ∇f + Jᵀλ − z = 0 with z ≥ 0 at a lower bound, z ≤ 0 at an upper bound
+        let zj = if at_lo && r[j] > 0.0 || at_hi && r[j] < 0.0 { r[j] } else { 0.0 };
+        z[j] = zj;
+        dual = dual.max((r[j] - zj).abs());
+        if zj > 0.0 {
+            compl = compl.max(zj * (x[j] - xl[j]));
+        } else if zj < 0.0 {
+            compl = compl.max(-zj * (xu[j] - x[j]));
+        }
+    }
+    for i in 0..c.len() {
+        if gl[i] == gu[i] {
+            continue;
+        }
+        // λ > 0 pushes against the upper side, λ < 0 against the lower side
+        let gap = if lambda[i] > 0.0 { gu[i] - c[i] } else { c[i] - gl[i] };
+        if gap.is_finite() {
+            compl = compl.max((lambda[i] * gap).abs());
+        } else if lambda[i] != 0.0 {
+            compl = compl.max(lambda[i].abs());
+        }
+    }
+    let s_max = 100.0;
+    let norm1 = lambda.iter().map(|v| v.abs()).sum::<f64>() + z.iter().map(|v| v.abs()).sum::<f64>();
+    let s_d = (norm1 / ((n + lambda.len()).max(1) as f64)).max(s_max) / s_max;
+    (dual / s_d, compl / s_d, z)
+}
+
+impl Sqp<ClarabelQp> {
+    /// A solver with these settings and clarabel for the subproblems.
+    pub fn new(settings: SqpSettings) -> Self {
+        Self { settings, qp: ClarabelQp::default() }
+    }
+}
+
+impl<Q: QpSolver> Sqp<Q> {
+    /// Solve `nlp` from `x0` (projected into the bounds), reporting to `obs`.
+    pub fn solve<P: Nlp>(&mut self, nlp: &P, x0: &[f64], obs: &mut dyn Observer) -> SqpResult {
+        if !self.settings.gradient_scaling {
+            return self.solve_unscaled(nlp, x0, obs);
+        }
+        match GradientScaled::new(nlp, x0, self.settings.scaling_max_gradient) {
+            Ok(scaled) => {
+                let mut r = self.solve_unscaled(&scaled, x0, obs);
+                // back to the original problem: λ = λ̃·s_c/s_f, z = z̃/s_f
+                for (l, sc) in r.lambda.iter_mut().zip(&scaled.sc) {
+                    *l *= sc / scaled.sf;
+                }
+                r.z_bounds.iter_mut().for_each(|z| *z /= scaled.sf);
+                r.objective = nlp.objective(&r.x).unwrap_or(f64::NAN);
+                r
+            }
+            // evaluation failed at x0: let the unscaled solve report it as a status
+            Err(_) => self.solve_unscaled(nlp, x0, obs),
+        }
+    }
+
+    fn solve_unscaled<P: Nlp>(&mut self, nlp: &P, x0: &[f64], obs: &mut dyn Observer) -> SqpResult {
+        let start = Instant::now();
+        let set = self.settings.clone();
+        let (n, m) = (nlp.n(), nlp.m());
+        let b = nlp.bounds();
+        let (xl, xu, gl, gu) = (b.x_lower.to_vec(), b.x_upper.to_vec(), b.g_lower.to_vec(), b.g_upper.to_vec());
+        let mut stats = SqpStats::default();
+        let fail = |x: Vec<f64>, status: SqpStatus, stats: SqpStats| SqpResult {
+            lambda: vec![0.0; m],
+            z_bounds: vec![0.0; x.len()],
+            objective: f64::NAN,
+            x,
+            status,
+            stats,
+        };
+        if x0.len() != n || xl.len() != n || xu.len() != n || gl.len() != m || gu.len() != m {
+            let msg = format!(
+                "dimension mismatch: n = {n}, m = {m}, x0 {}, bounds {}/{}/{}/{}",
+                x0.len(),
+                xl.len(),
+                xu.len(),
+                gl.len(),
+                gu.len()
+            );
+            return fail(x0.to_vec(), SqpStatus::EvaluationError(msg), stats);
+        }
+        if let Some(j) = (0..n).find(|&j| xl[j].is_nan() || xu[j].is_nan() || xl[j] > xu[j]) {
+            let msg = format!("variable {j} has bounds [{}, {}]", xl[j], xu[j]);
+            return fail(x0.to_vec(), SqpStatus::EvaluationError(msg), stats);
+        }
+        let x: Vec<f64> = (0..n).map(|j| x0[j].clamp(xl[j], xu[j])).collect();
+        let scale: Vec<f64> = match &set.variable_scale {
+            Some(s) if s.len() == n => s.clone(),
+            _ => x.iter().map(|v| v.abs().max(1.0)).collect(),
+        };
+        let jpat = nlp.jacobian_pattern().clone();
+        let hpat = nlp.hessian_pattern().clone();
+        let mut es = ElasticStructure::new(n, &gl, &gu, &jpat);
+        let mut convex = Convexifier::new(&hpat, set.max_block, set.eig_margin);
+        let mut jac = Csc {
+            nrows: m,
+            ncols: n,
+            colptr: jpat.col_ptr().to_vec(),
+            rowidx: jpat.row_idx().to_vec(),
+            values: vec![0.0; jpat.nnz()],
+        };
+        let mut hvals = vec![0.0; hpat.nnz()];
+        let mut grad = vec![0.0; n];
+
+        let mut pt = match eval_point(nlp, x) {
+            Ok(p) => p,
+            Err(e) => {
+                return fail(x0.to_vec(), SqpStatus::EvaluationError(format!("at the initial point: {}", e.0)), stats)
+            }
+        };
+        let mut lambda = vec![0.0; m];
+        let mut z_bounds = vec![0.0; n];
+        let mut penalty = set.penalty_init;
+        let mut radius = set.initial_radius;
+        let mut last_step = 0.0;
+        let mut last_ratio = f64::NAN;
+        let mut status = SqpStatus::IterationLimit;
+        let mut soc_used = false;
+        let mut null_steps = 0usize;
+        let (mut it_qps, mut it_qpit, mut it_rej) = (0usize, 0u64, 0usize);
+
+        for iter in 0..=set.max_iter {
+            stats.iterations = iter;
+            // --- derivatives at the current point
+            let t0 = Instant::now();
+            let derivs = nlp
+                .gradient(&pt.x, &mut grad)
+                .and_then(|_| finite("gradient", &grad))
+                .and_then(|_| nlp.jacobian_values(&pt.x, &mut jac.values))
+                .and_then(|_| finite("jacobian", &jac.values))
+                .and_then(|_| nlp.hessian_values(&pt.x, 1.0, &lambda, &mut hvals))
+                .and_then(|_| finite("hessian", &hvals));
+            stats.time_derivatives += t0.elapsed().as_secs_f64();
+            if let Err(e) = derivs {
+                status = SqpStatus::EvaluationError(format!("derivatives at iteration {iter}: {}", e.0));
+                break;
+            }
+            let (_, inf_pr) = violation(&pt.c, &gl, &gu);
+            let (inf_du, compl, z) = kkt_errors(n, &grad, &jac, &lambda, &pt.x, &pt.c, &xl, &xu, &gl, &gu);
+            z_bounds = z;
+            stats.primal_infeasibility = inf_pr;
+            stats.dual_infeasibility = inf_du;
+            stats.complementarity = compl;
+            stats.penalty = penalty;
+            let info = IterInfo {
+                iter,
+                objective: pt.f,
+                primal_inf: inf_pr,
+                dual_inf: inf_du,
+                penalty,
+                radius,
+                step: last_step,
+                ratio: last_ratio,
+                qp_solves: it_qps,
+                qp_iterations: it_qpit,
+                rejected: it_rej,
+                soc: soc_used,
+                time: start.elapsed().as_secs_f64(),
+            };
+            if obs.on_iter(&info).is_break() {
+                status = SqpStatus::Interrupted;
+                break;
+            }
+            if inf_pr <= set.tol_primal && inf_du <= set.tol_dual && compl <= set.tol_compl {
+                status = SqpStatus::Converged;
+                break;
+            }
+            if iter == set.max_iter {
+                status = SqpStatus::IterationLimit;
+                break;
+            }
+            if set.max_time_s.is_some_and(|t| start.elapsed().as_secs_f64() > t) {
+                status = SqpStatus::TimeLimit;
+                break;
+            }
+            let t0 = Instant::now();
+            let h = convex.apply(&hvals);
+            stats.time_convexify += t0.elapsed().as_secs_f64();
+            es.set_jacobian(&jac.values);
+            let p_full = es.quad(&h, 1.0);
+            let p_zero = es.quad(&h, 0.0);
+            (it_qps, it_qpit, it_rej) = (0, 0, 0);
+            soc_used = false;
+            let (l0, _) = violation(&pt.c, &gl, &gu);
+
+            // --- inner loop: find an acceptable step, shrinking the trust region
+            let accepted = loop {
+                if radius < set.min_radius {
+                    break Err(SqpStatus::StepFailed);
+                }
+                let lo: Vec<f64> = (0..n).map(|j| (xl[j] - pt.x[j]).max(-radius * scale[j]).min(0.0)).collect();
+                let hi: Vec<f64> = (0..n).map(|j| (xu[j] - pt.x[j]).min(radius * scale[j]).max(0.0)).collect();
+                let ta = Instant::now();
+                let rhs = es.rhs(&pt.c, &gl, &gu, &lo, &hi);
+                stats.time_qp_assembly += ta.elapsed().as_secs_f64();
+                let mut solve = |p: &Csc, q: &[f64], b: &[f64], stats: &mut SqpStats| -> Result<QpSolution, QpError> {
+                    let ts = Instant::now();
+                    let r = self.qp.solve(&Qp { p, q, a: &es.a, b, n_eq: es.n_eq });
+                    stats.time_qp_solve += ts.elapsed().as_secs_f64();
+                    stats.qp_solves += 1;
+                    it_qps += 1;
+                    if let Ok(s) = &r {
+                        stats.qp_iterations += s.iterations as u64;
+                        it_qpit += s.iterations as u64;
+                    }
+                    r
+                };
+                let lin_viol = |d: &[f64]| {
+                    let mut cl = pt.c.clone();
+                    jac.mul_add(d, &mut cl);
+                    violation(&cl, &gl, &gu).0
+                };
+                let q = es.linear_cost(Some(&grad), penalty);
+                let mut sol = match solve(&p_full, &q, &rhs, &mut stats) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        radius *= 0.25;
+                        if radius < set.min_radius {
+                            break Err(SqpStatus::QpFailed(e.to_string()));
+                        }
+                        continue;
+                    }
+                };
+                let mut ld = lin_viol(&sol.z[..n]);
+                // --- penalty steering
+                if ld > 1e-9 * (1.0 + l0) {
+                    let feas = solve(&p_zero, &es.linear_cost(None, 1.0), &rhs, &mut stats);
+                    if let Ok(fs) = feas {
+                        let l_inf = lin_viol(&fs.z[..n]);
+                        let fstep = (0..n).map(|j| fs.z[j].abs() / scale[j]).fold(0.0, f64::max);
+                        if l0 > set.tol_primal && l0 - l_inf <= 1e-10 * (1.0 + l0) && fstep < 0.99 * radius {
+                            break Err(SqpStatus::Infeasible);
+                        }
+                        let mut tries = 0;
+                        while l0 - ld < 0.1 * (l0 - l_inf) && penalty < set.penalty_max && tries < 8 {
+                            penalty = (penalty * 10.0).min(set.penalty_max);
+                            tries += 1;
+                            let q = es.linear_cost(Some(&grad), penalty);
+                            match solve(&p_full, &q, &rhs, &mut stats) {
+                                Ok(s) => {
+                                    sol = s;
+                                    ld = lin_viol(&sol.z[..n]);
+                                }
+                                Err(_) => break,
+                            }
+                        }
+                    }
+                }
+                let d = sol.z[..n].to_vec();
+                let model_obj = grad.iter().zip(&d).map(|(g, d)| g * d).sum::<f64>() + 0.5 * h.quad_upper(&d);
+                // pred ≥ ½ ν (l0 − ld): raise ν if needed (no new QP: d stays a valid step)
+                if l0 - ld > 1e-12 * (1.0 + l0) {
+                    let need = model_obj / (0.5 * (l0 - ld));
+                    if need > penalty {
+                        penalty = need.min(set.penalty_max);
+                    }
+                }
+                let pred = -model_obj + penalty * (l0 - ld);
+                let step = (0..n).map(|j| d[j].abs() / scale[j]).fold(0.0, f64::max);
+                let phi0 = pt.f + penalty * l0;
+                let negligible = pred <= 1e-14 * (1.0 + phi0.abs()) || step == 0.0;
+                if negligible && step == 0.0 {
+                    // x is stationary for the model: keep it and take the QP's
+                    // multipliers (the KKT test decides); twice in a row is a stall.
+                    if null_steps >= 1 {
+                        break Err(SqpStatus::StepFailed);
+                    }
+                    null_steps += 1;
+                    break Ok((pt_trial(&pt), es.multipliers(&sol.y, m), 0.0, 0.0));
+                }
+                // --- trial point
+                let tf = Instant::now();
+                let x_new: Vec<f64> = (0..n).map(|j| (pt.x[j] + d[j]).clamp(xl[j], xu[j])).collect();
+                let trial = eval_point(nlp, x_new);
+                stats.time_functions += tf.elapsed().as_secs_f64();
+                let ratio = match &trial {
+                    Ok(tp) => (phi0 - (tp.f + penalty * violation(&tp.c, &gl, &gu).0)) / pred,
+                    Err(_) => f64::NEG_INFINITY,
+                };
+                // A step whose predicted decrease is at roundoff level is taken when it does
+                // not increase the merit function beyond roundoff (it refines the multipliers).
+                let roundoff_ok = negligible
+                    && trial.as_ref().is_ok_and(|tp| {
+                        tp.f + penalty * violation(&tp.c, &gl, &gu).0 <= phi0 + 1e-12 * (1.0 + phi0.abs())
+                    });
+                if negligible && !roundoff_ok && null_steps >= 1 {
+                    break Err(SqpStatus::StepFailed);
+                }
+                if ratio >= 1e-8 || roundoff_ok {
+                    null_steps = usize::from(negligible);
+                    let tp = trial.expect("ratio is finite only for evaluated points");
+                    radius = update_radius(radius, ratio, step, set.max_radius);
+                    break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
+                }
+                // --- second-order correction (Maratos effect): re-linearise the constraints
+                // at the trial point, keep the model of the objective
+                if let (true, Ok(tp)) = (set.second_order_correction && l0 < 1e-2 * (1.0 + pt.f.abs()), &trial) {
+                    let mut c_soc = tp.c.clone();
+                    let mut jd = vec![0.0; m];
+                    jac.mul_add(&d, &mut jd);
+                    for i in 0..m {
+                        c_soc[i] -= jd[i];
+                    }
+                    let rhs_soc = es.rhs(&c_soc, &gl, &gu, &lo, &hi);
+                    stats.soc_tries += 1;
+                    if let Ok(s2) = solve(&p_full, &es.linear_cost(Some(&grad), penalty), &rhs_soc, &mut stats) {
+                        let x2: Vec<f64> = (0..n).map(|j| (pt.x[j] + s2.z[j]).clamp(xl[j], xu[j])).collect();
+                        if let Ok(tp2) = eval_point(nlp, x2) {
+                            let r2 = (phi0 - (tp2.f + penalty * violation(&tp2.c, &gl, &gu).0)) / pred;
+                            if r2 >= 1e-8 {
+                                soc_used = true;
+                                null_steps = 0;
+                                let step2 = (0..n).map(|j| s2.z[j].abs() / scale[j]).fold(0.0, f64::max);
+                                radius = update_radius(radius, r2, step.max(step2), set.max_radius);
+                                break Ok((tp2, es.multipliers(&s2.y, m), step2, r2));
+                            }
+                        }
+                    }
+                }
+                it_rej += 1;
+                radius = 0.25 * step.min(radius);
+            };
+            match accepted {
+                Ok((tp, lam, step, ratio)) => {
+                    pt = tp;
+                    lambda = lam;
+                    last_step = step;
+                    last_ratio = ratio;
+                    stats.accepted_steps += 1;
+                }
+                Err(s) => {
+                    status = s;
+                    break;
+                }
+            }
+        }
+        stats.time_total = start.elapsed().as_secs_f64();
+        stats.penalty = penalty;
+        let r = SqpResult { objective: pt.f, x: pt.x, lambda, z_bounds, status, stats };
+        obs.on_finish(&r);
+        r
+    }
+}
+
+/// An NLP with its objective and constraints multiplied by gradient-based factors.
+struct GradientScaled<'a, P: Nlp> {
+    nlp: &'a P,
+    sf: f64,
+    sc: Vec<f64>,
+    scaled_lower: Vec<f64>,
+    scaled_upper: Vec<f64>,
+}
+
+impl<'a, P: Nlp> GradientScaled<'a, P> {
+    fn new(nlp: &'a P, x0: &[f64], max_grad: f64) -> Result<Self, EvalError> {
+        let (n, m) = (nlp.n(), nlp.m());
+        let b = nlp.bounds();
+        let x: Vec<f64> = (0..n.min(x0.len())).map(|j| x0[j].clamp(b.x_lower[j], b.x_upper[j])).collect();
+        if x.len() != n {
+            return Err(EvalError("dimension mismatch".into()));
+        }
+        let mut g = vec![0.0; n];
+        nlp.gradient(&x, &mut g)?;
+        finite("gradient", &g)?;
+        let gmax = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let sf = if gmax > max_grad { max_grad / gmax } else { 1.0 };
+        let pat = nlp.jacobian_pattern();
+        let mut jv = vec![0.0; pat.nnz()];
+        nlp.jacobian_values(&x, &mut jv)?;
+        finite("jacobian", &jv)?;
+        let mut rmax = vec![0.0f64; m];
+        for (k, i) in pat.row_idx().iter().enumerate() {
+            rmax[*i] = rmax[*i].max(jv[k].abs());
+        }
+        let sc: Vec<f64> = rmax.iter().map(|&r| if r > max_grad { max_grad / r } else { 1.0 }).collect();
+        let scaled_lower = b.g_lower.iter().zip(&sc).map(|(l, s)| l * s).collect();
+        let scaled_upper = b.g_upper.iter().zip(&sc).map(|(u, s)| u * s).collect();
+        Ok(Self { nlp, sf, sc, scaled_lower, scaled_upper })
+    }
+}
+
+impl<P: Nlp> Nlp for GradientScaled<'_, P> {
+    fn n(&self) -> usize {
+        self.nlp.n()
+    }
+    fn m(&self) -> usize {
+        self.nlp.m()
+    }
+    fn bounds(&self) -> crate::nlp::NlpBounds<'_> {
+        let b = self.nlp.bounds();
+        crate::nlp::NlpBounds {
+            x_lower: b.x_lower,
+            x_upper: b.x_upper,
+            g_lower: &self.scaled_lower,
+            g_upper: &self.scaled_upper,
+        }
+    }
+    fn jacobian_pattern(&self) -> &Pattern {
+        self.nlp.jacobian_pattern()
+    }
+    fn hessian_pattern(&self) -> &Pattern {
+        self.nlp.hessian_pattern()
+    }
+    fn objective(&self, x: &[f64]) -> Result<f64, EvalError> {
+        Ok(self.nlp.objective(x)? * self.sf)
+    }
+    fn gradient(&self, x: &[f64], g: &mut [f64]) -> Result<(), EvalError> {
+        self.nlp.gradient(x, g)?;
+        g.iter_mut().for_each(|v| *v *= self.sf);
+        Ok(())
+    }
+    fn constraints(&self, x: &[f64], c: &mut [f64]) -> Result<(), EvalError> {
+        self.nlp.constraints(x, c)?;
+        c.iter_mut().zip(&self.sc).for_each(|(v, s)| *v *= s);
+        Ok(())
+    }
+    fn jacobian_values(&self, x: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        self.nlp.jacobian_values(x, v)?;
+        for (val, i) in v.iter_mut().zip(self.nlp.jacobian_pattern().row_idx()) {
+            *val *= self.sc[*i];
+        }
+        Ok(())
+    }
+    fn hessian_values(&self, x: &[f64], sigma: f64, lambda: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        let l: Vec<f64> = lambda.iter().zip(&self.sc).map(|(l, s)| l * s).collect();
+        self.nlp.hessian_values(x, sigma * self.sf, &l, v)
+    }
+}
+
+/// Trust-region update after an accepted step with reduction ratio `ratio`.
+fn update_radius(radius: f64, ratio: f64, step: f64, max_radius: f64) -> f64 {
+    if ratio > 0.75 && step >= 0.8 * radius {
+        (2.0 * radius).min(max_radius)
+    } else if ratio < 0.25 {
+        0.5 * step.max(radius * 0.1)
+    } else {
+        radius
+    }
+}
+
+/// A copy of the current point (used when the model predicts no decrease at a tiny radius).
+fn pt_trial(p: &Point) -> Point {
+    Point { x: p.x.clone(), f: p.f, c: p.c.clone() }
+}
