@@ -5,6 +5,8 @@
 //! validated once ([`muscle_table`]); evaluation never fails, validation does, with an
 //! error that names the muscle and the field ([`ModelError`]).
 //!
+//! * [`model`]: the [`Model`] trait — implicit dynamics 0 = f(x, ẋ, u) with names, bounds
+//!   and scales — that the transcription turns into an NLP.
 //! * [`muscle`]: the three-element Hill muscle of gait2d (activation dynamics and the
 //!   implicit contraction residual F_SEE − F_CE − F_PEE = 0).
 //! * [`metabolics`]: muscle energy models behind one trait — Umberger (2003/2010, with the
@@ -13,7 +15,10 @@
 //!   Minetti & Alexander — and whole-body rates of a trajectory.
 #![warn(missing_docs)]
 
+pub use model::{Layout, Model, VarInfo};
+
 pub mod metabolics;
+pub mod model;
 pub mod muscle;
 pub mod muscle_table;
 

@@ -50,6 +50,23 @@ pub trait Nlp: Sync {
     fn jacobian_values(&self, x: &[f64], v: &mut [f64]) -> Result<(), EvalError>;
     /// Values of ∇²(σ f + λᵀc) in pattern order into `v`.
     fn hessian_values(&self, x: &[f64], sigma: f64, lambda: &[f64], v: &mut [f64]) -> Result<(), EvalError>;
+
+    /// A positive semidefinite approximation of ∇²(σ f + λᵀc) in the same pattern, with
+    /// eigenvalues of its parts at least `margin`, if the problem can provide one better
+    /// than the solver's own convexification — typically by clipping each small element
+    /// block before assembly (a sum of PSD blocks is PSD, and the sparsity is kept even
+    /// where neighbouring blocks share variables). `None` (the default): the solver
+    /// convexifies [`Nlp::hessian_values`] itself.
+    fn convex_hessian_values(
+        &self,
+        _x: &[f64],
+        _sigma: f64,
+        _lambda: &[f64],
+        _margin: f64,
+        _v: &mut [f64],
+    ) -> Option<Result<(), EvalError>> {
+        None
+    }
 }
 
 /// Map a non-finite result to an [`EvalError`] naming what was evaluated.

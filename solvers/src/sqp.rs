@@ -652,6 +652,7 @@ impl<Q: QpSolver> Sqp<Q> {
             values: vec![0.0; jpat.nnz()],
         };
         let mut hvals = vec![0.0; hpat.nnz()];
+        let mut hconv = vec![0.0; hpat.nnz()];
         let mut grad = vec![0.0; n];
 
         let mut pt = match eval_point(nlp, x) {
@@ -679,9 +680,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 .gradient(&pt.x, &mut grad)
                 .and_then(|_| finite("gradient", &grad))
                 .and_then(|_| nlp.jacobian_values(&pt.x, &mut jac.values))
-                .and_then(|_| finite("jacobian", &jac.values))
-                .and_then(|_| nlp.hessian_values(&pt.x, 1.0, &lambda, &mut hvals))
-                .and_then(|_| finite("hessian", &hvals));
+                .and_then(|_| finite("jacobian", &jac.values));
             stats.time_derivatives += t0.elapsed().as_secs_f64();
             if let Err(e) = derivs {
                 status = SqpStatus::EvaluationError(format!("derivatives at iteration {iter}: {}", e.0));
@@ -725,9 +724,38 @@ impl<Q: QpSolver> Sqp<Q> {
                 status = SqpStatus::TimeLimit;
                 break;
             }
+            // Hessian of the Lagrangian, made PSD: by the problem's own element-wise
+            // clipping where it offers one, else by the solver's per-component clipping.
             let t0 = Instant::now();
-            let h = convex.apply(&hvals);
-            stats.time_convexify += t0.elapsed().as_secs_f64();
+            let h = match nlp.convex_hessian_values(&pt.x, 1.0, &lambda, set.eig_margin, &mut hconv) {
+                Some(Ok(())) => {
+                    stats.time_derivatives += t0.elapsed().as_secs_f64();
+                    Csc {
+                        nrows: n,
+                        ncols: n,
+                        colptr: hpat.col_ptr().to_vec(),
+                        rowidx: hpat.row_idx().to_vec(),
+                        values: hconv.clone(),
+                    }
+                }
+                Some(Err(e)) => {
+                    status = SqpStatus::EvaluationError(format!("Hessian at iteration {iter}: {}", e.0));
+                    break;
+                }
+                None => {
+                    if let Err(e) =
+                        nlp.hessian_values(&pt.x, 1.0, &lambda, &mut hvals).and_then(|_| finite("hessian", &hvals))
+                    {
+                        status = SqpStatus::EvaluationError(format!("Hessian at iteration {iter}: {}", e.0));
+                        break;
+                    }
+                    stats.time_derivatives += t0.elapsed().as_secs_f64();
+                    let tc = Instant::now();
+                    let h = convex.apply(&hvals);
+                    stats.time_convexify += tc.elapsed().as_secs_f64();
+                    h
+                }
+            };
             es.set_jacobian(&jac.values);
             let p_full = es.quad(&h, 1.0);
             let p_zero = es.quad(&h, 0.0);
@@ -976,6 +1004,17 @@ impl<P: Nlp> Nlp for GradientScaled<'_, P> {
     fn hessian_values(&self, x: &[f64], sigma: f64, lambda: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
         let l: Vec<f64> = lambda.iter().zip(&self.sc).map(|(l, s)| l * s).collect();
         self.nlp.hessian_values(x, sigma * self.sf, &l, v)
+    }
+    fn convex_hessian_values(
+        &self,
+        x: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        margin: f64,
+        v: &mut [f64],
+    ) -> Option<Result<(), EvalError>> {
+        let l: Vec<f64> = lambda.iter().zip(&self.sc).map(|(l, s)| l * s).collect();
+        self.nlp.convex_hessian_values(x, sigma * self.sf, &l, margin, v)
     }
 }
 

@@ -1,0 +1,729 @@
+//! The problem builder and the transcribed NLP.
+
+use crate::blocks::{DynamicsBlock, Goal, GoalBlock, IntervalMap, RegularizationBlock};
+use crate::trajectory::Trajectory;
+use ad::assembly::{self, ScatterMap};
+use ad::{detect, Evaluator, Pattern};
+use models::Model;
+use nalgebra::{DMatrix, SymmetricEigen};
+use solvers::{EvalError, Nlp, NlpBounds};
+use std::sync::Arc;
+
+/// Collocation scheme (see the crate docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scheme {
+    /// f(x_b, (x_b − x_a)/h, u_b) = 0.
+    BackwardEuler,
+    /// f((x_a + x_b)/2, (x_b − x_a)/h, (u_a + u_b)/2) = 0.
+    Midpoint,
+}
+
+/// A signed permutation with shift: the state after the last node is
+/// `x_next[i] = x_sign[i]·x_0[x_index[i]] + x_shift[i]`, the control `u_next[i] = u_0[u_index[i]]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StateMap {
+    /// Source state of each state.
+    pub x_index: Vec<usize>,
+    /// Sign of each state.
+    pub x_sign: Vec<f64>,
+    /// Shift of each state.
+    pub x_shift: Vec<f64>,
+    /// Source control of each control.
+    pub u_index: Vec<usize>,
+}
+
+impl StateMap {
+    /// Plain periodicity: x(T) = x(0), u(T) = u(0).
+    pub fn identity(nx: usize, nu: usize) -> Self {
+        Self { x_index: (0..nx).collect(), x_sign: vec![1.0; nx], x_shift: vec![0.0; nx], u_index: (0..nu).collect() }
+    }
+}
+
+/// What closes the mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Boundary {
+    /// Nodes 0 … N−1, N−1 intervals; end conditions through node bounds.
+    Open,
+    /// N intervals: the last one closes onto node 0 through the map.
+    Periodic(StateMap),
+}
+
+/// Misuse of the builder: sizes, bounds or names that do not fit the model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ProblemError {
+    /// A setting is invalid.
+    #[error("invalid problem: {0}")]
+    Invalid(String),
+    /// A name is not a state or control of the model.
+    #[error("`{0}` is not a state or control of the model")]
+    UnknownVariable(String),
+}
+
+/// Builds a goal's block for an interval kind and detects its Hessian pattern (with the
+/// concrete type, so structural zeros are found exactly).
+type BlockFactory<M> = Box<dyn Fn(Arc<M>, IntervalMap, &[Vec<f64>]) -> (Arc<dyn Evaluator>, Pattern) + Send + Sync>;
+
+struct GoalEntry<M> {
+    name: String,
+    weight: f64,
+    factory: BlockFactory<M>,
+}
+
+/// An optimal control problem on a fixed-duration uniform mesh.
+pub struct OcpProblem<M: Model> {
+    model: Arc<M>,
+    nodes: usize,
+    duration: f64,
+    scheme: Scheme,
+    boundary: Boundary,
+    goals: Vec<GoalEntry<M>>,
+    x_bounds: Vec<(f64, f64)>,
+    u_bounds: Vec<(f64, f64)>,
+    node_bounds: Vec<(usize, usize, f64, f64)>,
+    convexify_blocks: bool,
+}
+
+impl<M: Model> OcpProblem<M> {
+    /// A problem with the model's default bounds, no goals, backward Euler, open ends.
+    pub fn new(model: M, nodes: usize, duration: f64) -> Self {
+        let l = model.layout();
+        let x_bounds = l.states.iter().map(|v| (v.lower, v.upper)).collect();
+        let u_bounds = l.controls.iter().map(|v| (v.lower, v.upper)).collect();
+        Self {
+            model: Arc::new(model),
+            nodes,
+            duration,
+            scheme: Scheme::BackwardEuler,
+            boundary: Boundary::Open,
+            goals: Vec::new(),
+            x_bounds,
+            u_bounds,
+            node_bounds: Vec::new(),
+            convexify_blocks: true,
+        }
+    }
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+    /// Choose the scheme.
+    pub fn scheme(&mut self, s: Scheme) -> &mut Self {
+        self.scheme = s;
+        self
+    }
+    /// Choose the boundary condition.
+    pub fn boundary(&mut self, b: Boundary) -> &mut Self {
+        self.boundary = b;
+        self
+    }
+    /// Add ∫ `weight`·L dt for a goal (use weight 1/T for a time average).
+    pub fn add_goal<G: Goal<M>>(&mut self, goal: G, weight: f64) -> &mut Self {
+        let goal = Arc::new(goal);
+        let name = goal.name().to_string();
+        self.goals.push(GoalEntry {
+            name,
+            weight,
+            factory: Box::new(move |model, map, probes| {
+                let b = GoalBlock { model, goal: goal.clone(), map };
+                let hp = detect::hessian_pattern(&b, probes);
+                (Arc::new(b) as Arc<dyn Evaluator>, hp)
+            }),
+        });
+        self
+    }
+    /// Add first-order regularisation: `weight` × the mean over intervals and over all
+    /// states and controls of the squared rate of change between successive nodes [1/s²].
+    pub fn add_regularization(&mut self, weight: f64) -> &mut Self {
+        let nodes = self.intervals() as f64;
+        let duration = self.duration;
+        // mean over intervals = Σ h·L / T
+        self.goals.push(GoalEntry {
+            name: "regularization".into(),
+            weight: weight * nodes / (nodes * duration),
+            factory: Box::new(|_, map, probes| {
+                let b = RegularizationBlock { map };
+                let hp = detect::hessian_pattern(&b, probes);
+                (Arc::new(b) as Arc<dyn Evaluator>, hp)
+            }),
+        });
+        self
+    }
+    /// Bounds of a state or control (by name) at every node.
+    ///
+    /// # Errors
+    /// [`ProblemError::UnknownVariable`].
+    pub fn set_bounds(&mut self, name: &str, lower: f64, upper: f64) -> Result<&mut Self, ProblemError> {
+        let l = self.model.layout();
+        if let Some(i) = l.state(name) {
+            self.x_bounds[i] = (lower, upper);
+        } else if let Some(i) = l.control(name) {
+            self.u_bounds[i] = (lower, upper);
+        } else {
+            return Err(ProblemError::UnknownVariable(name.into()));
+        }
+        Ok(self)
+    }
+    /// Bounds of a state or control at one node (e.g. a task constraint x(t_k) = v).
+    ///
+    /// # Errors
+    /// [`ProblemError::UnknownVariable`], or [`ProblemError::Invalid`] for a node out of range.
+    pub fn set_node_bounds(
+        &mut self,
+        node: usize,
+        name: &str,
+        lower: f64,
+        upper: f64,
+    ) -> Result<&mut Self, ProblemError> {
+        if node >= self.nodes {
+            return Err(ProblemError::Invalid(format!("node {node} out of range (mesh has {} nodes)", self.nodes)));
+        }
+        let l = self.model.layout();
+        let idx = match (l.state(name), l.control(name)) {
+            (Some(i), _) => i,
+            (None, Some(j)) => l.states.len() + j,
+            _ => return Err(ProblemError::UnknownVariable(name.into())),
+        };
+        self.node_bounds.push((node, idx, lower, upper));
+        Ok(self)
+    }
+    /// Convexify the Hessian per interval block before assembly (default true).
+    pub fn convexify_blocks(&mut self, on: bool) -> &mut Self {
+        self.convexify_blocks = on;
+        self
+    }
+    fn intervals(&self) -> usize {
+        match self.boundary {
+            Boundary::Open => self.nodes.saturating_sub(1),
+            Boundary::Periodic(_) => self.nodes,
+        }
+    }
+    /// Interval length h.
+    pub fn step(&self) -> f64 {
+        self.duration / self.intervals().max(1) as f64
+    }
+
+    /// Validate and transcribe.
+    ///
+    /// # Errors
+    /// [`ProblemError::Invalid`] for fewer than two nodes, a non-positive duration,
+    /// crossed bounds, a layout whose sizes disagree, or a periodic map of the wrong size.
+    pub fn transcribe(self) -> Result<Transcription<M>, ProblemError> {
+        Transcription::new(self)
+    }
+}
+
+/// One mesh interval and the blocks evaluated on it.
+struct Interval {
+    /// Global indices of the local variables [x_a, u_a, x_b, u_b].
+    vars: Vec<usize>,
+    wrap: bool,
+    /// First constraint row.
+    row0: usize,
+    jac_map: ScatterMap,
+    /// Scale factor per mapped Jacobian entry.
+    jac_factor: Vec<f64>,
+    hess_map: ScatterMap,
+}
+
+/// The blocks of one interval kind (inner or closing).
+struct KindBlocks {
+    dynamics: Arc<dyn Evaluator>,
+    goals: Vec<Arc<dyn Evaluator>>,
+    jac_pattern: Pattern,
+    /// Upper pattern of the combined Hessian (structural or dense over active inputs).
+    hess_pattern: Pattern,
+}
+
+/// A transcribed problem: implements [`solvers::Nlp`] in scaled variables y = x / scale.
+pub struct Transcription<M: Model> {
+    problem: OcpProblem<M>,
+    nx: usize,
+    nu: usize,
+    n_res: usize,
+    h: f64,
+    scale: Vec<f64>,
+    res_scale: Vec<f64>,
+    y_lower: Vec<f64>,
+    y_upper: Vec<f64>,
+    g_zero: Vec<f64>,
+    inner: KindBlocks,
+    closing: Option<KindBlocks>,
+    intervals: Vec<Interval>,
+    jac: Pattern,
+    hess: Pattern,
+}
+
+fn finite_box(lo: f64, hi: f64) -> (f64, f64) {
+    let l = if lo.is_finite() {
+        lo
+    } else if hi.is_finite() {
+        hi - 1.0
+    } else {
+        -1.0
+    };
+    let h = if hi.is_finite() { hi } else { l + 2.0 };
+    (l, h)
+}
+
+impl<M: Model> Transcription<M> {
+    fn new(p: OcpProblem<M>) -> Result<Self, ProblemError> {
+        let bad = |s: String| Err(ProblemError::Invalid(s));
+        let layout = p.model.layout().clone();
+        let (nx, nu, n_res) = (layout.states.len(), layout.controls.len(), layout.residuals.len());
+        if p.nodes < 2 {
+            return bad(format!("{} nodes: at least 2 are needed", p.nodes));
+        }
+        if !(p.duration.is_finite() && p.duration > 0.0) {
+            return bad(format!("duration {} must be positive", p.duration));
+        }
+        if n_res != nx {
+            return bad(format!(
+                "the model has {nx} states but {n_res} residual rows (implicit dynamics must be square)"
+            ));
+        }
+        for (i, v) in layout.states.iter().chain(&layout.controls).chain(&layout.residuals).enumerate() {
+            if !(v.scale.is_finite() && v.scale > 0.0) {
+                return bad(format!("scale of `{}` (entry {i}) must be positive, got {}", v.name, v.scale));
+            }
+        }
+        if let Boundary::Periodic(m) = &p.boundary {
+            let ok = m.x_index.len() == nx && m.x_sign.len() == nx && m.x_shift.len() == nx && m.u_index.len() == nu;
+            if !ok || m.x_index.iter().any(|&i| i >= nx) || m.u_index.iter().any(|&i| i >= nu) {
+                return bad("periodic state map does not fit the model's states and controls".into());
+            }
+        }
+        let nv = nx + nu;
+        let n = p.nodes * nv;
+        let var_scale: Vec<f64> = layout.states.iter().chain(&layout.controls).map(|v| v.scale).collect();
+        let scale: Vec<f64> = (0..n).map(|k| var_scale[k % nv]).collect();
+        let mut lower = vec![0.0; n];
+        let mut upper = vec![0.0; n];
+        for k in 0..p.nodes {
+            for i in 0..nv {
+                let (l, u) = if i < nx { p.x_bounds[i] } else { p.u_bounds[i - nx] };
+                lower[k * nv + i] = l;
+                upper[k * nv + i] = u;
+            }
+        }
+        for &(k, i, l, u) in &p.node_bounds {
+            lower[k * nv + i] = l;
+            upper[k * nv + i] = u;
+        }
+        if let Some(j) = (0..n).find(|&j| lower[j].is_nan() || upper[j].is_nan() || lower[j] > upper[j]) {
+            let name = if j % nv < nx { &layout.states[j % nv].name } else { &layout.controls[j % nv - nx].name };
+            return bad(format!("bounds of `{name}` at node {} are [{}, {}]", j / nv, lower[j], upper[j]));
+        }
+        let h = p.step();
+        let res_scale: Vec<f64> = layout.residuals.iter().map(|v| v.scale).collect();
+
+        // Blocks for the inner and (periodic) closing intervals.
+        let probes_for = |wrap: bool| -> Vec<Vec<f64>> {
+            let mut lo = Vec::with_capacity(2 * nv);
+            let mut hi = Vec::with_capacity(2 * nv);
+            for _ in 0..2 {
+                for i in 0..nv {
+                    let (l, u) = if i < nx { p.x_bounds[i] } else { p.u_bounds[i - nx] };
+                    let (l, u) = finite_box(l, u);
+                    lo.push(l);
+                    hi.push(u);
+                }
+            }
+            detect::probe_points(&lo, &hi, 3, if wrap { 17 } else { 11 })
+        };
+        let make_kind = |wrap: Option<Arc<StateMap>>| -> KindBlocks {
+            let is_wrap = wrap.is_some();
+            let map = IntervalMap { nx, nu, h, scheme: p.scheme, wrap };
+            let probes = probes_for(is_wrap);
+            let dyn_block = DynamicsBlock { model: p.model.clone(), map: map.clone(), n_res };
+            let jac_pattern = detect::jacobian_pattern(&dyn_block, &probes);
+            let mut hp = detect::hessian_pattern(&dyn_block, &probes);
+            let dynamics: Arc<dyn Evaluator> = Arc::new(dyn_block);
+            let mut goals: Vec<Arc<dyn Evaluator>> = Vec::new();
+            for g in &p.goals {
+                let (ev, gp) = (g.factory)(p.model.clone(), map.clone(), &probes);
+                hp = hp.union(&gp);
+                goals.push(ev);
+            }
+            let hess_pattern = if p.convexify_blocks {
+                // dense over the inputs that carry any curvature
+                let mut active = vec![false; 2 * nv];
+                for (i, j) in hp.entries() {
+                    active[i] = true;
+                    active[j] = true;
+                }
+                let act: Vec<usize> = (0..2 * nv).filter(|&i| active[i]).collect();
+                Pattern::from_entries(
+                    2 * nv,
+                    2 * nv,
+                    act.iter().flat_map(|&i| act.iter().filter(move |&&j| j >= i).map(move |&j| (i, j))),
+                )
+            } else {
+                hp
+            };
+            KindBlocks { dynamics, goals, jac_pattern, hess_pattern }
+        };
+        let inner = make_kind(None);
+        let closing = match &p.boundary {
+            Boundary::Periodic(m) => Some(make_kind(Some(Arc::new(m.clone())))),
+            Boundary::Open => None,
+        };
+        let n_int = p.intervals();
+        let mut intervals: Vec<Interval> = (0..n_int)
+            .map(|i| {
+                let (a, b) = (i, (i + 1) % p.nodes);
+                let vars = (0..nv).map(|k| a * nv + k).chain((0..nv).map(|k| b * nv + k)).collect();
+                Interval {
+                    vars,
+                    wrap: closing.is_some() && i == n_int - 1,
+                    row0: i * n_res,
+                    jac_map: ScatterMap::default(),
+                    jac_factor: Vec::new(),
+                    hess_map: ScatterMap::default(),
+                }
+            })
+            .collect();
+        let kind = |iv: &Interval| if iv.wrap { closing.as_ref().expect("closing blocks") } else { &inner };
+        let m = n_int * n_res;
+        let mut jac_entries = Vec::new();
+        let mut hess_entries = Vec::new();
+        for iv in &intervals {
+            let kb = kind(iv);
+            let rows: Vec<usize> = (0..n_res).map(|r| iv.row0 + r).collect();
+            jac_entries.extend(assembly::jacobian_entries(&kb.jac_pattern, &rows, &iv.vars));
+            hess_entries.extend(assembly::hessian_entries(&kb.hess_pattern, &iv.vars));
+        }
+        let jac = Pattern::from_entries(m, n, jac_entries);
+        let hess = Pattern::from_entries(n, n, hess_entries);
+        for iv in &mut intervals {
+            let kb = if iv.wrap { closing.as_ref().expect("closing blocks") } else { &inner };
+            let rows: Vec<usize> = (0..n_res).map(|r| iv.row0 + r).collect();
+            iv.jac_map = assembly::jacobian_map(&kb.jac_pattern, &rows, &iv.vars, &jac);
+            iv.jac_factor = kb.jac_pattern.entries().map(|(r, j)| scale[iv.vars[j]] / res_scale[r]).collect();
+            iv.hess_map = assembly::hessian_map(&kb.hess_pattern, &iv.vars, &hess);
+        }
+        let y_lower = (0..n).map(|j| lower[j] / scale[j]).collect();
+        let y_upper = (0..n).map(|j| upper[j] / scale[j]).collect();
+        Ok(Self {
+            nx,
+            nu,
+            n_res,
+            h,
+            scale,
+            res_scale,
+            y_lower,
+            y_upper,
+            g_zero: vec![0.0; m],
+            inner,
+            closing,
+            intervals,
+            jac,
+            hess,
+            problem: p,
+        })
+    }
+
+    fn kind(&self, iv: &Interval) -> &KindBlocks {
+        if iv.wrap {
+            self.closing.as_ref().expect("closing blocks")
+        } else {
+            &self.inner
+        }
+    }
+
+    /// Unscaled local variables of an interval.
+    fn local(&self, iv: &Interval, y: &[f64]) -> Vec<f64> {
+        iv.vars.iter().map(|&j| y[j] * self.scale[j]).collect()
+    }
+
+    fn goal_weight(&self, g: usize) -> f64 {
+        self.problem.goals[g].weight * self.h
+    }
+
+    /// Number of nodes.
+    pub fn nodes(&self) -> usize {
+        self.problem.nodes
+    }
+    /// The problem this was built from.
+    pub fn problem(&self) -> &OcpProblem<M> {
+        &self.problem
+    }
+    /// Interval length [s].
+    pub fn step(&self) -> f64 {
+        self.h
+    }
+    /// Node times t_k = k·h [s].
+    pub fn times(&self) -> Vec<f64> {
+        (0..self.problem.nodes).map(|k| k as f64 * self.h).collect()
+    }
+    /// Names of the node variables: states then controls.
+    pub fn variable_names(&self) -> Vec<String> {
+        let l = self.problem.model.layout();
+        l.states.iter().chain(&l.controls).map(|v| v.name.clone()).collect()
+    }
+
+    /// Scaled NLP vector from unscaled node values `values[node][var]`.
+    pub fn pack(&self, values: &[Vec<f64>]) -> Vec<f64> {
+        let nv = self.nx + self.nu;
+        let mut y = vec![0.0; self.scale.len()];
+        for (k, row) in values.iter().enumerate().take(self.problem.nodes) {
+            for i in 0..nv.min(row.len()) {
+                y[k * nv + i] = row[i] / self.scale[k * nv + i];
+            }
+        }
+        y
+    }
+
+    /// The guess at the midpoint of the bounds (0 where unbounded), scaled.
+    pub fn midpoint_guess(&self) -> Vec<f64> {
+        (0..self.scale.len())
+            .map(|j| {
+                let (l, u) = (self.y_lower[j], self.y_upper[j]);
+                match (l.is_finite(), u.is_finite()) {
+                    (true, true) => 0.5 * (l + u),
+                    (true, false) => l,
+                    (false, true) => u,
+                    _ => 0.0,
+                }
+            })
+            .collect()
+    }
+
+    /// A guess drawn uniformly within the bounds by a seeded generator (scaled); unbounded
+    /// sides are replaced by ±1 scale around the other bound or zero.
+    pub fn random_guess(&self, seed: u64) -> Vec<f64> {
+        let boxes: Vec<(f64, f64)> =
+            (0..self.scale.len()).map(|j| finite_box(self.y_lower[j], self.y_upper[j])).collect();
+        let lo: Vec<f64> = boxes.iter().map(|b| b.0).collect();
+        let hi: Vec<f64> = boxes.iter().map(|b| b.1).collect();
+        detect::probe_points(&lo, &hi, 1, seed).remove(0)
+    }
+
+    /// The solution (or any NLP vector) as a trajectory of unscaled states and controls.
+    pub fn unpack(&self, y: &[f64]) -> Trajectory {
+        let nv = self.nx + self.nu;
+        let values = (0..self.problem.nodes)
+            .map(|k| (0..nv).map(|i| y[k * nv + i] * self.scale[k * nv + i]).collect())
+            .collect();
+        Trajectory { time: self.times(), names: self.variable_names(), values }
+    }
+
+    /// A scaled NLP vector from a trajectory with (at least) the state and control columns,
+    /// linearly interpolated onto the node times (periodically for a periodic problem).
+    ///
+    /// # Errors
+    /// [`ProblemError::UnknownVariable`] for a missing column.
+    pub fn guess_from(&self, t: &Trajectory) -> Result<Vec<f64>, ProblemError> {
+        let names = self.variable_names();
+        let cols: Vec<usize> = names
+            .iter()
+            .map(|n| t.column(n).ok_or_else(|| ProblemError::UnknownVariable(n.clone())))
+            .collect::<Result<_, _>>()?;
+        let times = self.times();
+        let values: Vec<Vec<f64>> =
+            times.iter().map(|&tk| cols.iter().map(|&c| t.interpolate(c, tk)).collect()).collect();
+        Ok(self.pack(&values))
+    }
+
+    /// The collocation points (x, ẋ, u) of every interval, unscaled, for analysis.
+    pub fn collocation_points(&self, y: &[f64]) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        self.intervals
+            .iter()
+            .map(|iv| {
+                let z = self.local(iv, y);
+                let map = IntervalMap {
+                    nx: self.nx,
+                    nu: self.nu,
+                    h: self.h,
+                    scheme: self.problem.scheme,
+                    wrap: self.closing_map(iv),
+                };
+                map.point(&z)
+            })
+            .collect()
+    }
+
+    fn closing_map(&self, iv: &Interval) -> Option<Arc<StateMap>> {
+        match (&self.problem.boundary, iv.wrap) {
+            (Boundary::Periodic(m), true) => Some(Arc::new(m.clone())),
+            _ => None,
+        }
+    }
+
+    /// Value of each goal (name, weighted integral) at `y`.
+    pub fn goal_values(&self, y: &[f64]) -> Vec<(String, f64)> {
+        self.problem
+            .goals
+            .iter()
+            .enumerate()
+            .map(|(g, e)| {
+                let mut s = 0.0;
+                for iv in &self.intervals {
+                    let z = self.local(iv, y);
+                    let mut v = [0.0];
+                    self.kind(iv).goals[g].values(&z, &mut v);
+                    s += v[0];
+                }
+                (e.name.clone(), s * self.goal_weight(g))
+            })
+            .collect()
+    }
+
+    fn hessian_impl(
+        &self,
+        y: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        margin: Option<f64>,
+        v: &mut [f64],
+    ) -> Result<(), EvalError> {
+        v.fill(0.0);
+        let nl = 2 * (self.nx + self.nu);
+        let mut local = vec![0.0; nl * nl];
+        let mut tmp = vec![0.0; nl * nl];
+        for iv in &self.intervals {
+            let kb = self.kind(iv);
+            let z = self.local(iv, y);
+            let w: Vec<f64> = (0..self.n_res).map(|r| lambda[iv.row0 + r] / self.res_scale[r]).collect();
+            kb.dynamics.hessian(&z, &w, &mut local);
+            for (g, ev) in kb.goals.iter().enumerate() {
+                ev.hessian(&z, &[sigma * self.goal_weight(g)], &mut tmp);
+                local.iter_mut().zip(&tmp).for_each(|(a, b)| *a += b);
+            }
+            for i in 0..nl {
+                for j in 0..nl {
+                    local[i * nl + j] *= self.scale[iv.vars[i]] * self.scale[iv.vars[j]];
+                }
+            }
+            if let Some(margin) = margin {
+                clip_block(&mut local, nl, &kb.hess_pattern, margin);
+            }
+            iv.hess_map.add(&local, 1.0, v);
+        }
+        solvers_finite("hessian", v)
+    }
+}
+
+/// Eigenvalue clipping of the symmetric local block restricted to its active inputs.
+fn clip_block(local: &mut [f64], nl: usize, pattern: &Pattern, margin: f64) {
+    let mut active = vec![false; nl];
+    for (i, j) in pattern.entries() {
+        active[i] = true;
+        active[j] = true;
+    }
+    let act: Vec<usize> = (0..nl).filter(|&i| active[i]).collect();
+    let k = act.len();
+    if k == 0 {
+        return;
+    }
+    let m = DMatrix::from_fn(k, k, |a, b| local[act[a] * nl + act[b]]);
+    let eig = SymmetricEigen::new(m);
+    if eig.eigenvalues.iter().all(|&l| l >= margin) {
+        return;
+    }
+    let d = eig.eigenvalues.map(|l| l.max(margin));
+    let c = &eig.eigenvectors * DMatrix::from_diagonal(&d) * eig.eigenvectors.transpose();
+    for a in 0..k {
+        for b in 0..k {
+            local[act[a] * nl + act[b]] = c[(a, b)];
+        }
+    }
+}
+
+fn solvers_finite(what: &str, v: &[f64]) -> Result<(), EvalError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(EvalError(format!("{what}[{i}] = {}", v[i]))),
+    }
+}
+
+impl<M: Model> Nlp for Transcription<M> {
+    fn n(&self) -> usize {
+        self.scale.len()
+    }
+    fn m(&self) -> usize {
+        self.g_zero.len()
+    }
+    fn bounds(&self) -> NlpBounds<'_> {
+        NlpBounds { x_lower: &self.y_lower, x_upper: &self.y_upper, g_lower: &self.g_zero, g_upper: &self.g_zero }
+    }
+    fn jacobian_pattern(&self) -> &Pattern {
+        &self.jac
+    }
+    fn hessian_pattern(&self) -> &Pattern {
+        &self.hess
+    }
+    fn objective(&self, y: &[f64]) -> Result<f64, EvalError> {
+        let mut f = 0.0;
+        for iv in &self.intervals {
+            let z = self.local(iv, y);
+            for (g, ev) in self.kind(iv).goals.iter().enumerate() {
+                let mut v = [0.0];
+                ev.values(&z, &mut v);
+                f += self.goal_weight(g) * v[0];
+            }
+        }
+        if f.is_finite() {
+            Ok(f)
+        } else {
+            Err(EvalError(format!("objective = {f}")))
+        }
+    }
+    fn gradient(&self, y: &[f64], grad: &mut [f64]) -> Result<(), EvalError> {
+        grad.fill(0.0);
+        let nl = 2 * (self.nx + self.nu);
+        let mut j = vec![0.0; nl];
+        let mut v = [0.0];
+        for iv in &self.intervals {
+            let z = self.local(iv, y);
+            for (g, ev) in self.kind(iv).goals.iter().enumerate() {
+                ev.jacobian(&z, &mut v, &mut j);
+                let w = self.goal_weight(g);
+                for (k, &var) in iv.vars.iter().enumerate() {
+                    grad[var] += w * j[k] * self.scale[var];
+                }
+            }
+        }
+        solvers_finite("gradient", grad)
+    }
+    fn constraints(&self, y: &[f64], c: &mut [f64]) -> Result<(), EvalError> {
+        for iv in &self.intervals {
+            let z = self.local(iv, y);
+            let out = &mut c[iv.row0..iv.row0 + self.n_res];
+            self.kind(iv).dynamics.values(&z, out);
+            out.iter_mut().zip(&self.res_scale).for_each(|(v, s)| *v /= s);
+        }
+        solvers_finite("constraint", c)
+    }
+    fn jacobian_values(&self, y: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        v.fill(0.0);
+        let nl = 2 * (self.nx + self.nu);
+        let mut local = vec![0.0; self.n_res * nl];
+        let mut res = vec![0.0; self.n_res];
+        for iv in &self.intervals {
+            let z = self.local(iv, y);
+            self.kind(iv).dynamics.jacobian(&z, &mut res, &mut local);
+            for ((&l, &g), &f) in iv.jac_map.local.iter().zip(&iv.jac_map.global).zip(&iv.jac_factor) {
+                v[g] += local[l] * f;
+            }
+        }
+        solvers_finite("jacobian", v)
+    }
+    fn hessian_values(&self, y: &[f64], sigma: f64, lambda: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
+        self.hessian_impl(y, sigma, lambda, None, v)
+    }
+    fn convex_hessian_values(
+        &self,
+        y: &[f64],
+        sigma: f64,
+        lambda: &[f64],
+        margin: f64,
+        v: &mut [f64],
+    ) -> Option<Result<(), EvalError>> {
+        if self.problem.convexify_blocks {
+            Some(self.hessian_impl(y, sigma, lambda, Some(margin), v))
+        } else {
+            None
+        }
+    }
+}

@@ -1,0 +1,236 @@
+//! The assembled NLP derivatives against finite differences on small meshes, and an
+//! optimal control problem with a known analytic solution.
+
+use ad::check::{self, FdOptions};
+use ad::Scalar;
+use models::{Layout, Model, VarInfo};
+use solvers::{Nlp, NoObserver, Sqp, SqpSettings};
+use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, Scheme, StateMap};
+
+/// A damped pendulum on a cart-free pivot with a torque, plus a nonlinear "muscle-like"
+/// first-order state: x = [θ, ω, a], u = [e, τ].
+struct Pendulum {
+    layout: Layout,
+}
+
+impl Pendulum {
+    fn new() -> Self {
+        Self {
+            layout: Layout {
+                states: vec![
+                    VarInfo::new("theta", -10.0, 10.0, 1.0),
+                    VarInfo::new("omega", -20.0, 20.0, 5.0),
+                    VarInfo::new("a", 0.0, 1.0, 1.0),
+                ],
+                controls: vec![VarInfo::new("e", 0.0, 1.0, 1.0), VarInfo::new("tau", -5.0, 5.0, 2.0)],
+                residuals: vec![
+                    VarInfo::new("kin", 0.0, 0.0, 1.0),
+                    VarInfo::new("dyn", 0.0, 0.0, 10.0),
+                    VarInfo::new("act", 0.0, 0.0, 1.0),
+                ],
+            },
+        }
+    }
+}
+
+impl Model for Pendulum {
+    fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    fn residual<D: Scalar>(&self, x: &[D], xd: &[D], u: &[D], f: &mut [D]) {
+        f[0] = xd[0] - x[1];
+        f[1] = xd[1] * 0.25 + x[0].sin() * 9.81 * 0.5 + x[1] * 0.1 - u[1] - x[2] * x[2] * 3.0;
+        f[2] = xd[2] - (u[0] - x[2]) * (u[0] * 20.0 + 10.0);
+    }
+}
+
+struct Effort;
+impl Goal<Pendulum> for Effort {
+    fn name(&self) -> &str {
+        "effort"
+    }
+    fn integrand<D: Scalar>(&self, _: &Pendulum, p: &IntervalPoint<'_, D>) -> D {
+        p.u[1] * p.u[1] + p.x[2] * p.x[2] * p.x[0].cos() + p.xdot[1] * p.xdot[1] * 0.01
+    }
+}
+
+fn problem(scheme: Scheme, periodic: bool, nodes: usize) -> OcpProblem<Pendulum> {
+    let mut p = OcpProblem::new(Pendulum::new(), nodes, 1.0);
+    p.scheme(scheme).add_goal(Effort, 0.7).add_regularization(0.01);
+    if periodic {
+        // a signed permutation with shift (θ → θ + 2π, the rest unchanged but mapped)
+        p.boundary(Boundary::Periodic(StateMap {
+            x_index: vec![0, 1, 2],
+            x_sign: vec![1.0, -1.0, 1.0],
+            x_shift: vec![6.283, 0.0, 0.0],
+            u_index: vec![0, 1],
+        }));
+    }
+    p
+}
+
+fn check_all(scheme: Scheme, periodic: bool, convex: bool) {
+    let mut p = problem(scheme, periodic, 4);
+    p.convexify_blocks(convex);
+    let t = p.transcribe().unwrap();
+    let (n, m) = (t.n(), t.m());
+    let o = FdOptions::default();
+    for seed in 0..3 {
+        let y = t.random_guess(seed);
+        let lambda: Vec<f64> = (0..m).map(|i| ((i * 7 + seed as usize) % 5) as f64 - 2.0).collect();
+        // Jacobian (dense comparison)
+        let mut jv = vec![0.0; t.jacobian_pattern().nnz()];
+        t.jacobian_values(&y, &mut jv).unwrap();
+        let mut dense = vec![0.0; m * n];
+        for (k, (i, j)) in t.jacobian_pattern().entries().enumerate() {
+            dense[i * n + j] += jv[k];
+        }
+        let fd = check::fd_jacobian(|y, c| t.constraints(y, c).unwrap(), &y, m, &o);
+        check::compare("assembled jacobian", &dense, &fd, n, &o).assert_ok();
+        check::check_jacobian_pattern(|y, c| t.constraints(y, c).unwrap(), t.jacobian_pattern(), &y, 1e-9).unwrap();
+        // gradient
+        let mut g = vec![0.0; n];
+        t.gradient(&y, &mut g).unwrap();
+        let fdg = check::fd_jacobian(|y, f| f[0] = t.objective(y).unwrap(), &y, 1, &o);
+        check::compare("gradient", &g, &fdg, n, &o).assert_ok();
+        // Hessian of the Lagrangian
+        let lag = |y: &[f64]| {
+            let mut c = vec![0.0; m];
+            t.constraints(y, &mut c).unwrap();
+            0.9 * t.objective(y).unwrap() + c.iter().zip(&lambda).map(|(a, b)| a * b).sum::<f64>()
+        };
+        let mut hv = vec![0.0; t.hessian_pattern().nnz()];
+        t.hessian_values(&y, 0.9, &lambda, &mut hv).unwrap();
+        let mut hd = vec![0.0; n * n];
+        for (k, (i, j)) in t.hessian_pattern().entries().enumerate() {
+            hd[i * n + j] += hv[k];
+            if i != j {
+                hd[j * n + i] += hv[k];
+            }
+        }
+        let fdh = check::fd_hessian(lag, &y, &o);
+        check::compare("assembled hessian", &hd, &fdh, n, &FdOptions { rtol: 1e-5, atol: 1e-5, ..o }).assert_ok();
+        check::check_hessian_pattern(lag, t.hessian_pattern(), &y, 1e-4).unwrap();
+        // the convexified Hessian is PSD
+        if convex {
+            let mut cv = vec![0.0; hv.len()];
+            t.convex_hessian_values(&y, 0.9, &lambda, 1e-8, &mut cv).unwrap().unwrap();
+            let mut cd = nalgebra::DMatrix::<f64>::zeros(n, n);
+            for (k, (i, j)) in t.hessian_pattern().entries().enumerate() {
+                cd[(i, j)] += cv[k];
+                if i != j {
+                    cd[(j, i)] += cv[k];
+                }
+            }
+            let min = nalgebra::SymmetricEigen::new(cd).eigenvalues.min();
+            assert!(min > -1e-9, "convexified Hessian has eigenvalue {min}");
+        }
+    }
+}
+
+#[test]
+fn derivatives_backward_euler_open() {
+    check_all(Scheme::BackwardEuler, false, false);
+}
+#[test]
+fn derivatives_backward_euler_periodic_mapped() {
+    check_all(Scheme::BackwardEuler, true, true);
+}
+#[test]
+fn derivatives_midpoint_open() {
+    check_all(Scheme::Midpoint, false, true);
+}
+#[test]
+fn derivatives_midpoint_periodic_mapped() {
+    check_all(Scheme::Midpoint, true, false);
+}
+
+/// Double integrator p̈ = F, minimum ∫F² from rest at 0 to rest at 1 in T = 1:
+/// analytic F*(t) = 6 − 12t, J* = 12.
+struct DoubleIntegrator {
+    layout: Layout,
+}
+
+impl Model for DoubleIntegrator {
+    fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    fn residual<D: Scalar>(&self, x: &[D], xd: &[D], u: &[D], f: &mut [D]) {
+        f[0] = xd[0] - x[1];
+        f[1] = xd[1] - u[0];
+    }
+}
+
+struct ForceSquared;
+impl Goal<DoubleIntegrator> for ForceSquared {
+    fn name(&self) -> &str {
+        "force^2"
+    }
+    fn integrand<D: Scalar>(&self, _: &DoubleIntegrator, p: &IntervalPoint<'_, D>) -> D {
+        p.u[0] * p.u[0]
+    }
+}
+
+fn double_integrator(nodes: usize, scheme: Scheme) -> (f64, f64) {
+    let layout = Layout {
+        states: vec![VarInfo::new("p", -10.0, 10.0, 1.0), VarInfo::new("v", -10.0, 10.0, 1.0)],
+        controls: vec![VarInfo::new("F", -100.0, 100.0, 10.0)],
+        residuals: vec![VarInfo::new("p", 0.0, 0.0, 1.0), VarInfo::new("v", 0.0, 0.0, 1.0)],
+    };
+    let mut p = OcpProblem::new(DoubleIntegrator { layout }, nodes, 1.0);
+    p.scheme(scheme).add_goal(ForceSquared, 1.0);
+    for (name, v) in [("p", 0.0), ("v", 0.0)] {
+        p.set_node_bounds(0, name, v, v).unwrap();
+    }
+    p.set_node_bounds(nodes - 1, "p", 1.0, 1.0).unwrap();
+    p.set_node_bounds(nodes - 1, "v", 0.0, 0.0).unwrap();
+    let t = p.transcribe().unwrap();
+    let r = Sqp::new(SqpSettings::default()).solve(&t, &t.midpoint_guess(), &mut NoObserver);
+    assert!(r.status.is_converged(), "{:?}", r.status);
+    let traj = t.unpack(&r.x);
+    let f = traj.column("F").unwrap();
+    // control error against 6 − 12t at the collocation times
+    let h = t.step();
+    let err = (1..nodes)
+        .map(|k| {
+            let tc = match scheme {
+                Scheme::BackwardEuler => k as f64 * h,
+                Scheme::Midpoint => (k as f64 - 0.5) * h,
+            };
+            let fk = match scheme {
+                Scheme::BackwardEuler => traj.values[k][f],
+                Scheme::Midpoint => 0.5 * (traj.values[k][f] + traj.values[k - 1][f]),
+            };
+            (fk - (6.0 - 12.0 * tc)).abs()
+        })
+        .fold(0.0, f64::max);
+    (r.objective, err)
+}
+
+#[test]
+fn double_integrator_reaches_the_analytic_optimum() {
+    for scheme in [Scheme::BackwardEuler, Scheme::Midpoint] {
+        let (j1, e1) = double_integrator(21, scheme);
+        let (j2, e2) = double_integrator(81, scheme);
+        println!("{scheme:?}: N=21 J={j1:.6} err={e1:.3e}; N=81 J={j2:.6} err={e2:.3e}");
+        assert!((j2 - 12.0).abs() < 0.05 * 12.0, "{scheme:?} J = {j2}");
+        assert!((j2 - 12.0).abs() < (j1 - 12.0).abs() + 1e-9, "{scheme:?}: refining the mesh must approach J* = 12");
+        assert!(e2 < 0.6 * e1 + 1e-6, "{scheme:?}: control error must fall with h ({e1} → {e2})");
+        assert!(e2 < 0.5, "{scheme:?}: control error {e2}");
+    }
+}
+
+#[test]
+fn bad_problems_are_errors() {
+    let mut p = problem(Scheme::BackwardEuler, false, 4);
+    assert!(p.set_bounds("nope", 0.0, 1.0).is_err());
+    assert!(p.set_node_bounds(9, "theta", 0.0, 1.0).is_err());
+    p.set_bounds("a", 1.0, 0.0).unwrap();
+    let e = p.transcribe().err().unwrap().to_string();
+    assert!(e.contains("`a`") && e.contains("node 0"), "{e}");
+    assert!(OcpProblem::new(Pendulum::new(), 1, 1.0).transcribe().is_err());
+    assert!(OcpProblem::new(Pendulum::new(), 5, 0.0).transcribe().is_err());
+    let mut p = problem(Scheme::BackwardEuler, false, 4);
+    p.boundary(Boundary::Periodic(StateMap::identity(2, 2)));
+    assert!(p.transcribe().is_err());
+}
