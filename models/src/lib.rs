@@ -5,6 +5,7 @@
 //! validated once ([`muscle_table`]); evaluation never fails, validation does, with an
 //! error that names the muscle and the field ([`ModelError`]).
 //!
+//! * [`arm`]: the single-joint, two-muscle reaching arm.
 //! * [`model`]: the [`Model`] trait — implicit dynamics 0 = f(x, ẋ, u) with names, bounds
 //!   and scales — that the transcription turns into an NLP.
 //! * [`muscle`]: the three-element Hill muscle of gait2d (activation dynamics and the
@@ -17,6 +18,7 @@
 
 pub use model::{Layout, Model, VarInfo};
 
+pub mod arm;
 pub mod metabolics;
 pub mod model;
 pub mod muscle;

@@ -29,6 +29,7 @@ pub mod convexify;
 pub mod dense;
 pub mod nlp;
 pub mod qp;
+mod restoration;
 pub mod sqp;
 
 pub use dense::DenseNlp;

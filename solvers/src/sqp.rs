@@ -44,6 +44,18 @@ pub struct SqpSettings {
     pub gradient_scaling: bool,
     /// Largest gradient entry after scaling (100).
     pub scaling_max_gradient: f64,
+    /// Expand the radius after a step on its boundary with reduction ratio above this (0.75).
+    pub radius_expand_ratio: f64,
+    /// Expansion factor (2).
+    pub radius_expand_factor: f64,
+    /// Shrink factor after a rejected step (0.25).
+    pub radius_shrink_factor: f64,
+    /// Feasibility restorations allowed per solve when the SQP stalls infeasible (3).
+    pub max_restorations: usize,
+    /// Levenberg–Marquardt iterations per restoration (100).
+    pub restoration_max_iter: usize,
+    /// Restore feasibility before the first SQP iteration when x0 is infeasible (false).
+    pub restore_at_start: bool,
 }
 
 impl Default for SqpSettings {
@@ -65,6 +77,12 @@ impl Default for SqpSettings {
             variable_scale: None,
             gradient_scaling: true,
             scaling_max_gradient: 100.0,
+            radius_expand_ratio: 0.75,
+            radius_expand_factor: 2.0,
+            radius_shrink_factor: 0.25,
+            max_restorations: 3,
+            restoration_max_iter: 100,
+            restore_at_start: false,
         }
     }
 }
@@ -137,6 +155,10 @@ pub struct SqpStats {
     pub time_qp_assembly: f64,
     /// Time inside clarabel [s].
     pub time_qp_solve: f64,
+    /// Feasibility restorations run.
+    pub restorations: usize,
+    /// Levenberg–Marquardt iterations in restorations.
+    pub restoration_iterations: usize,
     /// Final constraint violation (max norm).
     pub primal_infeasibility: f64,
     /// Final scaled dual infeasibility.
@@ -219,6 +241,13 @@ pub struct TablePrinter {
     rows: usize,
     /// Text put before every line (e.g. the name of the start).
     pub prefix: String,
+}
+
+impl TablePrinter {
+    /// A printer whose lines start with `prefix`.
+    pub fn with_prefix(prefix: impl Into<String>) -> Self {
+        Self { rows: 0, prefix: prefix.into() }
+    }
 }
 
 impl Observer for TablePrinter {
@@ -661,6 +690,24 @@ impl<Q: QpSolver> Sqp<Q> {
                 return fail(x0.to_vec(), SqpStatus::EvaluationError(format!("at the initial point: {}", e.0)), stats)
             }
         };
+        if set.restore_at_start && violation(&pt.c, &gl, &gu).1 > set.tol_primal {
+            if let Ok(r) = crate::restoration::restore(
+                nlp,
+                &mut self.qp,
+                &pt.x,
+                &pt.c,
+                0.1 * set.tol_primal,
+                set.restoration_max_iter,
+            ) {
+                stats.restorations += 1;
+                stats.qp_solves += r.qp_solves;
+                stats.qp_iterations += r.qp_iterations;
+                stats.restoration_iterations += r.iterations;
+                if let Ok(f) = nlp.objective(&r.x) {
+                    pt = Point { x: r.x, f, c: r.c };
+                }
+            }
+        }
         let mut lambda = vec![0.0; m];
         let mut z_bounds = vec![0.0; n];
         let mut penalty = set.penalty_init;
@@ -670,6 +717,7 @@ impl<Q: QpSolver> Sqp<Q> {
         let mut status = SqpStatus::IterationLimit;
         let mut soc_used = false;
         let mut null_steps = 0usize;
+        let mut restorations = 0usize;
         let (mut it_qps, mut it_qpit, mut it_rej) = (0usize, 0u64, 0usize);
 
         for iter in 0..=set.max_iter {
@@ -869,7 +917,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 if ratio >= 1e-8 || roundoff_ok {
                     null_steps = usize::from(negligible);
                     let tp = trial.expect("ratio is finite only for evaluated points");
-                    radius = update_radius(radius, ratio, step, set.max_radius);
+                    radius = update_radius(radius, ratio, step, &set);
                     break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
                 }
                 // --- second-order correction (Maratos effect): re-linearise the constraints
@@ -891,14 +939,14 @@ impl<Q: QpSolver> Sqp<Q> {
                                 soc_used = true;
                                 null_steps = 0;
                                 let step2 = (0..n).map(|j| s2.z[j].abs() / scale[j]).fold(0.0, f64::max);
-                                radius = update_radius(radius, r2, step.max(step2), set.max_radius);
+                                radius = update_radius(radius, r2, step.max(step2), &set);
                                 break Ok((tp2, es.multipliers(&s2.y, m), step2, r2));
                             }
                         }
                     }
                 }
                 it_rej += 1;
-                radius = 0.25 * step.min(radius);
+                radius = set.radius_shrink_factor * step.min(radius);
             };
             match accepted {
                 Ok((tp, lam, step, ratio)) => {
@@ -909,6 +957,40 @@ impl<Q: QpSolver> Sqp<Q> {
                     stats.accepted_steps += 1;
                 }
                 Err(s) => {
+                    // A stall while infeasible: restore feasibility with Levenberg–Marquardt
+                    // on ½‖violation‖², then resume from the restored point.
+                    let (l1, linf) = violation(&pt.c, &gl, &gu);
+                    if linf > set.tol_primal && restorations < set.max_restorations {
+                        restorations += 1;
+                        stats.restorations += 1;
+                        let tr = Instant::now();
+                        let res = crate::restoration::restore(
+                            nlp,
+                            &mut self.qp,
+                            &pt.x,
+                            &pt.c,
+                            0.1 * set.tol_primal,
+                            set.restoration_max_iter,
+                        );
+                        stats.time_qp_solve += tr.elapsed().as_secs_f64();
+                        if let Ok(r) = res {
+                            stats.qp_solves += r.qp_solves;
+                            stats.qp_iterations += r.qp_iterations;
+                            stats.restoration_iterations += r.iterations;
+                            let (l1n, _) = violation(&r.c, &gl, &gu);
+                            if l1n < 0.5 * l1 {
+                                if let Ok(f) = nlp.objective(&r.x) {
+                                    pt = Point { x: r.x, f, c: r.c };
+                                    lambda.fill(0.0);
+                                    penalty = set.penalty_init;
+                                    radius = set.initial_radius;
+                                    (last_step, last_ratio) = (0.0, f64::NAN);
+                                    null_steps = 0;
+                                    continue;
+                                }
+                            }
+                        }
+                    }
                     status = s;
                     break;
                 }
@@ -1019,9 +1101,9 @@ impl<P: Nlp> Nlp for GradientScaled<'_, P> {
 }
 
 /// Trust-region update after an accepted step with reduction ratio `ratio`.
-fn update_radius(radius: f64, ratio: f64, step: f64, max_radius: f64) -> f64 {
-    if ratio > 0.75 && step >= 0.8 * radius {
-        (2.0 * radius).min(max_radius)
+fn update_radius(radius: f64, ratio: f64, step: f64, set: &SqpSettings) -> f64 {
+    if ratio > set.radius_expand_ratio && step >= 0.8 * radius {
+        (set.radius_expand_factor * radius).min(set.max_radius)
     } else if ratio < 0.25 {
         0.5 * step.max(radius * 0.1)
     } else {

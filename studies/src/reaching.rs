@@ -1,0 +1,349 @@
+//! Study A: the single-joint reaching task, minimum metabolic rate versus minimum effort
+//! (`studies.md` §2). The binary `reaching` is a thin command line over [`run`].
+
+use crate::output::{ensure_dir, write_json, VERSION};
+use ad::Scalar;
+use models::arm::TwoMuscleArm;
+use models::metabolics::{whole_body_rate, AnyEnergyModel, EnergyModel, MuscleState, Quadrature};
+use models::Model;
+use solvers::{Observer, Sqp, SqpSettings, SqpStatus};
+use std::path::PathBuf;
+use std::time::Instant;
+use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, StateMap, Trajectory, Transcription};
+
+/// Minimum effort: the squared activations.
+pub struct ArmEffort;
+
+impl Goal<TwoMuscleArm> for ArmEffort {
+    fn name(&self) -> &str {
+        "effort"
+    }
+    fn integrand<D: Scalar>(&self, _: &TwoMuscleArm, p: &IntervalPoint<'_, D>) -> D {
+        p.x[2] * p.x[2] + p.x[3] * p.x[3]
+    }
+}
+
+/// Minimum metabolic rate: Σ_j m_j Ė_j / m_arm with an energy model (CONT18 in the study).
+pub struct ArmMetabolic {
+    /// The energy model.
+    pub model: AnyEnergyModel,
+}
+
+impl Goal<TwoMuscleArm> for ArmMetabolic {
+    fn name(&self) -> &str {
+        "metabolic"
+    }
+    fn integrand<D: Scalar>(&self, arm: &TwoMuscleArm, p: &IntervalPoint<'_, D>) -> D {
+        let states = arm.muscle_states(p.x, p.xdot, p.u);
+        let params = arm.energy_params();
+        let mut s = D::cst(0.0);
+        for j in 0..2 {
+            s += self.model.rate(&params[j], &states[j]).total * params[j].mass;
+        }
+        s / arm.mass
+    }
+}
+
+/// Settings of the study (command line and TOML config).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReachingConfig {
+    /// Nodes of the main solutions.
+    pub nodes: usize,
+    /// Movement period T [s].
+    pub duration: f64,
+    /// ε continuation of the metabolic problem.
+    pub eps_schedule: Vec<f64>,
+    /// Energy model optimised in the metabolic problem.
+    pub preset: String,
+    /// Node counts of the extra metabolic solutions (peak acceleration vs nodes).
+    pub extra_nodes: Vec<usize>,
+    /// SQP iteration limit per stage.
+    pub max_iter: usize,
+    /// Output folder.
+    pub output: PathBuf,
+    /// Print the SQP iteration table.
+    pub verbose: bool,
+}
+
+impl Default for ReachingConfig {
+    fn default() -> Self {
+        Self {
+            nodes: 200,
+            duration: 5.0,
+            eps_schedule: vec![1e-2, 1e-3],
+            preset: "CONT18".into(),
+            extra_nodes: vec![50, 100],
+            max_iter: 500,
+            output: PathBuf::from("results/reaching"),
+            verbose: false,
+        }
+    }
+}
+
+/// One solution and everything reported about it.
+#[derive(Clone, Debug)]
+pub struct ReachingSolution {
+    /// Name (`effort`, `metabolic`, `metabolic_50_nodes`, …).
+    pub name: String,
+    /// `effort` or `metabolic`.
+    pub objective: String,
+    /// Nodes.
+    pub nodes: usize,
+    /// Final ε (metabolic) or none.
+    pub epsilon: Option<f64>,
+    /// Status of the last stage.
+    pub status: SqpStatus,
+    /// SQP iterations over all stages.
+    pub iterations: usize,
+    /// QP subproblems over all stages.
+    pub qp_solves: usize,
+    /// Wall time of the solve [s].
+    pub solve_time_s: f64,
+    /// Objective value of the last stage.
+    pub objective_value: f64,
+    /// Metabolic rate [W/kg arm] under each evaluated model.
+    pub metabolic_rate: Vec<(String, f64)>,
+    /// Peak activation of each muscle.
+    pub peak_activation: [f64; 2],
+    /// Peak |ω̇| [rad/s²].
+    pub peak_angular_acceleration: f64,
+    /// Final scaled primal and dual infeasibility.
+    pub infeasibility: (f64, f64),
+    /// Nodes, states, controls and derived columns.
+    pub trajectory: Trajectory,
+}
+
+/// The transcribed reaching problem with a goal.
+pub fn build<G: Goal<TwoMuscleArm>>(
+    nodes: usize,
+    duration: f64,
+    goal: G,
+    weight: f64,
+) -> Result<Transcription<TwoMuscleArm>, String> {
+    if nodes < 4 || !nodes.is_multiple_of(2) {
+        return Err(format!("nodes must be an even number ≥ 4 (the target falls on node N/2), got {nodes}"));
+    }
+    let arm = TwoMuscleArm::paper();
+    let mut p = OcpProblem::new(arm, nodes, duration);
+    p.boundary(Boundary::Periodic(StateMap::identity(6, 2))).add_goal(goal, weight);
+    let half = nodes / 2;
+    let e = |e: transcription::ProblemError| e.to_string();
+    p.set_node_bounds(0, "theta", 0.0, 0.0).map_err(e)?;
+    p.set_node_bounds(0, "omega", 0.0, 0.0).map_err(e)?;
+    p.set_node_bounds(half, "theta", std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2).map_err(e)?;
+    p.set_node_bounds(half, "omega", 0.0, 0.0).map_err(e)?;
+    p.transcribe().map_err(|e| e.to_string())
+}
+
+/// The specified initial guess: bound midpoints for the states (with the task values at
+/// the constrained nodes, which the bounds force anyway), 10⁻⁴ for the controls.
+pub fn initial_guess(t: &Transcription<TwoMuscleArm>) -> Vec<f64> {
+    let mut y = t.midpoint_guess();
+    let nv = 8;
+    for k in 0..t.nodes() {
+        y[k * nv + 6] = 1e-4;
+        y[k * nv + 7] = 1e-4;
+    }
+    y
+}
+
+/// Metrics of a solution: trajectory with muscle forces and energy rates, rates per model.
+pub fn evaluate(
+    t: &Transcription<TwoMuscleArm>,
+    y: &[f64],
+    eps: f64,
+) -> Result<(Trajectory, Vec<(String, f64)>, [f64; 2], f64), String> {
+    let arm = t.problem().model();
+    let n = t.nodes();
+    let points = t.collocation_points(y);
+    let mut traj = t.unpack(y);
+    // node k is the collocation point of the interval ending at it (backward Euler)
+    let at_node: Vec<&(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..n).map(|k| &points[(k + n - 1) % n]).collect();
+    let states: Vec<Vec<MuscleState<f64>>> =
+        at_node.iter().map(|(x, xd, u)| arm.muscle_states(x, xd, u).to_vec()).collect();
+    let outs: Vec<_> = at_node.iter().map(|(x, xd, _)| arm.muscle_outputs(x, xd)).collect();
+    traj.push_column("F_flexor_N", &outs.iter().map(|o| o[0].force_n).collect::<Vec<_>>());
+    traj.push_column("F_extensor_N", &outs.iter().map(|o| o[1].force_n).collect::<Vec<_>>());
+    traj.push_column("omega_dot_rad_per_s2", &at_node.iter().map(|(_, xd, _)| xd[1]).collect::<Vec<_>>());
+    let params = arm.energy_params().to_vec();
+    let q = Quadrature::uniform_periodic(n, t.step() * n as f64);
+    let mut rates = Vec::new();
+    for name in ["CONT18", "UMB10", "KDB18"] {
+        let m = AnyEnergyModel::from_name(name, eps).map_err(|e| e.to_string())?;
+        let r = whole_body_rate(&m, &params, &states, &q, arm.mass).map_err(|e| format!("{name}: {e}"))?;
+        if name == "CONT18" {
+            for (j, muscle) in ["flexor", "extensor"].iter().enumerate() {
+                let w: Vec<f64> = states.iter().map(|s| m.rate(&params[j], &s[j]).total * params[j].mass).collect();
+                traj.push_column(format!("Edot_{muscle}_CONT18_W"), &w);
+            }
+            traj.push_column(
+                "Edot_total_CONT18_W_per_kg",
+                &r.per_node_w.iter().map(|w| w / arm.mass).collect::<Vec<_>>(),
+            );
+        }
+        rates.push((name.to_string(), r.rate_w_per_kg));
+    }
+    let col = |name: &str| traj.column_values(traj.column(name).expect("column"));
+    let peak = |v: Vec<f64>| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let peak_a = [peak(col("a_flexor")), peak(col("a_extensor"))];
+    let peak_acc = peak(col("omega_dot_rad_per_s2"));
+    Ok((traj, rates, peak_a, peak_acc))
+}
+
+/// Observer that prints the iteration table with a prefix when verbose.
+struct Progress {
+    table: solvers::TablePrinter,
+    verbose: bool,
+}
+
+impl Observer for Progress {
+    fn on_iter(&mut self, i: &solvers::IterInfo) -> std::ops::ControlFlow<()> {
+        if self.verbose {
+            self.table.on_iter(i)
+        } else {
+            std::ops::ControlFlow::Continue(())
+        }
+    }
+}
+
+/// Solve one objective through its stages (ε schedule for the metabolic problem).
+pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) -> Result<ReachingSolution, String> {
+    let env = |k: &str, d: f64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+    let settings = SqpSettings {
+        max_iter: cfg.max_iter,
+        radius_expand_ratio: env("SQP_EXPAND_RATIO", 0.75),
+        radius_expand_factor: env("SQP_EXPAND", 2.0),
+        radius_shrink_factor: env("SQP_SHRINK", 0.25),
+        ..Default::default()
+    };
+    let start = Instant::now();
+    let stages: Vec<Option<f64>> =
+        if objective == "effort" { vec![None] } else { cfg.eps_schedule.iter().map(|&e| Some(e)).collect() };
+    let mut y: Option<Vec<f64>> = None;
+    let (mut iterations, mut qps) = (0, 0);
+    let mut last = None;
+    for (s, eps) in stages.iter().enumerate() {
+        let t = match eps {
+            None => build(nodes, cfg.duration, ArmEffort, 1.0 / cfg.duration)?,
+            Some(e) => {
+                let model = AnyEnergyModel::from_name(&cfg.preset, *e).map_err(|e| e.to_string())?;
+                build(nodes, cfg.duration, ArmMetabolic { model }, 1.0 / cfg.duration)?
+            }
+        };
+        let y0 = y.clone().unwrap_or_else(|| initial_guess(&t));
+        let mut obs = Progress {
+            table: solvers::TablePrinter::with_prefix(format!("[{name} stage {}] ", s + 1)),
+            verbose: cfg.verbose,
+        };
+        let ts = Instant::now();
+        let r = Sqp::new(settings.clone()).solve(&t, &y0, &mut obs);
+        eprintln!(
+            "  {name}: stage {}/{} ({}): {} after {} iterations, {} QPs, objective {:.6}, {:.2} s",
+            s + 1,
+            stages.len(),
+            eps.map_or("effort".to_string(), |e| format!("eps = {e:e}")),
+            r.status.as_str(),
+            r.stats.iterations,
+            r.stats.qp_solves,
+            r.objective,
+            ts.elapsed().as_secs_f64()
+        );
+        iterations += r.stats.iterations;
+        qps += r.stats.qp_solves;
+        y = Some(r.x.clone());
+        let converged = r.status.is_converged();
+        last = Some((t, r, *eps));
+        if !converged {
+            break;
+        }
+    }
+    let (t, r, eps) = last.ok_or("no stage was run")?;
+    let eps_eval = eps.unwrap_or(*cfg.eps_schedule.last().unwrap_or(&1e-3));
+    let (trajectory, metabolic_rate, peak_activation, peak_angular_acceleration) = evaluate(&t, &r.x, eps_eval)?;
+    Ok(ReachingSolution {
+        name: name.into(),
+        objective: objective.into(),
+        nodes,
+        epsilon: eps,
+        status: r.status.clone(),
+        iterations,
+        qp_solves: qps,
+        solve_time_s: start.elapsed().as_secs_f64(),
+        objective_value: r.objective,
+        metabolic_rate,
+        peak_activation,
+        peak_angular_acceleration,
+        infeasibility: (r.stats.primal_infeasibility, r.stats.dual_infeasibility),
+        trajectory,
+    })
+}
+
+/// Summary JSON of all solutions (`studies.md` §6).
+pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_json::Value {
+    serde_json::json!({
+        "study": "reaching",
+        "version": VERSION,
+        "settings": {
+            "nodes": cfg.nodes, "duration_s": cfg.duration, "eps_schedule": cfg.eps_schedule,
+            "objective_model": cfg.preset, "scheme": "backward_euler", "extra_nodes": cfg.extra_nodes,
+            "max_iter_per_stage": cfg.max_iter, "random_seed": null,
+            "energy_model": "CONT18: threshold recruitment off, ShorteningVelocity work term",
+            "tolerances": { "primal": 1e-6, "dual": 1e-6 },
+        },
+        "solutions": sols.iter().map(|s| serde_json::json!({
+            "name": s.name, "objective": s.objective, "nodes": s.nodes, "epsilon": s.epsilon,
+            "status": s.status.as_str(), "iterations": s.iterations, "qp_solves": s.qp_solves,
+            "solve_time_s": s.solve_time_s, "objective_value": s.objective_value,
+            "metabolic_rate_W_per_kg": s.metabolic_rate.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
+            "peak_activation": s.peak_activation,
+            "peak_angular_acceleration_rad_per_s2": s.peak_angular_acceleration,
+            "final_infeasibility": { "primal": s.infeasibility.0, "dual": s.infeasibility.1 },
+            "scheme": "backward_euler", "model_preset": if s.objective == "metabolic" { cfg.preset.as_str() } else { "none" },
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// Run the whole study: effort and metabolic solutions, the extra node counts, files.
+pub fn run(cfg: &ReachingConfig) -> Result<Vec<ReachingSolution>, String> {
+    let dir = ensure_dir(&cfg.output)?;
+    let mut jobs: Vec<(String, &str, usize)> =
+        vec![("effort".into(), "effort", cfg.nodes), ("metabolic".into(), "metabolic", cfg.nodes)];
+    for &n in &cfg.extra_nodes {
+        jobs.push((format!("metabolic_{n}_nodes"), "metabolic", n));
+    }
+    let mut sols = Vec::new();
+    for (k, (name, obj, n)) in jobs.iter().enumerate() {
+        eprintln!("reaching [{}/{}] {name} ({n} nodes)", k + 1, jobs.len());
+        let s = solve(cfg, obj, *n, name)?;
+        s.trajectory.write_csv(&dir.join(format!("{name}.csv"))).map_err(|e| e.to_string())?;
+        sols.push(s);
+    }
+    write_json(&dir.join("summary.json"), &summary_json(cfg, &sols))?;
+    Ok(sols)
+}
+
+/// The residual of the arm dynamics at every node of a written CSV (backward Euler with
+/// periodic wrap), max norm per row scaled as in the NLP — for checking a solution file.
+pub fn dynamics_residual_of(traj: &Trajectory, duration: f64) -> Result<f64, String> {
+    let arm = TwoMuscleArm::paper();
+    let names: Vec<String> = arm.layout().states.iter().chain(&arm.layout().controls).map(|v| v.name.clone()).collect();
+    let cols: Vec<usize> =
+        names.iter().map(|n| traj.column(n).ok_or(format!("column {n} missing"))).collect::<Result<_, _>>()?;
+    let n = traj.time.len();
+    let h = duration / n as f64;
+    let scales: Vec<f64> = arm.layout().residuals.iter().map(|v| v.scale).collect();
+    let mut worst: f64 = 0.0;
+    for k in 0..n {
+        let prev = (k + n - 1) % n;
+        let x: Vec<f64> = (0..6).map(|i| traj.values[k][cols[i]]).collect();
+        let xp: Vec<f64> = (0..6).map(|i| traj.values[prev][cols[i]]).collect();
+        let u: Vec<f64> = (6..8).map(|i| traj.values[k][cols[i]]).collect();
+        let xd: Vec<f64> = (0..6).map(|i| (x[i] - xp[i]) / h).collect();
+        let mut f = [0.0; 6];
+        arm.residual(&x, &xd, &u, &mut f);
+        for i in 0..6 {
+            worst = worst.max((f[i] / scales[i]).abs());
+        }
+    }
+    Ok(worst)
+}
