@@ -147,12 +147,12 @@ pub fn initial_guess(t: &Transcription<TwoMuscleArm>) -> Vec<f64> {
     y
 }
 
+/// What [`evaluate`] reports: the trajectory with derived columns, the metabolic rate per
+/// model [W/kg arm], peak activations and peak |ω̇| [rad/s²].
+pub type Evaluation = (Trajectory, Vec<(String, f64)>, [f64; 2], f64);
+
 /// Metrics of a solution: trajectory with muscle forces and energy rates, rates per model.
-pub fn evaluate(
-    t: &Transcription<TwoMuscleArm>,
-    y: &[f64],
-    eps: f64,
-) -> Result<(Trajectory, Vec<(String, f64)>, [f64; 2], f64), String> {
+pub fn evaluate(t: &Transcription<TwoMuscleArm>, y: &[f64], eps: f64) -> Result<Evaluation, String> {
     let arm = t.problem().model();
     let n = t.nodes();
     let points = t.collocation_points(y);

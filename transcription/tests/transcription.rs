@@ -62,7 +62,7 @@ fn problem(scheme: Scheme, periodic: bool, nodes: usize) -> OcpProblem<Pendulum>
         p.boundary(Boundary::Periodic(StateMap {
             x_index: vec![0, 1, 2],
             x_sign: vec![1.0, -1.0, 1.0],
-            x_shift: vec![6.283, 0.0, 0.0],
+            x_shift: vec![std::f64::consts::TAU, 0.0, 0.0],
             u_index: vec![0, 1],
         }));
     }
