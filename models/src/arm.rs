@@ -81,8 +81,11 @@ impl TwoMuscleArm {
                 VarInfo::new("equation_of_motion", 0.0, 0.0, 10.0),
                 VarInfo::new("activation_flexor", 0.0, 0.0, 10.0),
                 VarInfo::new("activation_extensor", 0.0, 0.0, 10.0),
-                VarInfo::new("contraction_flexor", 0.0, 0.0, 1.0),
-                VarInfo::new("contraction_extensor", 0.0, 0.0, 1.0),
+                // Contraction residuals in units of F_max/100: with F_max units their
+                // violations (~1e-3) are negligible beside the kinematic rows and the SQP
+                // settles in a locally infeasible basin with slack fibres (measured).
+                VarInfo::new("contraction_flexor", 0.0, 0.0, 0.01),
+                VarInfo::new("contraction_extensor", 0.0, 0.0, 0.01),
             ],
         };
         Self { muscles, l0, moment_arm, inertia, mass, layout }

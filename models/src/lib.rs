@@ -6,6 +6,7 @@
 //! error that names the muscle and the field ([`ModelError`]).
 //!
 //! * [`arm`]: the single-joint, two-muscle reaching arm.
+//! * [`planar`] and [`gait2d`]: a planar multibody layer and the 9-DOF, 16-muscle gait model.
 //! * [`model`]: the [`Model`] trait — implicit dynamics 0 = f(x, ẋ, u) with names, bounds
 //!   and scales — that the transcription turns into an NLP.
 //! * [`muscle`]: the three-element Hill muscle of gait2d (activation dynamics and the
@@ -15,14 +16,18 @@
 //!   & van den Bogert (2018), and Bhargava, Houdijk, Lichtwark & Wilson, Margaria,
 //!   Minetti & Alexander — and whole-body rates of a trajectory.
 #![warn(missing_docs)]
+// Index loops mirror the equations (joint k, muscle j) in the model code.
+#![allow(clippy::needless_range_loop)]
 
 pub use model::{Layout, Model, VarInfo};
 
 pub mod arm;
+pub mod gait2d;
 pub mod metabolics;
 pub mod model;
 pub mod muscle;
 pub mod muscle_table;
+pub mod planar;
 
 /// Errors of parameter loading and input validation in this crate.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]

@@ -56,6 +56,8 @@ pub struct SqpSettings {
     pub restoration_max_iter: usize,
     /// Restore feasibility before the first SQP iteration when x0 is infeasible (false).
     pub restore_at_start: bool,
+    /// Lower ν to max(ν₀, 2‖λ‖∞) at feasible iterates (true).
+    pub penalty_decrease: bool,
 }
 
 impl Default for SqpSettings {
@@ -83,6 +85,7 @@ impl Default for SqpSettings {
             max_restorations: 3,
             restoration_max_iter: 100,
             restore_at_start: false,
+            penalty_decrease: true,
         }
     }
 }
@@ -952,6 +955,12 @@ impl<Q: QpSolver> Sqp<Q> {
                 Ok((tp, lam, step, ratio)) => {
                     pt = tp;
                     lambda = lam;
+                    // Exactness needs only ν > ‖λ‖∞; a much larger ν makes the elastic QP
+                    // badly conditioned near the solution, so let it come down once feasible.
+                    if set.penalty_decrease && violation(&pt.c, &gl, &gu).1 <= set.tol_primal {
+                        let lmax = lambda.iter().fold(0.0f64, |a, l| a.max(l.abs()));
+                        penalty = penalty.min((2.0 * lmax).max(set.penalty_init));
+                    }
                     last_step = step;
                     last_ratio = ratio;
                     stats.accepted_steps += 1;

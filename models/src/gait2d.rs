@@ -1,0 +1,555 @@
+//! gait2d: the planar 9-DOF, 16-muscle gait model of van den Bogert (implicit form, as in
+//! Koelewijn & van den Bogert 2016), specified in `gait2d.md`: 7 segments on the
+//! [`PlanarTree`] layer, two smoothed contact points per foot, smoothed passive joint
+//! moments, and 16 Hill muscles with constant moment arms.
+//!
+//! State (50): q (9), q̇ (9), l̃_CE (16), a (16); controls (16): excitations. Residual
+//! (50): q̇ − dq/dt, the equations of motion Q − c − M q̈ [N, N m], the 16 contraction
+//! residuals [F_max] and the 16 activation equations [1/s].
+
+use crate::muscle_table::{parse_muscle_csv, PathMuscle};
+use crate::planar::{Body, BodyState, PlanarTree};
+use crate::{Layout, Model, ModelError, VarInfo};
+use ad::Scalar;
+
+/// Mass, inertia and geometry of a segment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    /// Mass [kg].
+    pub mass: f64,
+    /// Inertia about the centre of mass [kg m²].
+    pub inertia: f64,
+    /// Centre of mass in the segment frame [m].
+    pub com: [f64; 2],
+    /// Joint-to-joint length (trunk: hip to shoulder; foot: heel to toe) [m].
+    pub length: f64,
+}
+
+/// The two-point contact model (`gait2d.md` §6.1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// Stiffness k [N/m].
+    pub stiffness: f64,
+    /// Damping b [s/m] (F_y = k d (1 − b ẏ)).
+    pub damping: f64,
+    /// Smoothing width y₀ of the penetration [m].
+    pub y0: f64,
+    /// Friction coefficient μ.
+    pub friction: f64,
+    /// Friction smoothing velocity v₀ [m/s].
+    pub v0: f64,
+    /// Weak bidirectional linear stiffness [N/m].
+    pub linear: f64,
+    /// Belt velocity along +x [m/s] (0 for overground).
+    pub belt_speed: f64,
+}
+
+impl Contact {
+    /// Ground reaction force (F_x, F_y) on a point at height y with velocity (ẋ, ẏ).
+    pub fn force<D: Scalar>(&self, y: D, xd: D, yd: D) -> [D; 2] {
+        let d = ((y * y + self.y0 * self.y0).sqrt() - y) * 0.5;
+        let fy = d * self.stiffness * (-(yd * self.damping) + 1.0) - y * self.linear;
+        let vx = xd - self.belt_speed;
+        let fx = -(fy * self.friction * vx / (vx * vx + self.v0 * self.v0).sqrt());
+        [fx, fy]
+    }
+}
+
+/// Passive moment of one joint (`gait2d.md` §7).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PassiveJoint {
+    /// Range of motion [rad].
+    pub min: f64,
+    /// Range of motion [rad].
+    pub max: f64,
+    /// Stiffness outside the range [N m/rad].
+    pub k_outside: f64,
+    /// Transition width φ_d [rad].
+    pub transition: f64,
+    /// Damping [N m s/rad].
+    pub damping: f64,
+    /// Linear stiffness K₁ [N m/rad] about `setpoint`.
+    pub k_linear: f64,
+    /// Set point of the linear spring [rad].
+    pub setpoint: f64,
+}
+
+impl PassiveJoint {
+    /// M = −K₂[f⁺(φ − φ_max) − f⁺(φ_min − φ)] − B φ̇ − K₁(φ − φ₀), f⁺(x) = ½(x + √(x² + φ_d²)).
+    pub fn moment<D: Scalar>(&self, phi: D, phid: D) -> D {
+        let fp = |x: D| (x + (x * x + self.transition * self.transition).sqrt()) * 0.5;
+        -((fp(phi - self.max) - fp(-phi + self.min)) * self.k_outside)
+            - phid * self.damping
+            - (phi - self.setpoint) * self.k_linear
+    }
+}
+
+/// All gait2d parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gait2dParams {
+    /// Trunk (head, arms, trunk).
+    pub trunk: Segment,
+    /// Thigh (each side).
+    pub thigh: Segment,
+    /// Shank.
+    pub shank: Segment,
+    /// Foot (`length` = foot length).
+    pub foot: Segment,
+    /// Contact points in the foot frame: heel x, toe x, common y [m].
+    pub contact_points: [f64; 3],
+    /// Contact model.
+    pub contact: Contact,
+    /// Passive joints hip_r, knee_r, ankle_r, hip_l, knee_l, ankle_l.
+    pub passive: [PassiveJoint; 6],
+    /// The 16 muscles (0–7 right, 8–15 left).
+    pub muscles: Vec<PathMuscle>,
+    /// Gravity [m/s²].
+    pub gravity: f64,
+    /// Body height and mass the segments were made for [m, kg].
+    pub body: (f64, f64),
+}
+
+fn toml_f(v: &toml::Value, path: &[&str], file: &str) -> Result<f64, ModelError> {
+    let mut cur = v;
+    for p in path {
+        cur = cur.get(p).ok_or_else(|| ModelError::Parameter {
+            owner: file.into(),
+            field: path.join("."),
+            reason: "missing".into(),
+        })?;
+    }
+    cur.as_float().or_else(|| cur.as_integer().map(|i| i as f64)).ok_or_else(|| ModelError::Parameter {
+        owner: file.into(),
+        field: path.join("."),
+        reason: format!("`{cur}` is not a number"),
+    })
+}
+
+fn toml_arr(v: &toml::Value, path: &[&str], file: &str) -> Result<Vec<f64>, ModelError> {
+    let mut cur = v;
+    for p in path {
+        cur = cur.get(p).ok_or_else(|| ModelError::Parameter {
+            owner: file.into(),
+            field: path.join("."),
+            reason: "missing".into(),
+        })?;
+    }
+    let a = cur.as_array().ok_or_else(|| ModelError::Parameter {
+        owner: file.into(),
+        field: path.join("."),
+        reason: "not an array".into(),
+    })?;
+    a.iter()
+        .map(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
+        .collect::<Option<Vec<f64>>>()
+        .ok_or_else(|| ModelError::Parameter {
+            owner: file.into(),
+            field: path.join("."),
+            reason: "not an array of numbers".into(),
+        })
+}
+
+impl Gait2dParams {
+    /// The recommended parameter set shipped with this crate (75 kg, 1.8 m).
+    pub fn recommended() -> Self {
+        Self::from_toml_and_csv(
+            include_str!("../../data/gait2d_parameters.toml"),
+            include_str!("../../data/gait2d_muscles.csv"),
+            "data/gait2d_parameters.toml",
+        )
+        .expect("the shipped gait2d parameters are valid (tested)")
+    }
+
+    /// Parse the parameter TOML (segments, contact, passive joints: `[… .recommended]`
+    /// sections) and the muscle table CSV.
+    ///
+    /// # Errors
+    /// A missing or non-numeric field, or a physically impossible value, naming the file
+    /// and the field.
+    pub fn from_toml_and_csv(toml_text: &str, muscle_csv: &str, file: &str) -> Result<Self, ModelError> {
+        let v: toml::Value = toml_text
+            .parse()
+            .map_err(|e: toml::de::Error| ModelError::File { path: file.into(), reason: e.to_string() })?;
+        let seg = |name: &str| -> Result<Segment, ModelError> {
+            Ok(Segment {
+                mass: toml_f(&v, &["segments", name, "mass_kg"], file)?,
+                inertia: toml_f(&v, &["segments", name, "inertia_about_com_kg_m2"], file)?,
+                com: [
+                    toml_f(&v, &["segments", name, "com_x_m"], file)?,
+                    toml_f(&v, &["segments", name, "com_y_m"], file)?,
+                ],
+                length: toml_f(&v, &["segments", name, "length_m"], file)?,
+            })
+        };
+        let c = &["contact", "recommended"];
+        let cf = |k: &str| toml_f(&v, &[c[0], c[1], k], file);
+        let contact = Contact {
+            stiffness: cf("stiffness_N_per_m")?,
+            damping: cf("damping_s_per_m")?,
+            y0: cf("transition_y0_m")?,
+            friction: cf("friction_coefficient")?,
+            v0: cf("friction_v0_m_per_s")?,
+            linear: cf("bidirectional_linear_N_per_m")?,
+            belt_speed: 0.0,
+        };
+        let pj = |k: &str| toml_arr(&v, &["passive_joints", "recommended", k], file);
+        let (mn, mx, k2, tr, b, k1, sp) = (
+            pj("min_angle_deg")?,
+            pj("max_angle_deg")?,
+            pj("k_outside_rom_Nm_per_rad")?,
+            pj("transition_deg")?,
+            pj("damping_Nms_per_rad")?,
+            pj("k_linear_Nm_per_rad")?,
+            pj("linear_setpoint_deg")?,
+        );
+        for (name, a) in [
+            ("min_angle_deg", &mn),
+            ("max_angle_deg", &mx),
+            ("k_outside_rom_Nm_per_rad", &k2),
+            ("transition_deg", &tr),
+            ("damping_Nms_per_rad", &b),
+        ] {
+            if a.len() != 6 {
+                return Err(ModelError::Parameter {
+                    owner: file.into(),
+                    field: format!("passive_joints.recommended.{name}"),
+                    reason: format!("needs 6 values, has {}", a.len()),
+                });
+            }
+        }
+        let rad = std::f64::consts::PI / 180.0;
+        let passive = std::array::from_fn(|i| PassiveJoint {
+            min: mn[i] * rad,
+            max: mx[i] * rad,
+            k_outside: k2[i],
+            transition: tr[i] * rad,
+            damping: b[i],
+            k_linear: k1.get(i).copied().unwrap_or(0.0),
+            setpoint: sp.get(i).copied().unwrap_or(0.0) * rad,
+        });
+        let p = Self {
+            trunk: seg("trunk")?,
+            thigh: seg("thigh")?,
+            shank: seg("shank")?,
+            foot: seg("foot")?,
+            contact_points: [
+                toml_f(&v, &["contact_points", "heel_x_m"], file)?,
+                toml_f(&v, &["contact_points", "toe_x_m"], file)?,
+                toml_f(&v, &["contact_points", "y_m"], file)?,
+            ],
+            contact,
+            passive,
+            muscles: parse_muscle_csv(muscle_csv, "muscle table")?,
+            gravity: toml_f(&v, &["model", "gravity_m_s2"], file)?,
+            body: (toml_f(&v, &["body", "height_m"], file)?, toml_f(&v, &["body", "mass_kg"], file)?),
+        };
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// Segments, inertias and contact points of a subject of `height` [m] and `mass` [kg]
+    /// by Winter's (2005) rules (`gait2d.md` §3); muscles and the rest unchanged.
+    ///
+    /// # Errors
+    /// A non-positive height or mass.
+    pub fn scaled(&self, height: f64, mass: f64) -> Result<Self, ModelError> {
+        crate::require_positive("subject", "height_m", height)?;
+        crate::require_positive("subject", "mass_kg", mass)?;
+        let (h, m) = (height, mass);
+        let lt = 0.28 * h;
+        let lth = 0.245 * h;
+        let lsh = 0.246 * h;
+        let lf = 0.152 * h;
+        let ha = 0.039 * h;
+        let hx = 6.0 / 180.0 * h;
+        let seg = |frac: f64, len: f64, com: [f64; 2], k: f64, klen: f64| Segment {
+            mass: frac * m,
+            inertia: frac * m * (k * klen).powi(2),
+            com,
+            length: len,
+        };
+        let mut p = self.clone();
+        p.trunk = seg(0.678, lt, [0.0, 0.626 * lt], 0.496, lt);
+        p.thigh = seg(0.100, lth, [0.0, -0.433 * lth], 0.323, lth);
+        p.shank = seg(0.0465, lsh, [0.0, -0.433 * lsh], 0.302, lsh);
+        p.foot = seg(0.0145, lf, [0.5 * lf - hx, -0.5 * ha], 0.475, lf);
+        p.contact_points = [-hx, lf - hx - 0.05, -ha];
+        p.body = (h, m);
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// Check every parameter.
+    ///
+    /// # Errors
+    /// [`ModelError::Parameter`] naming the segment, joint or muscle and the field.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        for (name, s) in [("trunk", &self.trunk), ("thigh", &self.thigh), ("shank", &self.shank), ("foot", &self.foot)]
+        {
+            crate::require_positive(&format!("segment {name}"), "mass_kg", s.mass)?;
+            crate::require_positive(&format!("segment {name}"), "inertia_about_com_kg_m2", s.inertia)?;
+            crate::require_positive(&format!("segment {name}"), "length_m", s.length)?;
+        }
+        if self.muscles.len() != 16 {
+            return Err(ModelError::Parameter {
+                owner: "gait2d".into(),
+                field: "muscles".into(),
+                reason: format!("needs 16 muscles, has {}", self.muscles.len()),
+            });
+        }
+        for m in &self.muscles {
+            m.hill.validate()?;
+            if m.moment_arms.len() != 6 {
+                return Err(ModelError::Parameter {
+                    owner: m.hill.name.clone(),
+                    field: "moment arms".into(),
+                    reason: format!("needs 6, has {}", m.moment_arms.len()),
+                });
+            }
+        }
+        crate::require_positive("contact", "stiffness_N_per_m", self.contact.stiffness)?;
+        crate::require_positive("contact", "transition_y0_m", self.contact.y0)?;
+        crate::require_positive("contact", "friction_v0_m_per_s", self.contact.v0)?;
+        for (i, j) in self.passive.iter().enumerate() {
+            if j.min.is_nan() || j.max.is_nan() || j.min >= j.max {
+                return Err(ModelError::Parameter {
+                    owner: format!("passive joint {i}"),
+                    field: "min/max angle".into(),
+                    reason: format!("min {} ≥ max {}", j.min, j.max),
+                });
+            }
+            crate::require_positive(&format!("passive joint {i}"), "transition_deg", j.transition)?;
+        }
+        crate::require_positive("gait2d", "gravity_m_s2", self.gravity)?;
+        Ok(())
+    }
+}
+
+/// Everything the model computes at one instant besides the residual.
+#[derive(Clone, Debug)]
+pub struct Gait2dOutputs<D> {
+    /// Ground reaction forces [Fx_r, Fy_r, Fx_l, Fy_l] (heel + toe) [N].
+    pub grf: [D; 4],
+    /// Joint moments (passive + muscle), hip_r … ankle_l [N m].
+    pub joint_moments: [D; 6],
+    /// Passive joint moments [N m].
+    pub passive_moments: [D; 6],
+    /// Muscle (SEE) forces [N].
+    pub muscle_forces: Vec<D>,
+    /// Muscle–tendon lengths [m].
+    pub muscle_lengths: Vec<D>,
+    /// Muscle contraction residuals [F_max].
+    pub contraction: Vec<D>,
+    /// Full muscle outputs (CE force, force–length factor, …).
+    pub muscle: Vec<crate::muscle::HillOutputs<D>>,
+}
+
+/// The gait2d model.
+#[derive(Clone, Debug)]
+pub struct Gait2d {
+    /// Parameters.
+    pub params: Gait2dParams,
+    tree: PlanarTree,
+    layout: Layout,
+}
+
+/// Contact points: (foot body, heel or toe).
+const CONTACT_BODIES: [usize; 2] = [3, 6];
+
+impl Gait2d {
+    /// The model from parameters.
+    pub fn new(params: Gait2dParams) -> Self {
+        let p = &params;
+        let body = |name: &str, parent: Option<usize>, joint: [f64; 2], s: &Segment| Body {
+            name: name.into(),
+            parent,
+            joint_in_parent: joint,
+            com: s.com,
+            mass: s.mass,
+            inertia: s.inertia,
+        };
+        let bodies = vec![
+            body("trunk", None, [0.0, 0.0], &p.trunk),
+            body("thigh_r", Some(0), [0.0, 0.0], &p.thigh),
+            body("shank_r", Some(1), [0.0, -p.thigh.length], &p.shank),
+            body("foot_r", Some(2), [0.0, -p.shank.length], &p.foot),
+            body("thigh_l", Some(0), [0.0, 0.0], &p.thigh),
+            body("shank_l", Some(4), [0.0, -p.thigh.length], &p.shank),
+            body("foot_l", Some(5), [0.0, -p.shank.length], &p.foot),
+        ];
+        let tree = PlanarTree::new(bodies, p.gravity);
+        let dofs = ["trunk_x", "trunk_y", "trunk_angle", "hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"];
+        let deg = std::f64::consts::PI / 180.0;
+        let qb = [
+            (-1.0, 4.0),
+            (0.5, 1.5),
+            (-45.0 * deg, 45.0 * deg),
+            (-60.0 * deg, 90.0 * deg),
+            (-150.0 * deg, 0.0),
+            (-60.0 * deg, 60.0 * deg),
+            (-60.0 * deg, 90.0 * deg),
+            (-150.0 * deg, 0.0),
+            (-60.0 * deg, 60.0 * deg),
+        ];
+        let mut states = Vec::new();
+        for (i, d) in dofs.iter().enumerate() {
+            states.push(VarInfo::new(*d, qb[i].0, qb[i].1, 1.0));
+        }
+        for (i, d) in dofs.iter().enumerate() {
+            let (lo, hi, sc) = if i < 2 { (-5.0, 5.0, 1.0) } else { (-20.0, 20.0, 5.0) };
+            states.push(VarInfo::new(format!("{d}_vel"), lo, hi, sc));
+        }
+        for m in &p.muscles {
+            states.push(VarInfo::new(format!("lce_{}", m.hill.name), 0.2, 2.0, 1.0));
+        }
+        for m in &p.muscles {
+            states.push(VarInfo::new(format!("a_{}", m.hill.name), 0.0, 1.0, 1.0));
+        }
+        let controls = p.muscles.iter().map(|m| VarInfo::new(format!("u_{}", m.hill.name), 0.0, 1.0, 1.0)).collect();
+        let mut residuals = Vec::new();
+        for d in dofs {
+            residuals.push(VarInfo::new(format!("kin_{d}"), 0.0, 0.0, 1.0));
+        }
+        for d in dofs {
+            residuals.push(VarInfo::new(format!("eom_{d}"), 0.0, 0.0, 100.0));
+        }
+        for m in &p.muscles {
+            residuals.push(VarInfo::new(format!("contraction_{}", m.hill.name), 0.0, 0.0, 0.01));
+        }
+        for m in &p.muscles {
+            residuals.push(VarInfo::new(format!("activation_{}", m.hill.name), 0.0, 0.0, 10.0));
+        }
+        Self { params, tree, layout: Layout { states, controls, residuals } }
+    }
+
+    /// The multibody tree.
+    pub fn tree(&self) -> &PlanarTree {
+        &self.tree
+    }
+
+    /// Kinematics of every segment.
+    pub fn kinematics<D: Scalar>(&self, q: &[D], qd: &[D], qdd: &[D]) -> Vec<BodyState<D>> {
+        self.tree.kinematics(q, qd, qdd)
+    }
+
+    /// Contact point positions and velocities: [heel_r, toe_r, heel_l, toe_l].
+    pub fn contact_points<D: Scalar>(&self, kin: &[BodyState<D>]) -> [([D; 2], [D; 2]); 4] {
+        let [hx, tx, cy] = self.params.contact_points;
+        [
+            self.tree.point(kin, CONTACT_BODIES[0], [hx, cy]),
+            self.tree.point(kin, CONTACT_BODIES[0], [tx, cy]),
+            self.tree.point(kin, CONTACT_BODIES[1], [hx, cy]),
+            self.tree.point(kin, CONTACT_BODIES[1], [tx, cy]),
+        ]
+    }
+
+    /// Named points for drawing: trunk CoM, hip, R knee, R ankle, R heel, R toe, L knee,
+    /// L ankle, L heel, L toe (`gait2d('Stick')` order), plus the shoulder.
+    pub fn stick_points(&self, q: &[f64]) -> Vec<[f64; 2]> {
+        let z = [0.0; 9];
+        let kin = self.kinematics(q, &z, &z);
+        let cp = self.contact_points(&kin);
+        let shoulder = self.tree.point(&kin, 0, [0.0, self.params.trunk.length]).0;
+        vec![
+            kin[0].com[0],
+            kin[0].joint[0],
+            kin[2].joint[0],
+            kin[3].joint[0],
+            cp[0].0,
+            cp[1].0,
+            kin[5].joint[0],
+            kin[6].joint[0],
+            cp[2].0,
+            cp[3].0,
+            shoulder,
+        ]
+    }
+
+    /// Residual and outputs at (x, ẋ, u).
+    pub fn evaluate<D: Scalar>(&self, x: &[D], xd: &[D], u: &[D], f: &mut [D]) -> Gait2dOutputs<D> {
+        let (q, qd, qdd) = (&x[0..9], &x[9..18], &xd[9..18]);
+        for i in 0..9 {
+            f[i] = x[9 + i] - xd[i];
+        }
+        let kin = self.kinematics(q, qd, qdd);
+        // muscles
+        let nm = self.params.muscles.len();
+        let mut forces = Vec::with_capacity(nm);
+        let mut lengths = Vec::with_capacity(nm);
+        let mut contraction = Vec::with_capacity(nm);
+        let mut mouts = Vec::with_capacity(nm);
+        let mut moments = [D::cst(0.0); 6];
+        for (j, m) in self.params.muscles.iter().enumerate() {
+            let mut lmt = D::cst(m.l0);
+            for k in 0..6 {
+                if m.moment_arms[k] != 0.0 {
+                    lmt -= q[3 + k] * m.moment_arms[k];
+                }
+            }
+            let o = m.hill.eval(x[34 + j], x[18 + j], xd[18 + j], lmt);
+            for k in 0..6 {
+                if m.moment_arms[k] != 0.0 {
+                    moments[k] += o.force_n * m.moment_arms[k];
+                }
+            }
+            f[18 + j] = o.residual;
+            f[34 + j] = xd[34 + j] - m.hill.activation_rate(u[j], x[34 + j]);
+            forces.push(o.force_n);
+            lengths.push(lmt);
+            contraction.push(o.residual);
+            mouts.push(o);
+        }
+        let passive: [D; 6] = std::array::from_fn(|k| self.params.passive[k].moment(q[3 + k], qd[3 + k]));
+        let tau: [D; 6] = std::array::from_fn(|k| moments[k] + passive[k]);
+        let mut eom = [D::cst(0.0); 9];
+        self.tree.add_inertial_and_gravity(&kin, &tau, &mut eom);
+        let cps = self.contact_points(&kin);
+        let mut grf = [D::cst(0.0); 4];
+        for (i, (pos, vel)) in cps.iter().enumerate() {
+            let fxy = self.params.contact.force(pos[1], vel[0], vel[1]);
+            self.tree.add_point_force(&kin, CONTACT_BODIES[i / 2], *pos, fxy, &mut eom);
+            grf[2 * (i / 2)] += fxy[0];
+            grf[2 * (i / 2) + 1] += fxy[1];
+        }
+        f[9..18].copy_from_slice(&eom);
+        Gait2dOutputs {
+            grf,
+            joint_moments: tau,
+            passive_moments: passive,
+            muscle_forces: forces,
+            muscle_lengths: lengths,
+            contraction,
+            muscle: mouts,
+        }
+    }
+
+    /// The left/right mirror map of states and controls (for the half-cycle periodicity):
+    /// `(state_index, control_index)` permutations.
+    pub fn mirror(&self) -> (Vec<usize>, Vec<usize>) {
+        let swap = |i: usize, base: usize, half: usize| if i < base + half { i + half } else { i - half };
+        let mut xs: Vec<usize> = (0..50).collect();
+        for i in 3..9 {
+            xs[i] = swap(i, 3, 3);
+        }
+        for i in 12..18 {
+            xs[i] = swap(i, 12, 3);
+        }
+        for i in 18..34 {
+            xs[i] = swap(i, 18, 8);
+        }
+        for i in 34..50 {
+            xs[i] = swap(i, 34, 8);
+        }
+        let us = (0..16).map(|i| swap(i, 0, 8)).collect();
+        (xs, us)
+    }
+}
+
+impl Model for Gait2d {
+    fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    fn residual<D: Scalar>(&self, x: &[D], xd: &[D], u: &[D], f: &mut [D]) {
+        self.evaluate(x, xd, u, f);
+    }
+}
