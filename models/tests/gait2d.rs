@@ -161,7 +161,7 @@ fn standing_on_the_ground_carries_body_weight() {
     let mut x = vec![0.0; 50];
     x[1] = y;
     let mut f = vec![0.0; 50];
-    let out = m.evaluate(&x, &vec![0.0; 50], &vec![0.0; 16], &mut f);
+    let out = m.evaluate(&x, &[0.0; 50], &[0.0; 16], &mut f);
     let total = out.grf[1] + out.grf[3];
     assert!((total - weight).abs() < 1e-6 * weight, "GRF {total} vs weight {weight}");
     assert!(f[10].abs() < 1e-6 * weight, "vertical EOM residual {}", f[10]);
@@ -196,7 +196,7 @@ fn residual_derivatives_match_finite_differences() {
     let scale = jac.iter().fold(1.0f64, |a, v| a.max(v.abs()));
     let rep = check::check_jacobian(&r, &z, &FdOptions::default());
     assert!(rep.max_abs <= 1e-6 * scale, "{rep}");
-    let pat = ad::detect::jacobian_pattern(&r, &[z.clone()]);
+    let pat = ad::detect::jacobian_pattern(&r, std::slice::from_ref(&z));
     check::check_jacobian_pattern(|z, y| r.values(z, y), &pat, &z, 1e-8 * scale).unwrap();
     // Hessian of a weighted sum of the rows
     let w: Vec<f64> = (0..50).map(|i| ((i * 13) % 7) as f64 / 7.0 - 0.4).collect();
