@@ -40,6 +40,7 @@
 #![warn(missing_docs)]
 
 pub mod assembly;
+pub mod bench_support;
 pub mod check;
 pub mod derivatives;
 pub mod detect;
