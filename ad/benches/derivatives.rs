@@ -63,10 +63,10 @@ fn main() {
         "{:>6} {:>12} {:>12} {:>12} {:>10} {:>10}",
         "inputs", "f64 [ns]", "jac [ns]", "hess [ns]", "jac/f64", "hess/f64"
     );
+    let dir = ad::bench_support::target_dir(env!("CARGO_MANIFEST_DIR"));
     for &n in &SIZES {
-        if let (Some(f), Some(j), Some(h)) =
-            (estimate_ns("f64", n), estimate_ns("jacobian", n), estimate_ns("hessian", n))
-        {
+        let est = |kind: &str| ad::bench_support::criterion_mean_ns(&dir, "ad", kind, &n.to_string());
+        if let (Some(f), Some(j), Some(h)) = (est("f64"), est("jacobian"), est("hessian")) {
             println!("{n:>6} {f:>12.1} {j:>12.1} {h:>12.1} {:>10.1} {:>10.1}", j / f, h / f);
         }
     }
