@@ -14,6 +14,18 @@
 use crate::{require_positive, require_range, ModelError};
 use ad::Scalar;
 
+/// max(x, 0) that keeps the dependency on x visible to structural sparsity detection on
+/// both sides of the switch (x·0 rather than a constant), so that a Hessian pattern
+/// detected at a slack point still contains the entries of the taut branch.
+#[inline]
+pub fn positive_part<D: Scalar>(x: D) -> D {
+    if x.value() > 0.0 {
+        x
+    } else {
+        x * 0.0
+    }
+}
+
 /// Parameters of one Hill muscle. Lengths in m, forces in N, times in s.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HillMuscle {
@@ -149,12 +161,7 @@ impl HillMuscle {
     #[inline]
     pub fn pee_force<D: Scalar>(&self, lce: D) -> D {
         let x = lce - self.pee_slack;
-        let lin = x * (self.pee_linear * self.lceopt);
-        if x.value() > 0.0 {
-            lin + x * x * self.kpee
-        } else {
-            lin
-        }
+        x * (self.pee_linear * self.lceopt) + positive_part(x) * positive_part(x) * self.kpee
     }
 
     /// SEE force [F_max] at tendon elongation from muscle–tendon length `lmt` [m] and l̃.
@@ -162,12 +169,7 @@ impl HillMuscle {
     pub fn see_force<D: Scalar>(&self, lmt: D, lce: D) -> D {
         let x = lmt - lce * self.lceopt - self.see_slack;
         let ksee = 1.0 / (self.umax * self.see_slack).powi(2);
-        let lin = x * self.see_linear;
-        if x.value() > 0.0 {
-            lin + x * x * ksee
-        } else {
-            lin
-        }
+        x * self.see_linear + positive_part(x) * positive_part(x) * ksee
     }
 
     /// Evaluate the muscle at activation `a`, normalised CE length `lce`, normalised CE

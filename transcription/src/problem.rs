@@ -329,7 +329,7 @@ impl<M: Model> Transcription<M> {
                     hi.push(u);
                 }
             }
-            detect::probe_points(&lo, &hi, 3, if wrap { 17 } else { 11 })
+            detect::probe_points(&lo, &hi, 5, if wrap { 17 } else { 11 })
         };
         let make_kind = |wrap: Option<Arc<StateMap>>| -> KindBlocks {
             let is_wrap = wrap.is_some();

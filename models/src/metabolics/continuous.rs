@@ -74,13 +74,14 @@ impl EnergyModel for Continuous2018 {
         let alpha_st = 100.0 / (p.vmax_ft / 2.5);
         let alpha_ft = if off { 0.0 } else { 153.0 / p.vmax_ft };
         let alpha_l = 0.3 * alpha_st;
-        let fiso1 = if st.lce_norm.value() > 1.0 { st.fiso } else { D::cst(1.0) };
+        // switches written so that both sides depend on the same inputs (structurally)
+        let fiso1 = if st.lce_norm.value() > 1.0 { st.fiso } else { st.fiso * 0.0 + 1.0 };
 
         let h_am = (fiso1 * 0.6 + 0.4) * big_a.powf(0.6) * (h0 * s);
         let v_l = smooth_max0(st.vce_norm, eps);
         let v_s = smooth_min0(st.vce_norm, eps);
         let st_term = -v_s * (alpha_st * f_st);
-        let st_term = if st_term.value() < 100.0 { st_term } else { D::cst(100.0) };
+        let st_term = if st_term.value() < 100.0 { st_term } else { st_term * 0.0 + 100.0 };
         let h_sl = (v_l * alpha_l + st_term - v_s * (alpha_ft * f_ft)) * big_a * big_a * fiso1 * s;
         let w = match self.work_form {
             WorkForm::ShorteningVelocity => -(st.fce_norm * v_s) * p.k_w(),
