@@ -13,7 +13,8 @@ fn gait_nlp_derivatives_match_finite_differences() {
     let (xs, us) = model.mirror();
     let mut shift = vec![0.0; 50];
     shift[0] = 0.5 * 1.325 * 1.1396;
-    let map = StateMap { x_index: xs, x_sign: vec![1.0; 50], x_shift: shift, u_index: us };
+    let map =
+        StateMap { x_index: xs, x_sign: vec![1.0; 50], x_shift: shift, x_shift_per_second: vec![0.0; 50], u_index: us };
     let mut p = OcpProblem::new(model, 3, 0.3);
     p.boundary(Boundary::Periodic(map)).add_regularization(0.01).convexify_blocks(false);
     let t = p.transcribe().unwrap();

@@ -16,8 +16,28 @@ pub struct IntervalPoint<'a, D> {
     pub xdot: &'a [D],
     /// Controls at the collocation point.
     pub u: &'a [D],
-    /// Interval length h [s].
+    /// Interval length h [s] (its value at the current duration when that is free).
     pub h: f64,
+}
+
+/// A constraint g_L ≤ g(x, ẋ, u) ≤ g_U at every collocation point, written once for every
+/// scalar type.
+pub trait PathConstraint<M: Model>: Send + Sync + 'static {
+    /// Name used in reports.
+    fn name(&self) -> &str;
+    /// Lower and upper bound of each row.
+    fn bounds(&self) -> Vec<(f64, f64)>;
+    /// The constraint values at a collocation point (`g.len() == bounds().len()`).
+    fn eval<D: Scalar>(&self, model: &M, p: &IntervalPoint<'_, D>, g: &mut [D]);
+}
+
+/// An objective term on the first and last node, φ(x₀, u₀, x_N, u_N, T), written once for
+/// every scalar type (e.g. a distance travelled, a final-state penalty, the duration).
+pub trait EndpointGoal<M: Model>: Send + Sync + 'static {
+    /// Name used in reports.
+    fn name(&self) -> &str;
+    /// The value from the first node's and last node's states and controls and the duration.
+    fn value<D: Scalar>(&self, model: &M, first: (&[D], &[D]), last: (&[D], &[D]), duration: D) -> D;
 }
 
 /// An integral objective term ∫ L(x, ẋ, u) dt, written once for every scalar type.
@@ -33,7 +53,10 @@ pub trait Goal<M: Model>: Send + Sync + 'static {
 pub(crate) struct IntervalMap {
     pub nx: usize,
     pub nu: usize,
+    /// Fixed interval length (when the duration is fixed).
     pub h: f64,
+    /// Free duration: the local vector ends with T, and h = T / intervals.
+    pub free_intervals: Option<usize>,
     pub scheme: Scheme,
     /// For the closing interval of a periodic problem: node b is the first node seen
     /// through this map.
@@ -42,7 +65,15 @@ pub(crate) struct IntervalMap {
 
 impl IntervalMap {
     pub fn n_local(&self) -> usize {
-        2 * (self.nx + self.nu)
+        2 * (self.nx + self.nu) + usize::from(self.free_intervals.is_some())
+    }
+
+    /// Interval length as a scalar (a variable when the duration is free).
+    pub fn h<D: Scalar>(&self, z: &[D]) -> D {
+        match self.free_intervals {
+            None => D::cst(self.h),
+            Some(k) => z[2 * (self.nx + self.nu)] / k as f64,
+        }
     }
 
     /// The effective variables of node b (after the periodic map, if any).
@@ -51,10 +82,26 @@ impl IntervalMap {
         let off = nx + nu;
         match &self.wrap {
             None => (z[off..off + nx].to_vec(), z[off + nx..off + nx + nu].to_vec()),
-            Some(m) => (
-                (0..nx).map(|i| z[off + m.x_index[i]] * m.x_sign[i] + m.x_shift[i]).collect(),
-                (0..nu).map(|i| z[off + nx + m.u_index[i]]).collect(),
-            ),
+            Some(m) => {
+                // the shift may grow with the duration (a forward translation v·T/2)
+                let t = match self.free_intervals {
+                    None => D::cst(self.h * 0.0),
+                    Some(_) => z[2 * off],
+                };
+                (
+                    (0..nx)
+                        .map(|i| {
+                            let fixed = z[off + m.x_index[i]] * m.x_sign[i] + m.x_shift[i];
+                            if self.free_intervals.is_some() {
+                                fixed + t * m.x_shift_per_second[i]
+                            } else {
+                                fixed
+                            }
+                        })
+                        .collect(),
+                    (0..nu).map(|i| z[off + nx + m.u_index[i]]).collect(),
+                )
+            }
         }
     }
 
@@ -63,7 +110,8 @@ impl IntervalMap {
         let (nx, nu) = (self.nx, self.nu);
         let (xa, ua) = (&z[..nx], &z[nx..nx + nu]);
         let (xb, ub) = self.node_b(z);
-        let xdot: Vec<D> = (0..nx).map(|i| (xb[i] - xa[i]) / self.h).collect();
+        let h = self.h(z);
+        let xdot: Vec<D> = (0..nx).map(|i| (xb[i] - xa[i]) / h).collect();
         match self.scheme {
             Scheme::BackwardEuler => (xb, xdot, ub),
             Scheme::Midpoint => {
@@ -95,7 +143,54 @@ impl<M: Model> VectorFn for DynamicsBlock<M> {
     }
 }
 
-/// One goal's integrand on one interval (not yet weighted by h).
+/// The path constraints of one kind on one interval.
+pub(crate) struct PathBlock<M: Model, C: PathConstraint<M>> {
+    pub model: Arc<M>,
+    pub constraint: Arc<C>,
+    pub map: IntervalMap,
+    pub rows: usize,
+}
+
+impl<M: Model, C: PathConstraint<M>> VectorFn for PathBlock<M, C> {
+    fn n_in(&self) -> usize {
+        self.map.n_local()
+    }
+    fn n_out(&self) -> usize {
+        self.rows
+    }
+    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
+        let (x, xdot, u) = self.map.point(z);
+        let h = self.map.h(z).value();
+        self.constraint.eval(&self.model, &IntervalPoint { x: &x, xdot: &xdot, u: &u, h }, y);
+    }
+}
+
+/// An endpoint goal on [x_first, u_first, x_last, u_last, (T)].
+pub(crate) struct EndpointBlock<M: Model, G: EndpointGoal<M>> {
+    pub model: Arc<M>,
+    pub goal: Arc<G>,
+    pub nx: usize,
+    pub nu: usize,
+    /// Fixed duration, or `None` when T is the last local input.
+    pub duration: Option<f64>,
+}
+
+impl<M: Model, G: EndpointGoal<M>> VectorFn for EndpointBlock<M, G> {
+    fn n_in(&self) -> usize {
+        2 * (self.nx + self.nu) + usize::from(self.duration.is_none())
+    }
+    fn n_out(&self) -> usize {
+        1
+    }
+    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
+        let (nx, nu) = (self.nx, self.nu);
+        let nv = nx + nu;
+        let t = self.duration.map_or_else(|| z[2 * nv], D::cst);
+        y[0] = self.goal.value(&self.model, (&z[..nx], &z[nx..nv]), (&z[nv..nv + nx], &z[nv + nx..2 * nv]), t);
+    }
+}
+
+/// One goal's integrand on one interval, times the interval length: h·L.
 pub(crate) struct GoalBlock<M: Model, G: Goal<M>> {
     pub model: Arc<M>,
     pub goal: Arc<G>,
@@ -111,13 +206,14 @@ impl<M: Model, G: Goal<M>> VectorFn for GoalBlock<M, G> {
     }
     fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
         let (x, xdot, u) = self.map.point(z);
-        y[0] = self.goal.integrand(&self.model, &IntervalPoint { x: &x, xdot: &xdot, u: &u, h: self.map.h });
+        let h = self.map.h(z);
+        y[0] = self.goal.integrand(&self.model, &IntervalPoint { x: &x, xdot: &xdot, u: &u, h: h.value() }) * h;
     }
 }
 
-/// First-order regularisation integrand: Σ over states and controls of the squared rate
-/// of change between the interval's nodes, ((v_b − v_a)/h)² (divided by the variable
-/// count, so that the goal is a mean over variables).
+/// First-order regularisation term h·L: L = Σ over states and controls of the squared
+/// rate of change between the interval's nodes, ((v_b − v_a)/h)², divided by the
+/// variable count (a mean over variables).
 pub(crate) struct RegularizationBlock {
     pub map: IntervalMap,
 }
@@ -132,15 +228,16 @@ impl VectorFn for RegularizationBlock {
     fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
         let (nx, nu) = (self.map.nx, self.map.nu);
         let (xb, ub) = self.map.node_b(z);
+        let h = self.map.h(z);
         let mut s = D::cst(0.0);
         for i in 0..nx {
-            let r = (xb[i] - z[i]) / self.map.h;
+            let r = (xb[i] - z[i]) / h;
             s += r * r;
         }
         for i in 0..nu {
-            let r = (ub[i] - z[nx + i]) / self.map.h;
+            let r = (ub[i] - z[nx + i]) / h;
             s += r * r;
         }
-        y[0] = s / (nx + nu) as f64;
+        y[0] = s / (nx + nu) as f64 * h;
     }
 }

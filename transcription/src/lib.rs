@@ -29,6 +29,6 @@ mod blocks;
 mod problem;
 mod trajectory;
 
-pub use blocks::{Goal, IntervalPoint};
+pub use blocks::{EndpointGoal, Goal, IntervalPoint, PathConstraint};
 pub use problem::{Boundary, OcpProblem, ProblemError, Scheme, StateMap, Transcription};
 pub use trajectory::{Trajectory, TrajectoryError};

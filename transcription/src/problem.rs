@@ -1,6 +1,9 @@
 //! The problem builder and the transcribed NLP.
 
-use crate::blocks::{DynamicsBlock, Goal, GoalBlock, IntervalMap, RegularizationBlock};
+use crate::blocks::{
+    DynamicsBlock, EndpointBlock, EndpointGoal, Goal, GoalBlock, IntervalMap, PathBlock, PathConstraint,
+    RegularizationBlock,
+};
 use crate::trajectory::Trajectory;
 use ad::assembly::{self, ScatterMap};
 use ad::{detect, Evaluator, Pattern};
@@ -28,6 +31,9 @@ pub struct StateMap {
     pub x_sign: Vec<f64>,
     /// Shift of each state.
     pub x_shift: Vec<f64>,
+    /// Additional shift per second of duration (used when the duration is free, e.g. a
+    /// forward translation of v·T/2 over a half gait cycle is `v/2` here and 0 in `x_shift`).
+    pub x_shift_per_second: Vec<f64>,
     /// Source control of each control.
     pub u_index: Vec<usize>,
 }
@@ -35,7 +41,13 @@ pub struct StateMap {
 impl StateMap {
     /// Plain periodicity: x(T) = x(0), u(T) = u(0).
     pub fn identity(nx: usize, nu: usize) -> Self {
-        Self { x_index: (0..nx).collect(), x_sign: vec![1.0; nx], x_shift: vec![0.0; nx], u_index: (0..nu).collect() }
+        Self {
+            x_index: (0..nx).collect(),
+            x_sign: vec![1.0; nx],
+            x_shift: vec![0.0; nx],
+            x_shift_per_second: vec![0.0; nx],
+            u_index: (0..nu).collect(),
+        }
     }
 }
 
@@ -70,6 +82,25 @@ struct GoalEntry<M> {
     factory: BlockFactory<M>,
 }
 
+/// Builds a path constraint's block and detects its Jacobian and Hessian patterns.
+type PathFactory<M> =
+    Box<dyn Fn(Arc<M>, IntervalMap, &[Vec<f64>]) -> (Arc<dyn Evaluator>, Pattern, Pattern) + Send + Sync>;
+
+struct PathEntry<M> {
+    name: String,
+    bounds: Vec<(f64, f64)>,
+    factory: PathFactory<M>,
+}
+
+/// Builds an endpoint goal's block (inputs, duration fixed or free) and detects its Hessian pattern.
+type EndpointFactory<M> = Box<dyn Fn(Arc<M>, Option<f64>, &[Vec<f64>]) -> (Arc<dyn Evaluator>, Pattern) + Send + Sync>;
+
+struct EndpointEntry<M> {
+    name: String,
+    weight: f64,
+    factory: EndpointFactory<M>,
+}
+
 /// An optimal control problem on a fixed-duration uniform mesh.
 pub struct OcpProblem<M: Model> {
     model: Arc<M>,
@@ -78,6 +109,9 @@ pub struct OcpProblem<M: Model> {
     scheme: Scheme,
     boundary: Boundary,
     goals: Vec<GoalEntry<M>>,
+    paths: Vec<PathEntry<M>>,
+    endpoints: Vec<EndpointEntry<M>>,
+    duration_bounds: Option<(f64, f64)>,
     x_bounds: Vec<(f64, f64)>,
     u_bounds: Vec<(f64, f64)>,
     node_bounds: Vec<(usize, usize, f64, f64)>,
@@ -97,6 +131,9 @@ impl<M: Model> OcpProblem<M> {
             scheme: Scheme::BackwardEuler,
             boundary: Boundary::Open,
             goals: Vec::new(),
+            paths: Vec::new(),
+            endpoints: Vec::new(),
+            duration_bounds: None,
             x_bounds,
             u_bounds,
             node_bounds: Vec::new(),
@@ -132,15 +169,52 @@ impl<M: Model> OcpProblem<M> {
         });
         self
     }
+    /// Add a path constraint, imposed at every collocation point.
+    pub fn add_path_constraint<C: PathConstraint<M>>(&mut self, c: C) -> &mut Self {
+        let c = Arc::new(c);
+        let bounds = c.bounds();
+        let rows = bounds.len();
+        self.paths.push(PathEntry {
+            name: c.name().to_string(),
+            bounds,
+            factory: Box::new(move |model, map, probes| {
+                let b = PathBlock { model, constraint: c.clone(), map, rows };
+                let jp = detect::jacobian_pattern(&b, probes);
+                let hp = detect::hessian_pattern(&b, probes);
+                (Arc::new(b) as Arc<dyn Evaluator>, jp, hp)
+            }),
+        });
+        self
+    }
+    /// Add `weight`·φ(first node, last node, T) to the objective.
+    pub fn add_endpoint_goal<G: EndpointGoal<M>>(&mut self, goal: G, weight: f64) -> &mut Self {
+        let goal = Arc::new(goal);
+        let (nx, nu) = (self.model.layout().states.len(), self.model.layout().controls.len());
+        self.endpoints.push(EndpointEntry {
+            name: goal.name().to_string(),
+            weight,
+            factory: Box::new(move |model, duration, probes| {
+                let b = EndpointBlock { model, goal: goal.clone(), nx, nu, duration };
+                let hp = detect::hessian_pattern(&b, probes);
+                (Arc::new(b) as Arc<dyn Evaluator>, hp)
+            }),
+        });
+        self
+    }
+    /// Make the duration a variable within [lower, upper] (the value given to `new` is the
+    /// initial guess and the scale).
+    pub fn set_duration_bounds(&mut self, lower: f64, upper: f64) -> &mut Self {
+        self.duration_bounds = Some((lower, upper));
+        self
+    }
     /// Add first-order regularisation: `weight` × the mean over intervals and over all
     /// states and controls of the squared rate of change between successive nodes [1/s²].
     pub fn add_regularization(&mut self, weight: f64) -> &mut Self {
-        let nodes = self.intervals() as f64;
+        // mean over intervals = Σ h·L / T (T at its initial value when free)
         let duration = self.duration;
-        // mean over intervals = Σ h·L / T
         self.goals.push(GoalEntry {
             name: "regularization".into(),
-            weight: weight * nodes / (nodes * duration),
+            weight: weight / duration,
             factory: Box::new(|_, map, probes| {
                 let b = RegularizationBlock { map };
                 let hp = detect::hessian_pattern(&b, probes);
@@ -215,24 +289,32 @@ impl<M: Model> OcpProblem<M> {
 
 /// One mesh interval and the blocks evaluated on it.
 struct Interval {
-    /// Global indices of the local variables [x_a, u_a, x_b, u_b].
+    /// Global indices of the local variables [x_a, u_a, x_b, u_b, (T)].
     vars: Vec<usize>,
     wrap: bool,
-    /// First constraint row.
-    row0: usize,
-    jac_map: ScatterMap,
-    /// Scale factor per mapped Jacobian entry.
-    jac_factor: Vec<f64>,
+    /// First row of each constraint block (dynamics, then each path constraint).
+    rows0: Vec<usize>,
+    /// Per constraint block: map of its Jacobian and the scale factor per entry.
+    jac_maps: Vec<(ScatterMap, Vec<f64>)>,
     hess_map: ScatterMap,
 }
 
 /// The blocks of one interval kind (inner or closing).
 struct KindBlocks {
-    dynamics: Arc<dyn Evaluator>,
+    /// Dynamics first, then the path constraints.
+    constraints: Vec<Arc<dyn Evaluator>>,
     goals: Vec<Arc<dyn Evaluator>>,
-    jac_pattern: Pattern,
+    jac_patterns: Vec<Pattern>,
     /// Upper pattern of the combined Hessian (structural or dense over active inputs).
     hess_pattern: Pattern,
+}
+
+/// The endpoint goals on [x_0, u_0, x_last, u_last, (T)].
+struct Endpoints {
+    vars: Vec<usize>,
+    blocks: Vec<Arc<dyn Evaluator>>,
+    hess_pattern: Pattern,
+    hess_map: ScatterMap,
 }
 
 /// A transcribed problem: implements [`solvers::Nlp`] in scaled variables y = x / scale.
@@ -240,15 +322,19 @@ pub struct Transcription<M: Model> {
     problem: OcpProblem<M>,
     nx: usize,
     nu: usize,
-    n_res: usize,
     h: f64,
     scale: Vec<f64>,
-    res_scale: Vec<f64>,
     y_lower: Vec<f64>,
     y_upper: Vec<f64>,
-    g_zero: Vec<f64>,
+    g_lower: Vec<f64>,
+    g_upper: Vec<f64>,
+    /// Scale of each constraint row of a block (dynamics: residual scales; paths: 1).
+    block_row_scale: Vec<Vec<f64>>,
+    /// Index of the duration variable when free.
+    t_index: Option<usize>,
     inner: KindBlocks,
     closing: Option<KindBlocks>,
+    endpoints: Option<Endpoints>,
     intervals: Vec<Interval>,
     jac: Pattern,
     hess: Pattern,
@@ -277,6 +363,14 @@ impl<M: Model> Transcription<M> {
         if !(p.duration.is_finite() && p.duration > 0.0) {
             return bad(format!("duration {} must be positive", p.duration));
         }
+        if let Some((lo, hi)) = p.duration_bounds {
+            if !(lo > 0.0 && lo <= p.duration && p.duration <= hi) {
+                return bad(format!(
+                    "duration bounds [{lo}, {hi}] must be positive and contain the initial duration {}",
+                    p.duration
+                ));
+            }
+        }
         if n_res != nx {
             return bad(format!(
                 "the model has {nx} states but {n_res} residual rows (implicit dynamics must be square)"
@@ -288,17 +382,28 @@ impl<M: Model> Transcription<M> {
             }
         }
         if let Boundary::Periodic(m) = &p.boundary {
-            let ok = m.x_index.len() == nx && m.x_sign.len() == nx && m.x_shift.len() == nx && m.u_index.len() == nu;
+            let ok = m.x_index.len() == nx
+                && m.x_sign.len() == nx
+                && m.x_shift.len() == nx
+                && m.x_shift_per_second.len() == nx
+                && m.u_index.len() == nu;
             if !ok || m.x_index.iter().any(|&i| i >= nx) || m.u_index.iter().any(|&i| i >= nu) {
                 return bad("periodic state map does not fit the model's states and controls".into());
             }
         }
+        for c in &p.paths {
+            if let Some((l, u)) = c.bounds.iter().find(|(l, u)| l.is_nan() || u.is_nan() || l > u) {
+                return bad(format!("path constraint `{}` has bounds [{l}, {u}]", c.name));
+            }
+        }
         let nv = nx + nu;
-        let n = p.nodes * nv;
+        let free = p.duration_bounds.is_some();
+        let n = p.nodes * nv + usize::from(free);
+        let t_index = free.then_some(p.nodes * nv);
         let var_scale: Vec<f64> = layout.states.iter().chain(&layout.controls).map(|v| v.scale).collect();
-        let scale: Vec<f64> = (0..n).map(|k| var_scale[k % nv]).collect();
-        let mut lower = vec![0.0; n];
-        let mut upper = vec![0.0; n];
+        let mut scale: Vec<f64> = (0..p.nodes * nv).map(|k| var_scale[k % nv]).collect();
+        let mut lower = vec![0.0; p.nodes * nv];
+        let mut upper = vec![0.0; p.nodes * nv];
         for k in 0..p.nodes {
             for i in 0..nv {
                 let (l, u) = if i < nx { p.x_bounds[i] } else { p.u_bounds[i - nx] };
@@ -310,112 +415,183 @@ impl<M: Model> Transcription<M> {
             lower[k * nv + i] = l;
             upper[k * nv + i] = u;
         }
-        if let Some(j) = (0..n).find(|&j| lower[j].is_nan() || upper[j].is_nan() || lower[j] > upper[j]) {
+        if let Some(j) = (0..p.nodes * nv).find(|&j| lower[j].is_nan() || upper[j].is_nan() || lower[j] > upper[j]) {
             let name = if j % nv < nx { &layout.states[j % nv].name } else { &layout.controls[j % nv - nx].name };
             return bad(format!("bounds of `{name}` at node {} are [{}, {}]", j / nv, lower[j], upper[j]));
         }
+        if let Some((lo, hi)) = p.duration_bounds {
+            scale.push(p.duration);
+            lower.push(lo);
+            upper.push(hi);
+        }
+        let n_int = p.intervals();
         let h = p.step();
         let res_scale: Vec<f64> = layout.residuals.iter().map(|v| v.scale).collect();
+        let mut block_row_scale = vec![res_scale.clone()];
+        block_row_scale.extend(p.paths.iter().map(|c| vec![1.0; c.bounds.len()]));
 
-        // Blocks for the inner and (periodic) closing intervals.
-        let probes_for = |wrap: bool| -> Vec<Vec<f64>> {
-            let mut lo = Vec::with_capacity(2 * nv);
-            let mut hi = Vec::with_capacity(2 * nv);
-            for _ in 0..2 {
-                for i in 0..nv {
-                    let (l, u) = if i < nx { p.x_bounds[i] } else { p.u_bounds[i - nx] };
-                    let (l, u) = finite_box(l, u);
-                    lo.push(l);
-                    hi.push(u);
-                }
+        // Probe points within the variable boxes of one interval (and T).
+        let node_box: Vec<(f64, f64)> = (0..nv)
+            .map(|i| {
+                finite_box(
+                    if i < nx { p.x_bounds[i].0 } else { p.u_bounds[i - nx].0 },
+                    if i < nx { p.x_bounds[i].1 } else { p.u_bounds[i - nx].1 },
+                )
+            })
+            .collect();
+        let probes_for = |count: usize, seed: u64| -> Vec<Vec<f64>> {
+            let mut lo: Vec<f64> = node_box.iter().chain(&node_box).map(|b| b.0).collect();
+            let mut hi: Vec<f64> = node_box.iter().chain(&node_box).map(|b| b.1).collect();
+            if let Some((l, u)) = p.duration_bounds {
+                lo.push(l);
+                hi.push(u);
             }
-            detect::probe_points(&lo, &hi, 5, if wrap { 17 } else { 11 })
+            detect::probe_points(&lo, &hi, count, seed)
+        };
+        let dense_over_active = |hp: &Pattern| -> Pattern {
+            let nl = hp.ncols();
+            let mut active = vec![false; nl];
+            for (i, j) in hp.entries() {
+                active[i] = true;
+                active[j] = true;
+            }
+            let act: Vec<usize> = (0..nl).filter(|&i| active[i]).collect();
+            Pattern::from_entries(
+                nl,
+                nl,
+                act.iter().flat_map(|&i| act.iter().filter(move |&&j| j >= i).map(move |&j| (i, j))),
+            )
         };
         let make_kind = |wrap: Option<Arc<StateMap>>| -> KindBlocks {
             let is_wrap = wrap.is_some();
-            let map = IntervalMap { nx, nu, h, scheme: p.scheme, wrap };
-            let probes = probes_for(is_wrap);
+            let map = IntervalMap { nx, nu, h, free_intervals: free.then_some(n_int), scheme: p.scheme, wrap };
+            let probes = probes_for(5, if is_wrap { 17 } else { 11 });
             let dyn_block = DynamicsBlock { model: p.model.clone(), map: map.clone(), n_res };
-            let jac_pattern = detect::jacobian_pattern(&dyn_block, &probes);
+            let mut jac_patterns = vec![detect::jacobian_pattern(&dyn_block, &probes)];
             let mut hp = detect::hessian_pattern(&dyn_block, &probes);
-            let dynamics: Arc<dyn Evaluator> = Arc::new(dyn_block);
+            let mut constraints: Vec<Arc<dyn Evaluator>> = vec![Arc::new(dyn_block)];
+            for c in &p.paths {
+                let (ev, jp, chp) = (c.factory)(p.model.clone(), map.clone(), &probes);
+                jac_patterns.push(jp);
+                hp = hp.union(&chp);
+                constraints.push(ev);
+            }
             let mut goals: Vec<Arc<dyn Evaluator>> = Vec::new();
             for g in &p.goals {
                 let (ev, gp) = (g.factory)(p.model.clone(), map.clone(), &probes);
                 hp = hp.union(&gp);
                 goals.push(ev);
             }
-            let hess_pattern = if p.convexify_blocks {
-                // dense over the inputs that carry any curvature
-                let mut active = vec![false; 2 * nv];
-                for (i, j) in hp.entries() {
-                    active[i] = true;
-                    active[j] = true;
-                }
-                let act: Vec<usize> = (0..2 * nv).filter(|&i| active[i]).collect();
-                Pattern::from_entries(
-                    2 * nv,
-                    2 * nv,
-                    act.iter().flat_map(|&i| act.iter().filter(move |&&j| j >= i).map(move |&j| (i, j))),
-                )
-            } else {
-                hp
-            };
-            KindBlocks { dynamics, goals, jac_pattern, hess_pattern }
+            let hess_pattern = if p.convexify_blocks { dense_over_active(&hp) } else { hp };
+            KindBlocks { constraints, goals, jac_patterns, hess_pattern }
         };
         let inner = make_kind(None);
         let closing = match &p.boundary {
             Boundary::Periodic(m) => Some(make_kind(Some(Arc::new(m.clone())))),
             Boundary::Open => None,
         };
-        let n_int = p.intervals();
+        // rows: per interval, the dynamics then each path constraint
+        let rows_per_interval: usize = n_res + p.paths.iter().map(|c| c.bounds.len()).sum::<usize>();
+        let m = n_int * rows_per_interval;
+        let mut g_lower = Vec::with_capacity(m);
+        let mut g_upper = Vec::with_capacity(m);
+        for _ in 0..n_int {
+            g_lower.extend(std::iter::repeat_n(0.0, n_res));
+            g_upper.extend(std::iter::repeat_n(0.0, n_res));
+            for c in &p.paths {
+                g_lower.extend(c.bounds.iter().map(|b| b.0));
+                g_upper.extend(c.bounds.iter().map(|b| b.1));
+            }
+        }
         let mut intervals: Vec<Interval> = (0..n_int)
             .map(|i| {
                 let (a, b) = (i, (i + 1) % p.nodes);
-                let vars = (0..nv).map(|k| a * nv + k).chain((0..nv).map(|k| b * nv + k)).collect();
+                let mut vars: Vec<usize> = (0..nv).map(|k| a * nv + k).chain((0..nv).map(|k| b * nv + k)).collect();
+                vars.extend(t_index);
+                let mut rows0 = vec![i * rows_per_interval];
+                let mut r = i * rows_per_interval + n_res;
+                for c in &p.paths {
+                    rows0.push(r);
+                    r += c.bounds.len();
+                }
                 Interval {
                     vars,
                     wrap: closing.is_some() && i == n_int - 1,
-                    row0: i * n_res,
-                    jac_map: ScatterMap::default(),
-                    jac_factor: Vec::new(),
+                    rows0,
+                    jac_maps: Vec::new(),
                     hess_map: ScatterMap::default(),
                 }
             })
             .collect();
-        let kind = |iv: &Interval| if iv.wrap { closing.as_ref().expect("closing blocks") } else { &inner };
-        let m = n_int * n_res;
+        // Endpoint goals on [first node, last node, (T)].
+        let endpoints = if p.endpoints.is_empty() {
+            None
+        } else {
+            let probes = probes_for(5, 23);
+            let mut hp = Pattern::empty(2 * nv + usize::from(free), 2 * nv + usize::from(free));
+            let mut blocks = Vec::new();
+            for e in &p.endpoints {
+                let (ev, ep) = (e.factory)(p.model.clone(), (!free).then_some(p.duration), &probes);
+                hp = hp.union(&ep);
+                blocks.push(ev);
+            }
+            let last = p.nodes - 1;
+            let mut vars: Vec<usize> = (0..nv).chain((0..nv).map(|k| last * nv + k)).collect();
+            vars.extend(t_index);
+            let hess_pattern = if p.convexify_blocks { dense_over_active(&hp) } else { hp };
+            Some(Endpoints { vars, blocks, hess_pattern, hess_map: ScatterMap::default() })
+        };
+        let kind_of = |iv: &Interval| if iv.wrap { closing.as_ref().expect("closing blocks") } else { &inner };
         let mut jac_entries = Vec::new();
         let mut hess_entries = Vec::new();
         for iv in &intervals {
-            let kb = kind(iv);
-            let rows: Vec<usize> = (0..n_res).map(|r| iv.row0 + r).collect();
-            jac_entries.extend(assembly::jacobian_entries(&kb.jac_pattern, &rows, &iv.vars));
+            let kb = kind_of(iv);
+            for (c, jp) in kb.jac_patterns.iter().enumerate() {
+                let rows: Vec<usize> = (0..jp.nrows()).map(|r| iv.rows0[c] + r).collect();
+                jac_entries.extend(assembly::jacobian_entries(jp, &rows, &iv.vars));
+            }
             hess_entries.extend(assembly::hessian_entries(&kb.hess_pattern, &iv.vars));
+        }
+        if let Some(e) = &endpoints {
+            hess_entries.extend(assembly::hessian_entries(&e.hess_pattern, &e.vars));
         }
         let jac = Pattern::from_entries(m, n, jac_entries);
         let hess = Pattern::from_entries(n, n, hess_entries);
         for iv in &mut intervals {
             let kb = if iv.wrap { closing.as_ref().expect("closing blocks") } else { &inner };
-            let rows: Vec<usize> = (0..n_res).map(|r| iv.row0 + r).collect();
-            iv.jac_map = assembly::jacobian_map(&kb.jac_pattern, &rows, &iv.vars, &jac);
-            iv.jac_factor = kb.jac_pattern.entries().map(|(r, j)| scale[iv.vars[j]] / res_scale[r]).collect();
+            iv.jac_maps = kb
+                .jac_patterns
+                .iter()
+                .enumerate()
+                .map(|(c, jp)| {
+                    let rows: Vec<usize> = (0..jp.nrows()).map(|r| iv.rows0[c] + r).collect();
+                    let map = assembly::jacobian_map(jp, &rows, &iv.vars, &jac);
+                    let factor = jp.entries().map(|(r, j)| scale[iv.vars[j]] / block_row_scale[c][r]).collect();
+                    (map, factor)
+                })
+                .collect();
             iv.hess_map = assembly::hessian_map(&kb.hess_pattern, &iv.vars, &hess);
         }
+        let endpoints = endpoints.map(|mut e| {
+            e.hess_map = assembly::hessian_map(&e.hess_pattern, &e.vars, &hess);
+            e
+        });
         let y_lower = (0..n).map(|j| lower[j] / scale[j]).collect();
         let y_upper = (0..n).map(|j| upper[j] / scale[j]).collect();
         Ok(Self {
             nx,
             nu,
-            n_res,
             h,
             scale,
-            res_scale,
             y_lower,
             y_upper,
-            g_zero: vec![0.0; m],
+            g_lower,
+            g_upper,
+            block_row_scale,
+            t_index,
             inner,
             closing,
+            endpoints,
             intervals,
             jac,
             hess,
@@ -431,13 +607,9 @@ impl<M: Model> Transcription<M> {
         }
     }
 
-    /// Unscaled local variables of an interval.
-    fn local(&self, iv: &Interval, y: &[f64]) -> Vec<f64> {
-        iv.vars.iter().map(|&j| y[j] * self.scale[j]).collect()
-    }
-
-    fn goal_weight(&self, g: usize) -> f64 {
-        self.problem.goals[g].weight * self.h
+    /// Unscaled local variables of a block.
+    fn local(&self, vars: &[usize], y: &[f64]) -> Vec<f64> {
+        vars.iter().map(|&j| y[j] * self.scale[j]).collect()
     }
 
     /// Number of nodes.
@@ -448,11 +620,15 @@ impl<M: Model> Transcription<M> {
     pub fn problem(&self) -> &OcpProblem<M> {
         &self.problem
     }
-    /// Interval length [s].
+    /// The duration [s] at `y` (the fixed duration when it is not a variable).
+    pub fn duration(&self, y: &[f64]) -> f64 {
+        self.t_index.map_or(self.problem.duration, |t| y[t] * self.scale[t])
+    }
+    /// Interval length [s] at the initial (or fixed) duration.
     pub fn step(&self) -> f64 {
         self.h
     }
-    /// Node times t_k = k·h [s].
+    /// Node times t_k = k·h [s] at the initial (or fixed) duration.
     pub fn times(&self) -> Vec<f64> {
         (0..self.problem.nodes).map(|k| k as f64 * self.h).collect()
     }
@@ -462,7 +638,8 @@ impl<M: Model> Transcription<M> {
         l.states.iter().chain(&l.controls).map(|v| v.name.clone()).collect()
     }
 
-    /// Scaled NLP vector from unscaled node values `values[node][var]`.
+    /// Scaled NLP vector from unscaled node values `values[node][var]` (the duration, if
+    /// free, at its initial value).
     pub fn pack(&self, values: &[Vec<f64>]) -> Vec<f64> {
         let nv = self.nx + self.nu;
         let mut y = vec![0.0; self.scale.len()];
@@ -471,12 +648,16 @@ impl<M: Model> Transcription<M> {
                 y[k * nv + i] = row[i] / self.scale[k * nv + i];
             }
         }
+        if let Some(t) = self.t_index {
+            y[t] = 1.0;
+        }
         y
     }
 
-    /// The guess at the midpoint of the bounds (0 where unbounded), scaled.
+    /// The guess at the midpoint of the bounds (0 where unbounded), scaled; the duration,
+    /// if free, at its initial value.
     pub fn midpoint_guess(&self) -> Vec<f64> {
-        (0..self.scale.len())
+        let mut y: Vec<f64> = (0..self.scale.len())
             .map(|j| {
                 let (l, u) = (self.y_lower[j], self.y_upper[j]);
                 match (l.is_finite(), u.is_finite()) {
@@ -486,7 +667,11 @@ impl<M: Model> Transcription<M> {
                     _ => 0.0,
                 }
             })
-            .collect()
+            .collect();
+        if let Some(t) = self.t_index {
+            y[t] = 1.0;
+        }
+        y
     }
 
     /// A guess drawn uniformly within the bounds by a seeded generator (scaled); unbounded
@@ -499,17 +684,23 @@ impl<M: Model> Transcription<M> {
         detect::probe_points(&lo, &hi, 1, seed).remove(0)
     }
 
-    /// The solution (or any NLP vector) as a trajectory of unscaled states and controls.
+    /// The solution (or any NLP vector) as a trajectory of unscaled states and controls,
+    /// at the node times of its duration.
     pub fn unpack(&self, y: &[f64]) -> Trajectory {
         let nv = self.nx + self.nu;
+        let h = self.duration(y) / self.intervals.len().max(1) as f64;
         let values = (0..self.problem.nodes)
             .map(|k| (0..nv).map(|i| y[k * nv + i] * self.scale[k * nv + i]).collect())
             .collect();
-        Trajectory { time: self.times(), names: self.variable_names(), values }
+        Trajectory {
+            time: (0..self.problem.nodes).map(|k| k as f64 * h).collect(),
+            names: self.variable_names(),
+            values,
+        }
     }
 
     /// A scaled NLP vector from a trajectory with (at least) the state and control columns,
-    /// linearly interpolated onto the node times (periodically for a periodic problem).
+    /// linearly interpolated onto the node times.
     ///
     /// # Errors
     /// [`ProblemError::UnknownVariable`] for a missing column.
@@ -525,48 +716,55 @@ impl<M: Model> Transcription<M> {
         Ok(self.pack(&values))
     }
 
-    /// The collocation points (x, ẋ, u) of every interval, unscaled, for analysis.
-    pub fn collocation_points(&self, y: &[f64]) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-        self.intervals
-            .iter()
-            .map(|iv| {
-                let z = self.local(iv, y);
-                let map = IntervalMap {
-                    nx: self.nx,
-                    nu: self.nu,
-                    h: self.h,
-                    scheme: self.problem.scheme,
-                    wrap: self.closing_map(iv),
-                };
-                map.point(&z)
-            })
-            .collect()
-    }
-
-    fn closing_map(&self, iv: &Interval) -> Option<Arc<StateMap>> {
-        match (&self.problem.boundary, iv.wrap) {
+    fn interval_map(&self, iv: &Interval) -> IntervalMap {
+        let wrap = match (&self.problem.boundary, iv.wrap) {
             (Boundary::Periodic(m), true) => Some(Arc::new(m.clone())),
             _ => None,
+        };
+        IntervalMap {
+            nx: self.nx,
+            nu: self.nu,
+            h: self.h,
+            free_intervals: self.t_index.map(|_| self.intervals.len()),
+            scheme: self.problem.scheme,
+            wrap,
         }
     }
 
-    /// Value of each goal (name, weighted integral) at `y`.
+    /// The collocation points (x, ẋ, u) of every interval, unscaled, for analysis.
+    pub fn collocation_points(&self, y: &[f64]) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        self.intervals.iter().map(|iv| self.interval_map(iv).point(&self.local(&iv.vars, y))).collect()
+    }
+
+    /// Value of each goal (name, weighted value) at `y`.
     pub fn goal_values(&self, y: &[f64]) -> Vec<(String, f64)> {
-        self.problem
+        let mut out: Vec<(String, f64)> = self
+            .problem
             .goals
             .iter()
             .enumerate()
             .map(|(g, e)| {
-                let mut s = 0.0;
-                for iv in &self.intervals {
-                    let z = self.local(iv, y);
-                    let mut v = [0.0];
-                    self.kind(iv).goals[g].values(&z, &mut v);
-                    s += v[0];
-                }
-                (e.name.clone(), s * self.goal_weight(g))
+                let s: f64 = self
+                    .intervals
+                    .iter()
+                    .map(|iv| {
+                        let mut v = [0.0];
+                        self.kind(iv).goals[g].values(&self.local(&iv.vars, y), &mut v);
+                        v[0]
+                    })
+                    .sum();
+                (e.name.clone(), s * e.weight)
             })
-            .collect()
+            .collect();
+        if let Some(ep) = &self.endpoints {
+            let z = self.local(&ep.vars, y);
+            for (b, e) in ep.blocks.iter().zip(&self.problem.endpoints) {
+                let mut v = [0.0];
+                b.values(&z, &mut v);
+                out.push((e.name.clone(), v[0] * e.weight));
+            }
+        }
+        out
     }
 
     fn hessian_impl(
@@ -578,27 +776,53 @@ impl<M: Model> Transcription<M> {
         v: &mut [f64],
     ) -> Result<(), EvalError> {
         v.fill(0.0);
-        let nl = 2 * (self.nx + self.nu);
-        let mut local = vec![0.0; nl * nl];
-        let mut tmp = vec![0.0; nl * nl];
-        for iv in &self.intervals {
-            let kb = self.kind(iv);
-            let z = self.local(iv, y);
-            let w: Vec<f64> = (0..self.n_res).map(|r| lambda[iv.row0 + r] / self.res_scale[r]).collect();
-            kb.dynamics.hessian(&z, &w, &mut local);
-            for (g, ev) in kb.goals.iter().enumerate() {
-                ev.hessian(&z, &[sigma * self.goal_weight(g)], &mut tmp);
-                local.iter_mut().zip(&tmp).for_each(|(a, b)| *a += b);
-            }
+        let mut local = Vec::new();
+        let mut tmp = Vec::new();
+        let mut add_block = |vars: &[usize],
+                             blocks: &mut dyn FnMut(&[f64], &mut Vec<f64>, &mut Vec<f64>),
+                             pattern: &Pattern,
+                             map: &ScatterMap,
+                             v: &mut [f64]| {
+            let nl = vars.len();
+            local.clear();
+            local.resize(nl * nl, 0.0);
+            tmp.resize(nl * nl, 0.0);
+            let z = self.local(vars, y);
+            blocks(&z, &mut local, &mut tmp);
             for i in 0..nl {
                 for j in 0..nl {
-                    local[i * nl + j] *= self.scale[iv.vars[i]] * self.scale[iv.vars[j]];
+                    local[i * nl + j] *= self.scale[vars[i]] * self.scale[vars[j]];
                 }
             }
             if let Some(margin) = margin {
-                clip_block(&mut local, nl, &kb.hess_pattern, margin);
+                clip_block(&mut local, nl, pattern, margin);
             }
-            iv.hess_map.add(&local, 1.0, v);
+            map.add(&local, 1.0, v);
+        };
+        for iv in &self.intervals {
+            let kb = self.kind(iv);
+            let mut sum = |z: &[f64], local: &mut Vec<f64>, tmp: &mut Vec<f64>| {
+                for (c, ev) in kb.constraints.iter().enumerate() {
+                    let w: Vec<f64> =
+                        (0..ev.n_out()).map(|r| lambda[iv.rows0[c] + r] / self.block_row_scale[c][r]).collect();
+                    ev.hessian(z, &w, tmp);
+                    local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
+                }
+                for (g, ev) in kb.goals.iter().enumerate() {
+                    ev.hessian(z, &[sigma * self.problem.goals[g].weight], tmp);
+                    local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
+                }
+            };
+            add_block(&iv.vars, &mut sum, &kb.hess_pattern, &iv.hess_map, v);
+        }
+        if let Some(ep) = &self.endpoints {
+            let mut sum = |z: &[f64], local: &mut Vec<f64>, tmp: &mut Vec<f64>| {
+                for (b, e) in ep.blocks.iter().zip(&self.problem.endpoints) {
+                    b.hessian(z, &[sigma * e.weight], tmp);
+                    local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
+                }
+            };
+            add_block(&ep.vars, &mut sum, &ep.hess_pattern, &ep.hess_map, v);
         }
         solvers_finite("hessian", v)
     }
@@ -642,10 +866,10 @@ impl<M: Model> Nlp for Transcription<M> {
         self.scale.len()
     }
     fn m(&self) -> usize {
-        self.g_zero.len()
+        self.g_lower.len()
     }
     fn bounds(&self) -> NlpBounds<'_> {
-        NlpBounds { x_lower: &self.y_lower, x_upper: &self.y_upper, g_lower: &self.g_zero, g_upper: &self.g_zero }
+        NlpBounds { x_lower: &self.y_lower, x_upper: &self.y_upper, g_lower: &self.g_lower, g_upper: &self.g_upper }
     }
     fn jacobian_pattern(&self) -> &Pattern {
         &self.jac
@@ -654,15 +878,7 @@ impl<M: Model> Nlp for Transcription<M> {
         &self.hess
     }
     fn objective(&self, y: &[f64]) -> Result<f64, EvalError> {
-        let mut f = 0.0;
-        for iv in &self.intervals {
-            let z = self.local(iv, y);
-            for (g, ev) in self.kind(iv).goals.iter().enumerate() {
-                let mut v = [0.0];
-                ev.values(&z, &mut v);
-                f += self.goal_weight(g) * v[0];
-            }
-        }
+        let f: f64 = self.goal_values(y).iter().map(|(_, v)| v).sum();
         if f.is_finite() {
             Ok(f)
         } else {
@@ -671,40 +887,50 @@ impl<M: Model> Nlp for Transcription<M> {
     }
     fn gradient(&self, y: &[f64], grad: &mut [f64]) -> Result<(), EvalError> {
         grad.fill(0.0);
-        let nl = 2 * (self.nx + self.nu);
-        let mut j = vec![0.0; nl];
-        let mut v = [0.0];
+        let add = |vars: &[usize], ev: &Arc<dyn Evaluator>, w: f64, grad: &mut [f64]| {
+            let z = self.local(vars, y);
+            let mut j = vec![0.0; z.len()];
+            let mut v = [0.0];
+            ev.jacobian(&z, &mut v, &mut j);
+            for (k, &var) in vars.iter().enumerate() {
+                grad[var] += w * j[k] * self.scale[var];
+            }
+        };
         for iv in &self.intervals {
-            let z = self.local(iv, y);
             for (g, ev) in self.kind(iv).goals.iter().enumerate() {
-                ev.jacobian(&z, &mut v, &mut j);
-                let w = self.goal_weight(g);
-                for (k, &var) in iv.vars.iter().enumerate() {
-                    grad[var] += w * j[k] * self.scale[var];
-                }
+                add(&iv.vars, ev, self.problem.goals[g].weight, grad);
+            }
+        }
+        if let Some(ep) = &self.endpoints {
+            for (b, e) in ep.blocks.iter().zip(&self.problem.endpoints) {
+                add(&ep.vars, b, e.weight, grad);
             }
         }
         solvers_finite("gradient", grad)
     }
     fn constraints(&self, y: &[f64], c: &mut [f64]) -> Result<(), EvalError> {
         for iv in &self.intervals {
-            let z = self.local(iv, y);
-            let out = &mut c[iv.row0..iv.row0 + self.n_res];
-            self.kind(iv).dynamics.values(&z, out);
-            out.iter_mut().zip(&self.res_scale).for_each(|(v, s)| *v /= s);
+            let z = self.local(&iv.vars, y);
+            for (k, ev) in self.kind(iv).constraints.iter().enumerate() {
+                let out = &mut c[iv.rows0[k]..iv.rows0[k] + ev.n_out()];
+                ev.values(&z, out);
+                out.iter_mut().zip(&self.block_row_scale[k]).for_each(|(v, s)| *v /= s);
+            }
         }
         solvers_finite("constraint", c)
     }
     fn jacobian_values(&self, y: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
         v.fill(0.0);
-        let nl = 2 * (self.nx + self.nu);
-        let mut local = vec![0.0; self.n_res * nl];
-        let mut res = vec![0.0; self.n_res];
         for iv in &self.intervals {
-            let z = self.local(iv, y);
-            self.kind(iv).dynamics.jacobian(&z, &mut res, &mut local);
-            for ((&l, &g), &f) in iv.jac_map.local.iter().zip(&iv.jac_map.global).zip(&iv.jac_factor) {
-                v[g] += local[l] * f;
+            let z = self.local(&iv.vars, y);
+            for (k, ev) in self.kind(iv).constraints.iter().enumerate() {
+                let mut local = vec![0.0; ev.n_out() * z.len()];
+                let mut res = vec![0.0; ev.n_out()];
+                ev.jacobian(&z, &mut res, &mut local);
+                let (map, factor) = &iv.jac_maps[k];
+                for ((&l, &g), &f) in map.local.iter().zip(&map.global).zip(factor) {
+                    v[g] += local[l] * f;
+                }
             }
         }
         solvers_finite("jacobian", v)

@@ -5,7 +5,7 @@ use ad::check::{self, FdOptions};
 use ad::Scalar;
 use models::{Layout, Model, VarInfo};
 use solvers::{Nlp, NoObserver, Sqp, SqpSettings};
-use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, Scheme, StateMap};
+use transcription::{Boundary, EndpointGoal, Goal, IntervalPoint, OcpProblem, PathConstraint, Scheme, StateMap};
 
 /// A damped pendulum on a cart-free pivot with a torque, plus a nonlinear "muscle-like"
 /// first-order state: x = [θ, ω, a], u = [e, τ].
@@ -54,24 +54,58 @@ impl Goal<Pendulum> for Effort {
     }
 }
 
+/// A nonlinear path constraint: a power-like limit on ω·τ and a bound on θ̇ + a.
+struct PowerLimit;
+impl PathConstraint<Pendulum> for PowerLimit {
+    fn name(&self) -> &str {
+        "power"
+    }
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        vec![(-2.0, 2.0), (f64::NEG_INFINITY, 5.0)]
+    }
+    fn eval<D: Scalar>(&self, _: &Pendulum, p: &IntervalPoint<'_, D>, g: &mut [D]) {
+        g[0] = p.x[1] * p.u[1];
+        g[1] = p.xdot[0] + p.x[2] * p.x[2];
+    }
+}
+
+/// An endpoint term coupling the first and last nodes and the duration.
+struct EndCost;
+impl EndpointGoal<Pendulum> for EndCost {
+    fn name(&self) -> &str {
+        "end"
+    }
+    fn value<D: Scalar>(&self, _: &Pendulum, first: (&[D], &[D]), last: (&[D], &[D]), t: D) -> D {
+        (last.0[0] - first.0[0]) * (last.0[0] - first.0[0]) + t * t * 0.3 + last.1[1] * first.0[1]
+    }
+}
+
 fn problem(scheme: Scheme, periodic: bool, nodes: usize) -> OcpProblem<Pendulum> {
     let mut p = OcpProblem::new(Pendulum::new(), nodes, 1.0);
-    p.scheme(scheme).add_goal(Effort, 0.7).add_regularization(0.01);
+    p.scheme(scheme)
+        .add_goal(Effort, 0.7)
+        .add_regularization(0.01)
+        .add_path_constraint(PowerLimit)
+        .add_endpoint_goal(EndCost, 0.5);
     if periodic {
         // a signed permutation with shift (θ → θ + 2π, the rest unchanged but mapped)
         p.boundary(Boundary::Periodic(StateMap {
             x_index: vec![0, 1, 2],
             x_sign: vec![1.0, -1.0, 1.0],
             x_shift: vec![std::f64::consts::TAU, 0.0, 0.0],
+            x_shift_per_second: vec![0.5, 0.0, 0.0],
             u_index: vec![0, 1],
         }));
     }
     p
 }
 
-fn check_all(scheme: Scheme, periodic: bool, convex: bool) {
+fn check_all(scheme: Scheme, periodic: bool, convex: bool, free_duration: bool) {
     let mut p = problem(scheme, periodic, 4);
     p.convexify_blocks(convex);
+    if free_duration {
+        p.set_duration_bounds(0.5, 2.0);
+    }
     let t = p.transcribe().unwrap();
     let (n, m) = (t.n(), t.m());
     let o = FdOptions::default();
@@ -130,19 +164,62 @@ fn check_all(scheme: Scheme, periodic: bool, convex: bool) {
 
 #[test]
 fn derivatives_backward_euler_open() {
-    check_all(Scheme::BackwardEuler, false, false);
+    check_all(Scheme::BackwardEuler, false, false, false);
 }
 #[test]
 fn derivatives_backward_euler_periodic_mapped() {
-    check_all(Scheme::BackwardEuler, true, true);
+    check_all(Scheme::BackwardEuler, true, true, false);
 }
 #[test]
 fn derivatives_midpoint_open() {
-    check_all(Scheme::Midpoint, false, true);
+    check_all(Scheme::Midpoint, false, true, false);
 }
 #[test]
 fn derivatives_midpoint_periodic_mapped() {
-    check_all(Scheme::Midpoint, true, false);
+    check_all(Scheme::Midpoint, true, false, false);
+}
+#[test]
+fn derivatives_free_duration() {
+    check_all(Scheme::BackwardEuler, true, true, true);
+    check_all(Scheme::Midpoint, false, false, true);
+}
+
+/// Minimum time for the double integrator from rest at 0 to rest at 1 with |F| ≤ 1:
+/// bang-bang, T* = 2.
+struct Duration;
+impl EndpointGoal<DoubleIntegrator> for Duration {
+    fn name(&self) -> &str {
+        "duration"
+    }
+    fn value<D: Scalar>(&self, _: &DoubleIntegrator, _: (&[D], &[D]), _: (&[D], &[D]), t: D) -> D {
+        t
+    }
+}
+
+#[test]
+fn minimum_time_double_integrator() {
+    let layout = Layout {
+        states: vec![VarInfo::new("p", -10.0, 10.0, 1.0), VarInfo::new("v", -10.0, 10.0, 1.0)],
+        controls: vec![VarInfo::new("F", -1.0, 1.0, 1.0)],
+        residuals: vec![VarInfo::new("p", 0.0, 0.0, 1.0), VarInfo::new("v", 0.0, 0.0, 1.0)],
+    };
+    let nodes = 41;
+    let mut p = OcpProblem::new(DoubleIntegrator { layout }, nodes, 3.0);
+    p.scheme(Scheme::Midpoint)
+        .set_duration_bounds(0.5, 10.0)
+        .add_endpoint_goal(Duration, 1.0)
+        .add_goal(ForceSquared, 1e-4);
+    for (name, v) in [("p", 0.0), ("v", 0.0)] {
+        p.set_node_bounds(0, name, v, v).unwrap();
+    }
+    p.set_node_bounds(nodes - 1, "p", 1.0, 1.0).unwrap().set_node_bounds(nodes - 1, "v", 0.0, 0.0).unwrap();
+    let t = p.transcribe().unwrap();
+    let r = Sqp::new(SqpSettings::default()).solve(&t, &t.midpoint_guess(), &mut NoObserver);
+    assert!(r.status.is_converged(), "{:?}", r.status);
+    let dur = t.duration(&r.x);
+    println!("minimum time: T = {dur:.6} (analytic 2), {} iterations", r.stats.iterations);
+    assert!((dur - 2.0).abs() < 0.02, "T = {dur}");
+    assert!((t.unpack(&r.x).time[nodes - 1] - dur).abs() < 1e-12);
 }
 
 /// Double integrator p̈ = F, minimum ∫F² from rest at 0 to rest at 1 in T = 1:
@@ -233,4 +310,7 @@ fn bad_problems_are_errors() {
     let mut p = problem(Scheme::BackwardEuler, false, 4);
     p.boundary(Boundary::Periodic(StateMap::identity(2, 2)));
     assert!(p.transcribe().is_err());
+    let mut p = problem(Scheme::BackwardEuler, false, 4);
+    p.set_duration_bounds(2.0, 3.0);
+    assert!(p.transcribe().err().unwrap().to_string().contains("duration bounds"));
 }
