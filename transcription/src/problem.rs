@@ -778,27 +778,24 @@ impl<M: Model> Transcription<M> {
         v.fill(0.0);
         let mut local = Vec::new();
         let mut tmp = Vec::new();
-        let mut add_block = |vars: &[usize],
-                             blocks: &mut dyn FnMut(&[f64], &mut Vec<f64>, &mut Vec<f64>),
-                             pattern: &Pattern,
-                             map: &ScatterMap,
-                             v: &mut [f64]| {
-            let nl = vars.len();
-            local.clear();
-            local.resize(nl * nl, 0.0);
-            tmp.resize(nl * nl, 0.0);
-            let z = self.local(vars, y);
-            blocks(&z, &mut local, &mut tmp);
-            for i in 0..nl {
-                for j in 0..nl {
-                    local[i * nl + j] *= self.scale[vars[i]] * self.scale[vars[j]];
+        let mut add_block =
+            |vars: &[usize], blocks: &mut LocalHessianSum<'_>, pattern: &Pattern, map: &ScatterMap, v: &mut [f64]| {
+                let nl = vars.len();
+                local.clear();
+                local.resize(nl * nl, 0.0);
+                tmp.resize(nl * nl, 0.0);
+                let z = self.local(vars, y);
+                blocks(&z, &mut local, &mut tmp);
+                for i in 0..nl {
+                    for j in 0..nl {
+                        local[i * nl + j] *= self.scale[vars[i]] * self.scale[vars[j]];
+                    }
                 }
-            }
-            if let Some(margin) = margin {
-                clip_block(&mut local, nl, pattern, margin);
-            }
-            map.add(&local, 1.0, v);
-        };
+                if let Some(margin) = margin {
+                    clip_block(&mut local, nl, pattern, margin);
+                }
+                map.add(&local, 1.0, v);
+            };
         for iv in &self.intervals {
             let kb = self.kind(iv);
             let mut sum = |z: &[f64], local: &mut Vec<f64>, tmp: &mut Vec<f64>| {
@@ -827,6 +824,9 @@ impl<M: Model> Transcription<M> {
         solvers_finite("hessian", v)
     }
 }
+
+/// Adds a block's weighted local Hessians into `local` (dense n×n) using `tmp` as scratch.
+type LocalHessianSum<'a> = dyn FnMut(&[f64], &mut Vec<f64>, &mut Vec<f64>) + 'a;
 
 /// Eigenvalue clipping of the symmetric local block restricted to its active inputs.
 fn clip_block(local: &mut [f64], nl: usize, pattern: &Pattern, margin: f64) {
