@@ -162,7 +162,8 @@ pub struct SqpStats {
     pub restorations: usize,
     /// Levenberg–Marquardt iterations in restorations.
     pub restoration_iterations: usize,
-    /// Final constraint violation (max norm).
+    /// Final constraint violation (max norm) of the caller's problem (the termination test
+    /// applies to the gradient-scaled problem, as in IPOPT).
     pub primal_infeasibility: f64,
     /// Final scaled dual infeasibility.
     pub dual_infeasibility: f64,
@@ -630,6 +631,12 @@ impl<Q: QpSolver> Sqp<Q> {
                 }
                 r.z_bounds.iter_mut().for_each(|z| *z /= scaled.sf);
                 r.objective = nlp.objective(&r.x).unwrap_or(f64::NAN);
+                // report the violation of the caller's problem (termination used the scaled one)
+                let mut c = vec![0.0; nlp.m()];
+                if nlp.constraints(&r.x, &mut c).is_ok() {
+                    let b = nlp.bounds();
+                    r.stats.primal_infeasibility = violation(&c, b.g_lower, b.g_upper).1;
+                }
                 r
             }
             // evaluation failed at x0: let the unscaled solve report it as a status

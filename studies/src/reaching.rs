@@ -80,6 +80,31 @@ impl Default for ReachingConfig {
     }
 }
 
+impl ReachingConfig {
+    /// Check the settings before any work starts.
+    ///
+    /// # Errors
+    /// A message naming the bad setting.
+    pub fn validate(&self) -> Result<(), String> {
+        for &n in std::iter::once(&self.nodes).chain(&self.extra_nodes) {
+            if n < 4 || !n.is_multiple_of(2) {
+                return Err(format!("node counts must be even numbers ≥ 4 (the target falls on node N/2), got {n}"));
+            }
+        }
+        if !(self.duration.is_finite() && self.duration > 0.0) {
+            return Err(format!("duration must be positive, got {}", self.duration));
+        }
+        if self.eps_schedule.is_empty() || self.eps_schedule.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
+            return Err(format!("the epsilon schedule needs positive values, got {:?}", self.eps_schedule));
+        }
+        AnyEnergyModel::from_name(&self.preset, self.eps_schedule[0]).map_err(|e| e.to_string())?;
+        if self.max_iter == 0 {
+            return Err("max_iter must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
 /// One solution and everything reported about it.
 #[derive(Clone, Debug)]
 pub struct ReachingSolution {
@@ -305,6 +330,7 @@ pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_js
 
 /// Run the whole study: effort and metabolic solutions, the extra node counts, files.
 pub fn run(cfg: &ReachingConfig) -> Result<Vec<ReachingSolution>, String> {
+    cfg.validate()?;
     let dir = ensure_dir(&cfg.output)?;
     let mut jobs: Vec<(String, &str, usize)> =
         vec![("effort".into(), "effort", cfg.nodes), ("metabolic".into(), "metabolic", cfg.nodes)];
