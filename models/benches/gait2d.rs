@@ -5,23 +5,9 @@
 
 use ad::{Evaluator, Scalar, VectorFn};
 use criterion::{criterion_group, BenchmarkId, Criterion};
-use models::gait2d::{Gait2d, Gait2dParams};
+use models::gait2d::{Gait2d, Gait2dParams, NodeResidual};
 use models::metabolics::{Continuous2018, EnergyModel, MuscleEnergyParams, MuscleState};
-use models::Model;
 use std::hint::black_box;
-
-struct Residual(Gait2d);
-impl VectorFn for Residual {
-    fn n_in(&self) -> usize {
-        116
-    }
-    fn n_out(&self) -> usize {
-        50
-    }
-    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
-        self.0.residual(&z[..50], &z[50..100], &z[100..116], y);
-    }
-}
 
 /// One muscle's contraction residual and CONT18 rate from (u, a, l̃, ṽ, L_mt).
 struct MuscleBlock(models::muscle::HillMuscle, MuscleEnergyParams);
@@ -47,7 +33,7 @@ fn bench(c: &mut Criterion) {
         z[18 + j] = 1.0;
         z[34 + j] = 0.3;
     }
-    let r = Residual(m.clone());
+    let r = NodeResidual(m.clone());
     let w: Vec<f64> = (0..50).map(|i| 1.0 + 0.01 * i as f64).collect();
     let (mut y, mut jac, mut h) = (vec![0.0; 50], vec![0.0; 50 * 116], vec![0.0; 116 * 116]);
     let mut g = c.benchmark_group("gait2d");

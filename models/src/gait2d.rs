@@ -109,16 +109,24 @@ pub struct Gait2dParams {
     pub body: (f64, f64),
 }
 
-fn toml_f(v: &toml::Value, path: &[&str], file: &str) -> Result<f64, ModelError> {
-    let mut cur = v;
-    for p in path {
-        cur = cur.get(p).ok_or_else(|| ModelError::Parameter {
+/// The value at a dotted path of a TOML document, or an error naming the file and path.
+fn toml_get<'a>(v: &'a toml::Value, path: &[&str], file: &str) -> Result<&'a toml::Value, ModelError> {
+    path.iter().try_fold(v, |cur, p| {
+        cur.get(p).ok_or_else(|| ModelError::Parameter {
             owner: file.into(),
             field: path.join("."),
             reason: "missing".into(),
-        })?;
-    }
-    cur.as_float().or_else(|| cur.as_integer().map(|i| i as f64)).ok_or_else(|| ModelError::Parameter {
+        })
+    })
+}
+
+fn as_number(v: &toml::Value) -> Option<f64> {
+    v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
+}
+
+fn toml_f(v: &toml::Value, path: &[&str], file: &str) -> Result<f64, ModelError> {
+    let cur = toml_get(v, path, file)?;
+    as_number(cur).ok_or_else(|| ModelError::Parameter {
         owner: file.into(),
         field: path.join("."),
         reason: format!("`{cur}` is not a number"),
@@ -126,27 +134,9 @@ fn toml_f(v: &toml::Value, path: &[&str], file: &str) -> Result<f64, ModelError>
 }
 
 fn toml_arr(v: &toml::Value, path: &[&str], file: &str) -> Result<Vec<f64>, ModelError> {
-    let mut cur = v;
-    for p in path {
-        cur = cur.get(p).ok_or_else(|| ModelError::Parameter {
-            owner: file.into(),
-            field: path.join("."),
-            reason: "missing".into(),
-        })?;
-    }
-    let a = cur.as_array().ok_or_else(|| ModelError::Parameter {
-        owner: file.into(),
-        field: path.join("."),
-        reason: "not an array".into(),
-    })?;
-    a.iter()
-        .map(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
-        .collect::<Option<Vec<f64>>>()
-        .ok_or_else(|| ModelError::Parameter {
-            owner: file.into(),
-            field: path.join("."),
-            reason: "not an array of numbers".into(),
-        })
+    let bad = |reason: &str| ModelError::Parameter { owner: file.into(), field: path.join("."), reason: reason.into() };
+    let a = toml_get(v, path, file)?.as_array().ok_or_else(|| bad("not an array"))?;
+    a.iter().map(as_number).collect::<Option<Vec<f64>>>().ok_or_else(|| bad("not an array of numbers"))
 }
 
 impl Gait2dParams {
@@ -542,6 +532,22 @@ impl Gait2d {
         }
         let us = (0..16).map(|i| swap(i, 0, 8)).collect();
         (xs, us)
+    }
+}
+
+/// The full residual at one node as a local function of z = [x (50), ẋ (50), u (16)]:
+/// the unit the transcription differentiates, and what benchmarks and tests measure.
+pub struct NodeResidual(pub Gait2d);
+
+impl ad::VectorFn for NodeResidual {
+    fn n_in(&self) -> usize {
+        116
+    }
+    fn n_out(&self) -> usize {
+        50
+    }
+    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
+        self.0.residual(&z[..50], &z[50..100], &z[100..116], y);
     }
 }
 

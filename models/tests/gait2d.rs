@@ -3,7 +3,7 @@
 
 use ad::check::{self, FdOptions};
 use ad::{Evaluator, Scalar, VectorFn};
-use models::gait2d::{Gait2d, Gait2dParams};
+use models::gait2d::{Gait2d, Gait2dParams, NodeResidual};
 use models::Model;
 
 fn reference() -> toml::Value {
@@ -171,25 +171,13 @@ fn standing_on_the_ground_carries_body_weight() {
 }
 
 /// The full residual as a local function of (x, ẋ, u): 116 inputs.
-struct Residual(Gait2d);
-impl VectorFn for Residual {
-    fn n_in(&self) -> usize {
-        116
-    }
-    fn n_out(&self) -> usize {
-        50
-    }
-    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
-        self.0.residual(&z[..50], &z[50..100], &z[100..116], y);
-    }
-}
 
 #[test]
 fn residual_derivatives_match_finite_differences() {
     let cases = reference();
     let c = &cases["residual_case"].as_array().unwrap()[0];
     let z: Vec<f64> = arr(c, "x").into_iter().chain(arr(c, "xdot")).chain(arr(c, "u")).collect();
-    let r = Residual(model());
+    let r = NodeResidual(model());
     let mut y = vec![0.0; 50];
     let mut jac = vec![0.0; 50 * 116];
     r.jacobian(&z, &mut y, &mut jac);

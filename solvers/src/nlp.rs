@@ -69,8 +69,9 @@ pub trait Nlp: Sync {
     }
 }
 
-/// Map a non-finite result to an [`EvalError`] naming what was evaluated.
-pub(crate) fn finite(what: &str, v: &[f64]) -> Result<(), EvalError> {
+/// Map a non-finite result to an [`EvalError`] naming what was evaluated and where —
+/// for [`Nlp`] implementations to check their outputs.
+pub fn finite(what: &str, v: &[f64]) -> Result<(), EvalError> {
     match v.iter().position(|x| !x.is_finite()) {
         None => Ok(()),
         Some(i) => Err(EvalError(format!("{what}[{i}] = {}", v[i]))),

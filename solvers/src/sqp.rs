@@ -644,6 +644,28 @@ impl<Q: QpSolver> Sqp<Q> {
         }
     }
 
+    /// One feasibility restoration from `pt`, with its work counted in `stats`.
+    fn restore<P: Nlp>(&mut self, nlp: &P, pt: &Point, stats: &mut SqpStats) -> Option<crate::restoration::Restored> {
+        let t = Instant::now();
+        let r = crate::restoration::restore(
+            nlp,
+            &mut self.qp,
+            &pt.x,
+            &pt.c,
+            0.1 * self.settings.tol_primal,
+            self.settings.restoration_max_iter,
+        )
+        .ok();
+        stats.time_qp_solve += t.elapsed().as_secs_f64();
+        stats.restorations += 1;
+        if let Some(r) = &r {
+            stats.qp_solves += r.qp_solves;
+            stats.qp_iterations += r.qp_iterations;
+            stats.restoration_iterations += r.iterations;
+        }
+        r
+    }
+
     fn solve_unscaled<P: Nlp>(&mut self, nlp: &P, x0: &[f64], obs: &mut dyn Observer) -> SqpResult {
         let start = Instant::now();
         let set = self.settings.clone();
@@ -701,18 +723,7 @@ impl<Q: QpSolver> Sqp<Q> {
             }
         };
         if set.restore_at_start && violation(&pt.c, &gl, &gu).1 > set.tol_primal {
-            if let Ok(r) = crate::restoration::restore(
-                nlp,
-                &mut self.qp,
-                &pt.x,
-                &pt.c,
-                0.1 * set.tol_primal,
-                set.restoration_max_iter,
-            ) {
-                stats.restorations += 1;
-                stats.qp_solves += r.qp_solves;
-                stats.qp_iterations += r.qp_iterations;
-                stats.restoration_iterations += r.iterations;
+            if let Some(r) = self.restore(nlp, &pt, &mut stats) {
                 if let Ok(f) = nlp.objective(&r.x) {
                     pt = Point { x: r.x, f, c: r.c };
                 }
@@ -978,21 +989,7 @@ impl<Q: QpSolver> Sqp<Q> {
                     let (l1, linf) = violation(&pt.c, &gl, &gu);
                     if linf > set.tol_primal && restorations < set.max_restorations {
                         restorations += 1;
-                        stats.restorations += 1;
-                        let tr = Instant::now();
-                        let res = crate::restoration::restore(
-                            nlp,
-                            &mut self.qp,
-                            &pt.x,
-                            &pt.c,
-                            0.1 * set.tol_primal,
-                            set.restoration_max_iter,
-                        );
-                        stats.time_qp_solve += tr.elapsed().as_secs_f64();
-                        if let Ok(r) = res {
-                            stats.qp_solves += r.qp_solves;
-                            stats.qp_iterations += r.qp_iterations;
-                            stats.restoration_iterations += r.iterations;
+                        if let Some(r) = self.restore(nlp, &pt, &mut stats) {
                             let (l1n, _) = violation(&r.c, &gl, &gu);
                             if l1n < 0.5 * l1 {
                                 if let Ok(f) = nlp.objective(&r.x) {

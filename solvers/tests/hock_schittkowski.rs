@@ -122,6 +122,16 @@ const PROBLEMS: [u32; 31] = [
     113, 116, 118,
 ];
 
+/// Problem `p` as an NLP with its standard starting point (the debugging test below runs
+/// one with its iteration table: `HS=106 cargo test … debug_one -- --ignored --nocapture`).
+fn nlp_for(p: u32) -> (DenseNlp<Hs>, Vec<f64>) {
+    let (n, x0, xb, gb, _, _) = spec(p);
+    assert_eq!(x0.len(), n);
+    let lo = |b: &[(f64, f64)]| b.iter().map(|b| b.0).collect();
+    let hi = |b: &[(f64, f64)]| b.iter().map(|b| b.1).collect();
+    (DenseNlp::new(Hs(p), lo(&xb), hi(&xb), lo(&gb), hi(&gb)), x0)
+}
+
 fn c<D: Scalar>(v: f64) -> D {
     D::cst(v)
 }
@@ -374,14 +384,7 @@ impl VectorFn for Hs {
 #[ignore]
 fn debug_one() {
     let p: u32 = std::env::var("HS").ok().and_then(|v| v.parse().ok()).unwrap_or(28);
-    let (_, x0, xb, gb, _, _) = spec(p);
-    let nlp = DenseNlp::new(
-        Hs(p),
-        xb.iter().map(|b| b.0).collect(),
-        xb.iter().map(|b| b.1).collect(),
-        gb.iter().map(|b| b.0).collect(),
-        gb.iter().map(|b| b.1).collect(),
-    );
+    let (nlp, x0) = nlp_for(p);
     let r = Sqp::new(SqpSettings { max_iter: 3000, ..Default::default() }).solve(
         &nlp,
         &x0,
@@ -396,15 +399,8 @@ fn hock_schittkowski_bank() {
     let mut failures = Vec::new();
     let mut iters = Vec::new();
     for p in PROBLEMS {
-        let (n, x0, xb, gb, fstar, source) = spec(p);
-        assert_eq!(x0.len(), n);
-        let nlp = DenseNlp::new(
-            Hs(p),
-            xb.iter().map(|b| b.0).collect(),
-            xb.iter().map(|b| b.1).collect(),
-            gb.iter().map(|b| b.0).collect(),
-            gb.iter().map(|b| b.1).collect(),
-        );
+        let (n, _, _, gb, fstar, source) = spec(p);
+        let (nlp, x0) = nlp_for(p);
         let mut sqp = Sqp::new(SqpSettings { max_iter: 1000, ..Default::default() });
         let r = sqp.solve(&nlp, &x0, &mut NoObserver);
         let err = (r.objective - fstar).abs() / fstar.abs().max(1.0);

@@ -821,7 +821,7 @@ impl<M: Model> Transcription<M> {
             };
             add_block(&ep.vars, &mut sum, &ep.hess_pattern, &ep.hess_map, v);
         }
-        solvers_finite("hessian", v)
+        solvers::nlp::finite("hessian", v)
     }
 }
 
@@ -851,13 +851,6 @@ fn clip_block(local: &mut [f64], nl: usize, pattern: &Pattern, margin: f64) {
         for b in 0..k {
             local[act[a] * nl + act[b]] = c[(a, b)];
         }
-    }
-}
-
-fn solvers_finite(what: &str, v: &[f64]) -> Result<(), EvalError> {
-    match v.iter().position(|x| !x.is_finite()) {
-        None => Ok(()),
-        Some(i) => Err(EvalError(format!("{what}[{i}] = {}", v[i]))),
     }
 }
 
@@ -906,7 +899,7 @@ impl<M: Model> Nlp for Transcription<M> {
                 add(&ep.vars, b, e.weight, grad);
             }
         }
-        solvers_finite("gradient", grad)
+        solvers::nlp::finite("gradient", grad)
     }
     fn constraints(&self, y: &[f64], c: &mut [f64]) -> Result<(), EvalError> {
         for iv in &self.intervals {
@@ -917,7 +910,7 @@ impl<M: Model> Nlp for Transcription<M> {
                 out.iter_mut().zip(&self.block_row_scale[k]).for_each(|(v, s)| *v /= s);
             }
         }
-        solvers_finite("constraint", c)
+        solvers::nlp::finite("constraint", c)
     }
     fn jacobian_values(&self, y: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
         v.fill(0.0);
@@ -933,7 +926,7 @@ impl<M: Model> Nlp for Transcription<M> {
                 }
             }
         }
-        solvers_finite("jacobian", v)
+        solvers::nlp::finite("jacobian", v)
     }
     fn hessian_values(&self, y: &[f64], sigma: f64, lambda: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
         self.hessian_impl(y, sigma, lambda, None, v)
