@@ -2,9 +2,8 @@
 //! derivatives against finite differences, and physical sanity.
 
 use ad::check::{self, FdOptions};
-use ad::{Evaluator, Scalar, VectorFn};
+use ad::Evaluator;
 use models::gait2d::{Gait2d, Gait2dParams, NodeResidual};
-use models::Model;
 
 fn reference() -> toml::Value {
     include_str!("../../data/gait2d_reference_cases.toml").parse().unwrap()
