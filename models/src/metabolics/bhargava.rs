@@ -8,8 +8,8 @@
 //! square-root family as the continuous Umberger model, so that comparisons are like with
 //! like (OpenSim's smoothed probe uses tanh instead).
 
-use super::{EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
-use ad::smooth::{smooth_max, smooth_max0, smooth_min, smooth_min0};
+use super::{velocity_parts, EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
+use ad::smooth::{smooth_max, smooth_max0, smooth_min};
 use ad::Scalar;
 use std::f64::consts::FRAC_PI_2;
 
@@ -69,16 +69,8 @@ impl EnergyModel for Bhargava2004 {
         let alpha_short = f_iso * 0.16 + f * 0.18;
         let alpha_len = f * 0.157;
         let v = s.vce_norm;
-        let shortening_w = match self.smoothing {
-            None => {
-                if v.value() <= 0.0 {
-                    -(alpha_short * v)
-                } else {
-                    -(alpha_len * v)
-                }
-            }
-            Some(eps) => -(alpha_short * smooth_min0(v, eps)) - alpha_len * smooth_max0(v, eps),
-        } * p.lceopt;
+        let (v_s, v_l) = velocity_parts(v, self.smoothing);
+        let shortening_w = (-(alpha_short * v_s) - alpha_len * v_l) * p.lceopt;
         let shortening = shortening_w / p.mass;
         let work = -(s.fce_norm * v) * p.k_w();
         EnergyRate {

@@ -7,8 +7,7 @@
 //! constant 1. Smoothed variant: |ṽ| of the shortening branch becomes −ṽ_S (ε in
 //! L_CE,opt/s). Ḣ is negative where F_iso < ḡ/(ḡ + h̄), as published.
 
-use super::{EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
-use ad::smooth::smooth_min0;
+use super::{velocity_parts, EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
 use ad::Scalar;
 
 /// The Houdijk et al. (2006) model.
@@ -42,16 +41,7 @@ impl EnergyModel for Houdijk2006 {
         let labile = nu * g_bar * num / den;
         let stable = a * (g_bar + h_bar) * (s.fiso - g_bar / (g_bar + h_bar));
         let v = s.vce_norm;
-        let speed = match self.smoothing {
-            None => {
-                if v.value() <= 0.0 {
-                    -v
-                } else {
-                    D::cst(0.0)
-                }
-            }
-            Some(eps) => -smooth_min0(v, eps),
-        };
+        let speed = -velocity_parts(v, self.smoothing).0;
         let shortening = a * s.fiso * speed * (a_bar * p.lceopt / p.mass);
         let work = -(s.fce_norm * v) * p.k_w();
         EnergyRate {

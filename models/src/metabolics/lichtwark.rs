@@ -7,8 +7,7 @@
 //! which equal the published branches away from ṽ = 0 and are C∞ (g_ecc is the
 //! eccentric branch of the force–velocity curve).
 
-use super::{EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
-use ad::smooth::{smooth_max0, smooth_min0};
+use super::{velocity_parts, EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
 use ad::Scalar;
 
 /// The Lichtwark & Wilson (2005) model.
@@ -41,22 +40,12 @@ impl EnergyModel for LichtwarkWilson2005 {
         let c = vmax * arel * (gmax - 1.0) / (arel + 1.0);
         let g_ecc = |v: D| (v * gmax + c) / (v + c);
         let v = s.vce_norm;
-        let (h_m, h_s) = match self.smoothing {
-            None => {
-                if v.value() < 0.0 {
-                    // shortening
-                    (D::cst(hm0), -v / G_HEAT)
-                } else {
-                    let g = g_ecc(v);
-                    (((g - 1.0) * (-7.0 * vmax)).exp() * (0.7 * hm0) + 0.3 * hm0, g * v * 0.5)
-                }
-            }
-            Some(eps) => {
-                let (vl, vs) = (smooth_max0(v, eps), smooth_min0(v, eps));
-                let g = g_ecc(vl);
-                (((g - 1.0) * (-7.0 * vmax)).exp() * (0.7 * hm0) + 0.3 * hm0, -vs / G_HEAT + g * vl * 0.5)
-            }
-        };
+        // With the published (hard) split these are exactly the two published branches:
+        // at ṽ_L = 0, g_ecc = 1 and H_m = γV/G², H_s = −ṽ/G.
+        let (vs, vl) = velocity_parts(v, self.smoothing);
+        let g = g_ecc(vl);
+        let h_m = ((g - 1.0) * (-7.0 * vmax)).exp() * (0.7 * hm0) + 0.3 * hm0;
+        let h_s = -vs / G_HEAT + g * vl * 0.5;
         let a = s.activation;
         let kw = p.k_w();
         let maintenance = (a * h_m * 0.3 + a * s.fiso * h_m * 0.7) * kw;

@@ -3,8 +3,7 @@
 //! and the rest of Ė in `shortening_lengthening`; there is no activation heat.
 //! Smoothed variant: the velocity switch through ṽ_S/ṽ_L (ε in L_CE,opt/s).
 
-use super::{EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
-use ad::smooth::{smooth_max0, smooth_min0};
+use super::{velocity_parts, EnergyModel, EnergyRate, MuscleEnergyParams, MuscleState};
 use ad::Scalar;
 
 /// The Margaria (1968) efficiency model.
@@ -23,20 +22,9 @@ impl EnergyModel for Margaria1968 {
         let kw = p.k_w();
         let v = s.vce_norm;
         let power = -(s.fce_norm * v) * kw;
-        let total = match self.smoothing {
-            None => {
-                if v.value() <= 0.0 {
-                    power / 0.25
-                } else {
-                    -power / 1.2
-                }
-            }
-            Some(eps) => {
-                let p_short = -(s.fce_norm * smooth_min0(v, eps)) * kw;
-                let p_len = -(s.fce_norm * smooth_max0(v, eps)) * kw;
-                p_short / 0.25 - p_len / 1.2
-            }
-        };
+        let (v_s, v_l) = velocity_parts(v, self.smoothing);
+        let (p_short, p_len) = (-(s.fce_norm * v_s) * kw, -(s.fce_norm * v_l) * kw);
+        let total = p_short / 0.25 - p_len / 1.2;
         EnergyRate { activation_maintenance: D::cst(0.0), shortening_lengthening: total - power, work: power, total }
     }
 }

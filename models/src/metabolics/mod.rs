@@ -224,6 +224,24 @@ impl<M: EnergyModel> EnergyModel for &M {
     }
 }
 
+/// The shortening and lengthening parts (ṽ_S ≤ 0, ṽ_L ≥ 0, ṽ_S + ṽ_L = ṽ) of a fibre
+/// velocity: min/max with zero as published (`None`), or the square-root smoothing with
+/// width ε (`Some(ε)`, as in the continuous Umberger model). Every model that switches on
+/// the direction of the velocity goes through this one place.
+#[inline]
+pub fn velocity_parts<D: Scalar>(v: D, smoothing: Option<f64>) -> (D, D) {
+    match smoothing {
+        None => {
+            if v.value() <= 0.0 {
+                (v, v * 0.0)
+            } else {
+                (v * 0.0, v)
+            }
+        }
+        Some(eps) => (ad::smooth::smooth_min0(v, eps), ad::smooth::smooth_max0(v, eps)),
+    }
+}
+
 /// Any of the energy models, chosen by preset name at run time (configs, command lines).
 #[derive(Clone, Debug, PartialEq)]
 pub enum AnyEnergyModel {
