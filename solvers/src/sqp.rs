@@ -619,12 +619,28 @@ impl Sqp<ClarabelQp> {
 impl<Q: QpSolver> Sqp<Q> {
     /// Solve `nlp` from `x0` (projected into the bounds), reporting to `obs`.
     pub fn solve<P: Nlp>(&mut self, nlp: &P, x0: &[f64], obs: &mut dyn Observer) -> SqpResult {
+        self.solve_warm(nlp, x0, None, obs)
+    }
+
+    /// [`Sqp::solve`] with initial constraint multipliers (e.g. the previous stage's of a
+    /// continuation, whose constraints are the same): the first Hessian then carries the
+    /// constraint curvature and the penalty starts above ‖λ‖∞.
+    pub fn solve_warm<P: Nlp>(
+        &mut self,
+        nlp: &P,
+        x0: &[f64],
+        lambda0: Option<&[f64]>,
+        obs: &mut dyn Observer,
+    ) -> SqpResult {
+        let lambda0 = lambda0.filter(|l| l.len() == nlp.m() && l.iter().all(|v| v.is_finite()));
         if !self.settings.gradient_scaling {
-            return self.solve_unscaled(nlp, x0, obs);
+            return self.solve_unscaled(nlp, x0, lambda0.map(|l| l.to_vec()), obs);
         }
         match GradientScaled::new(nlp, x0, self.settings.scaling_max_gradient) {
             Ok(scaled) => {
-                let mut r = self.solve_unscaled(&scaled, x0, obs);
+                // λ̃ = λ·s_f/s_c in the scaled problem
+                let l0 = lambda0.map(|l| l.iter().zip(&scaled.sc).map(|(l, sc)| l * scaled.sf / sc).collect());
+                let mut r = self.solve_unscaled(&scaled, x0, l0, obs);
                 // back to the original problem: λ = λ̃·s_c/s_f, z = z̃/s_f
                 for (l, sc) in r.lambda.iter_mut().zip(&scaled.sc) {
                     *l *= sc / scaled.sf;
@@ -640,7 +656,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 r
             }
             // evaluation failed at x0: let the unscaled solve report it as a status
-            Err(_) => self.solve_unscaled(nlp, x0, obs),
+            Err(_) => self.solve_unscaled(nlp, x0, None, obs),
         }
     }
 
@@ -666,7 +682,13 @@ impl<Q: QpSolver> Sqp<Q> {
         r
     }
 
-    fn solve_unscaled<P: Nlp>(&mut self, nlp: &P, x0: &[f64], obs: &mut dyn Observer) -> SqpResult {
+    fn solve_unscaled<P: Nlp>(
+        &mut self,
+        nlp: &P,
+        x0: &[f64],
+        lambda0: Option<Vec<f64>>,
+        obs: &mut dyn Observer,
+    ) -> SqpResult {
         let start = Instant::now();
         let set = self.settings.clone();
         let (n, m) = (nlp.n(), nlp.m());
@@ -729,9 +751,10 @@ impl<Q: QpSolver> Sqp<Q> {
                 }
             }
         }
-        let mut lambda = vec![0.0; m];
+        let mut lambda = lambda0.unwrap_or_else(|| vec![0.0; m]);
         let mut z_bounds = vec![0.0; n];
-        let mut penalty = set.penalty_init;
+        let mut penalty =
+            set.penalty_init.max(2.0 * lambda.iter().fold(0.0f64, |a, l| a.max(l.abs()))).min(set.penalty_max);
         let mut radius = set.initial_radius;
         let mut last_step = 0.0;
         let mut last_ratio = f64::NAN;

@@ -438,3 +438,19 @@ fn hock_schittkowski_bank() {
     );
     assert!(failures.is_empty(), "{} of {} problems failed:\n{}", failures.len(), PROBLEMS.len(), failures.join("\n"));
 }
+
+#[test]
+fn warm_start_from_a_solution_finishes_at_once() {
+    let (nlp, x0) = nlp_for(71);
+    let cold = Sqp::new(SqpSettings::default()).solve(&nlp, &x0, &mut NoObserver);
+    assert!(cold.status.is_converged());
+    let warm = Sqp::new(SqpSettings::default()).solve_warm(&nlp, &cold.x, Some(&cold.lambda), &mut NoObserver);
+    assert!(warm.status.is_converged(), "{:?}", warm.status);
+    assert!(
+        warm.stats.iterations <= 1,
+        "warm start took {} iterations (cold {})",
+        warm.stats.iterations,
+        cold.stats.iterations
+    );
+    assert!((warm.objective - cold.objective).abs() < 1e-9);
+}

@@ -233,18 +233,12 @@ impl Observer for Progress {
 
 /// Solve one objective through its stages (ε schedule for the metabolic problem).
 pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) -> Result<ReachingSolution, String> {
-    let env = |k: &str, d: f64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
-    let settings = SqpSettings {
-        max_iter: cfg.max_iter,
-        radius_expand_ratio: env("SQP_EXPAND_RATIO", 0.75),
-        radius_expand_factor: env("SQP_EXPAND", 2.0),
-        radius_shrink_factor: env("SQP_SHRINK", 0.25),
-        ..Default::default()
-    };
+    let settings = SqpSettings { max_iter: cfg.max_iter, ..Default::default() };
     let start = Instant::now();
     let stages: Vec<Option<f64>> =
         if objective == "effort" { vec![None] } else { cfg.eps_schedule.iter().map(|&e| Some(e)).collect() };
     let mut y: Option<Vec<f64>> = None;
+    let mut lambda: Option<Vec<f64>> = None;
     let (mut iterations, mut qps) = (0, 0);
     let mut last = None;
     for (s, eps) in stages.iter().enumerate() {
@@ -261,7 +255,7 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
             verbose: cfg.verbose,
         };
         let ts = Instant::now();
-        let r = Sqp::new(settings.clone()).solve(&t, &y0, &mut obs);
+        let r = Sqp::new(settings.clone()).solve_warm(&t, &y0, lambda.as_deref(), &mut obs);
         eprintln!(
             "  {name}: stage {}/{} ({}): {} after {} iterations, {} QPs, objective {:.6}, {:.2} s",
             s + 1,
@@ -276,6 +270,7 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
         iterations += r.stats.iterations;
         qps += r.stats.qp_solves;
         y = Some(r.x.clone());
+        lambda = Some(r.lambda.clone());
         let converged = r.status.is_converged();
         last = Some((t, r, *eps));
         if !converged {
