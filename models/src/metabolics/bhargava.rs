@@ -73,11 +73,6 @@ impl EnergyModel for Bhargava2004 {
         let shortening_w = (-(alpha_short * v_s) - alpha_len * v_l) * p.lceopt;
         let shortening = shortening_w / p.mass;
         let work = -(s.fce_norm * v) * p.k_w();
-        EnergyRate {
-            activation_maintenance: activation + maintenance,
-            shortening_lengthening: shortening,
-            work,
-            total: activation + maintenance + shortening + work,
-        }
+        EnergyRate::from_parts(activation + maintenance, shortening, work)
     }
 }

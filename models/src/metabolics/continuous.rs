@@ -87,6 +87,6 @@ impl EnergyModel for Continuous2018 {
             WorkForm::ShorteningVelocity => -(st.fce_norm * v_s) * p.k_w(),
             WorkForm::PowerMax => smooth_max0(-(st.fce_norm * st.vce_norm) * p.k_w(), eps),
         };
-        EnergyRate { activation_maintenance: h_am, shortening_lengthening: h_sl, work: w, total: h_am + h_sl + w }
+        EnergyRate::from_parts(h_am, h_sl, w)
     }
 }

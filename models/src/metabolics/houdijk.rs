@@ -44,11 +44,6 @@ impl EnergyModel for Houdijk2006 {
         let speed = -velocity_parts(v, self.smoothing).0;
         let shortening = a * s.fiso * speed * (a_bar * p.lceopt / p.mass);
         let work = -(s.fce_norm * v) * p.k_w();
-        EnergyRate {
-            activation_maintenance: labile + stable,
-            shortening_lengthening: shortening,
-            work,
-            total: labile + stable + shortening + work,
-        }
+        EnergyRate::from_parts(labile + stable, shortening, work)
     }
 }

@@ -51,11 +51,6 @@ impl EnergyModel for LichtwarkWilson2005 {
         let maintenance = (a * h_m * 0.3 + a * s.fiso * h_m * 0.7) * kw;
         let sl = a * s.fiso * h_s * kw;
         let work = -(s.fce_norm * v) * kw;
-        EnergyRate {
-            activation_maintenance: maintenance,
-            shortening_lengthening: sl,
-            work,
-            total: maintenance + sl + work,
-        }
+        EnergyRate::from_parts(maintenance, sl, work)
     }
 }

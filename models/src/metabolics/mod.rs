@@ -187,6 +187,19 @@ pub struct EnergyRate<D> {
     pub total: D,
 }
 
+impl<D: Scalar> EnergyRate<D> {
+    /// A rate whose total is the sum of its parts (every model without clamps).
+    #[inline]
+    pub fn from_parts(activation_maintenance: D, shortening_lengthening: D, work: D) -> Self {
+        Self {
+            activation_maintenance,
+            shortening_lengthening,
+            work,
+            total: activation_maintenance + shortening_lengthening + work,
+        }
+    }
+}
+
 /// A muscle energy model.
 pub trait EnergyModel: Send + Sync {
     /// The preset name (`"UMB10"`, `"CONT18"`, …) under which results are reported.
