@@ -44,11 +44,12 @@ pub struct SqpSettings {
     pub gradient_scaling: bool,
     /// Largest gradient entry after scaling (100).
     pub scaling_max_gradient: f64,
-    /// Expand the radius after a step on its boundary with reduction ratio above this (0.75).
+    /// Expand the radius after a step on its boundary with reduction ratio above this (0.5).
     pub radius_expand_ratio: f64,
     /// Expansion factor (2).
     pub radius_expand_factor: f64,
-    /// Shrink factor after a rejected step (0.25).
+    /// Shrink factor after a rejected step (0.5). With 0.75 / 0.25 the reaching problem
+    /// settles at radii where every step has ratio ≈ 0.7 and needs 3× more iterations.
     pub radius_shrink_factor: f64,
     /// Feasibility restorations allowed per solve when the SQP stalls infeasible (3).
     pub max_restorations: usize,
@@ -56,8 +57,14 @@ pub struct SqpSettings {
     pub restoration_max_iter: usize,
     /// Restore feasibility before the first SQP iteration when x0 is infeasible (false).
     pub restore_at_start: bool,
-    /// Lower ν to max(ν₀, 2‖λ‖∞) at feasible iterates (true).
+    /// Lower ν to max(`penalty_floor`, 2‖λ‖∞) at feasible iterates (true).
     pub penalty_decrease: bool,
+    /// Smallest penalty the decrease rule goes to (1e-8). Exactness needs only ν > ‖λ‖∞;
+    /// a floor far above the multipliers (e.g. ν₀ for an objective of size 1e-4) makes
+    /// the merit function count second-order constraint errors far more than objective
+    /// progress, and the iteration crawls with tiny trust regions (measured on the
+    /// reaching study: no convergence in 3000 iterations with floor 10, 494 with ‖λ‖).
+    pub penalty_floor: f64,
 }
 
 impl Default for SqpSettings {
@@ -79,13 +86,14 @@ impl Default for SqpSettings {
             variable_scale: None,
             gradient_scaling: true,
             scaling_max_gradient: 100.0,
-            radius_expand_ratio: 0.75,
+            radius_expand_ratio: 0.5,
             radius_expand_factor: 2.0,
-            radius_shrink_factor: 0.25,
+            radius_shrink_factor: 0.5,
             max_restorations: 3,
             restoration_max_iter: 100,
             restore_at_start: false,
             penalty_decrease: true,
+            penalty_floor: 1e-8,
         }
     }
 }
@@ -579,16 +587,19 @@ fn kkt_errors(
     let mut dual: f64 = 0.0;
     let mut compl: f64 = 0.0;
     for j in 0..n {
-        let at_lo = xl[j].is_finite() && x[j] - xl[j] <= 1e-7 * xl[j].abs().max(1.0);
-        let at_hi = xu[j].is_finite() && xu[j] - x[j] <= 1e-7 * xu[j].abs().max(1.0);
-        // ∇f + Jᵀλ − z = 0 with z ≥ 0 at a lower bound, z ≤ 0 at an upper bound
-        let zj = if at_lo && r[j] > 0.0 || at_hi && r[j] < 0.0 { r[j] } else { 0.0 };
+        // A residual pointing out of a near bound is that bound's multiplier; the
+        // complementarity z·gap then measures it. The interior-point QP leaves such
+        // variables ~1e-7 inside their bounds, so an activity threshold would call them
+        // dual infeasible for ever (measured: a cycle at 3e-6 on the reaching problem).
+        let gap_lo = x[j] - xl[j];
+        let gap_hi = xu[j] - x[j];
+        let zj = if r[j] > 0.0 && gap_lo < 1.0 || r[j] < 0.0 && gap_hi < 1.0 { r[j] } else { 0.0 };
         z[j] = zj;
         dual = dual.max((r[j] - zj).abs());
         if zj > 0.0 {
-            compl = compl.max(zj * (x[j] - xl[j]));
+            compl = compl.max(zj * gap_lo);
         } else if zj < 0.0 {
-            compl = compl.max(-zj * (xu[j] - x[j]));
+            compl = compl.max(-zj * gap_hi);
         }
     }
     for i in 0..c.len() {
@@ -918,7 +929,12 @@ impl<Q: QpSolver> Sqp<Q> {
                         }
                     }
                 }
-                let d = sol.z[..n].to_vec();
+                // The interior-point QP meets the bounds only to its tolerance: take the step
+                // that is actually made (projected into the bounds) and predict with it, else
+                // near a solution with active bounds the prediction counts ∇f_j·1e-9 terms
+                // the trial point cannot realise and good steps are rejected (measured).
+                let d: Vec<f64> = (0..n).map(|j| (pt.x[j] + sol.z[j]).clamp(xl[j], xu[j]) - pt.x[j]).collect();
+                let ld = lin_viol(&d);
                 let model_obj = grad.iter().zip(&d).map(|(g, d)| g * d).sum::<f64>() + 0.5 * h.quad_upper(&d);
                 // pred ≥ ½ ν (l0 − ld): raise ν if needed (no new QP: d stays a valid step)
                 if l0 - ld > 1e-12 * (1.0 + l0) {
@@ -942,11 +958,16 @@ impl<Q: QpSolver> Sqp<Q> {
                 }
                 // --- trial point
                 let tf = Instant::now();
-                let x_new: Vec<f64> = (0..n).map(|j| (pt.x[j] + d[j]).clamp(xl[j], xu[j])).collect();
+                let x_new: Vec<f64> = (0..n).map(|j| pt.x[j] + d[j]).collect();
                 let trial = eval_point(nlp, x_new);
                 stats.time_functions += tf.elapsed().as_secs_f64();
+                // Both reductions are shifted by the rounding level of φ, so that near a
+                // solution, where they are at roundoff, the ratio tends to 1 instead of
+                // noise (Conn, Gould & Toint 2000, §17.4.2).
+                let noise = 1e-13 * (1.0 + phi0.abs());
+                let ratio_of = |phi: f64| (phi0 - phi + noise) / (pred + noise);
                 let ratio = match &trial {
-                    Ok(tp) => (phi0 - (tp.f + penalty * violation(&tp.c, &gl, &gu).0)) / pred,
+                    Ok(tp) => ratio_of(tp.f + penalty * violation(&tp.c, &gl, &gu).0),
                     Err(_) => f64::NEG_INFINITY,
                 };
                 // A step whose predicted decrease is at roundoff level is taken when it does
@@ -966,7 +987,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 }
                 // --- second-order correction (Maratos effect): re-linearise the constraints
                 // at the trial point, keep the model of the objective
-                if let (true, Ok(tp)) = (set.second_order_correction && l0 < 1e-2 * (1.0 + pt.f.abs()), &trial) {
+                if let (true, Ok(tp)) = (set.second_order_correction, &trial) {
                     let mut c_soc = tp.c.clone();
                     let mut jd = vec![0.0; m];
                     jac.mul_add(&d, &mut jd);
@@ -978,7 +999,7 @@ impl<Q: QpSolver> Sqp<Q> {
                     if let Ok(s2) = solve(&p_full, &es.linear_cost(Some(&grad), penalty), &rhs_soc, &mut stats) {
                         let x2: Vec<f64> = (0..n).map(|j| (pt.x[j] + s2.z[j]).clamp(xl[j], xu[j])).collect();
                         if let Ok(tp2) = eval_point(nlp, x2) {
-                            let r2 = (phi0 - (tp2.f + penalty * violation(&tp2.c, &gl, &gu).0)) / pred;
+                            let r2 = ratio_of(tp2.f + penalty * violation(&tp2.c, &gl, &gu).0);
                             if r2 >= 1e-8 {
                                 soc_used = true;
                                 null_steps = 0;
@@ -1000,7 +1021,7 @@ impl<Q: QpSolver> Sqp<Q> {
                     // badly conditioned near the solution, so let it come down once feasible.
                     if set.penalty_decrease && violation(&pt.c, &gl, &gu).1 <= set.tol_primal {
                         let lmax = lambda.iter().fold(0.0f64, |a, l| a.max(l.abs()));
-                        penalty = penalty.min((2.0 * lmax).max(set.penalty_init));
+                        penalty = penalty.min((2.0 * lmax).max(set.penalty_floor));
                     }
                     last_step = step;
                     last_ratio = ratio;
