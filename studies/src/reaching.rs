@@ -215,7 +215,8 @@ pub fn evaluate(t: &Transcription<TwoMuscleArm>, y: &[f64], eps: f64) -> Result<
     Ok((traj, rates, peak_a, peak_acc))
 }
 
-/// Observer that prints the iteration table with a prefix when verbose.
+/// Observer that prints the iteration table with a prefix when verbose, else one line
+/// every 100 iterations (solves take hundreds of iterations).
 struct Progress {
     table: solvers::TablePrinter,
     verbose: bool,
@@ -224,10 +225,15 @@ struct Progress {
 impl Observer for Progress {
     fn on_iter(&mut self, i: &solvers::IterInfo) -> std::ops::ControlFlow<()> {
         if self.verbose {
-            self.table.on_iter(i)
-        } else {
-            std::ops::ControlFlow::Continue(())
+            return self.table.on_iter(i);
         }
+        if i.iter > 0 && i.iter.is_multiple_of(100) {
+            eprintln!(
+                "    {}iteration {:>5}: objective {:.6e}, infeasibility {:.1e} (primal) {:.1e} (dual), {:.1} s",
+                self.table.prefix, i.iter, i.objective, i.primal_inf, i.dual_inf, i.time
+            );
+        }
+        std::ops::ControlFlow::Continue(())
     }
 }
 

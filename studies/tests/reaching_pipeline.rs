@@ -1,7 +1,8 @@
-//! The reaching study end to end on a small mesh: files are written with the documented
-//! fields, the task constraints hold, and the dynamics re-evaluated from the written CSV
-//! agree with the solver's own report of the constraint violation. (Convergence of the
-//! full problem is not asserted: see the README's status section.)
+//! The reaching study end to end on a small mesh (20 nodes, and 16 for the node-count
+//! comparison), from the specified initial guess: every solve converges (studies.md §5),
+//! files are written with the documented fields, the task constraints and periodicity
+//! hold to 1e-6, and the dynamics re-evaluated from the written CSV satisfy the collocation
+//! equations to 1e-6.
 
 use studies::reaching::{dynamics_residual_of, run, ReachingConfig};
 use transcription::Trajectory;
@@ -10,7 +11,7 @@ use transcription::Trajectory;
 fn reduced_reaching_study_writes_consistent_results() {
     let out = std::env::temp_dir().join(format!("reaching_test_{}", std::process::id()));
     let cfg =
-        ReachingConfig { nodes: 12, extra_nodes: vec![8], max_iter: 25, output: out.clone(), ..Default::default() };
+        ReachingConfig { nodes: 20, extra_nodes: vec![16], max_iter: 2000, output: out.clone(), ..Default::default() };
     let sols = run(&cfg).unwrap();
     assert_eq!(sols.len(), 3);
     let summary: serde_json::Value =
@@ -35,20 +36,26 @@ fn reduced_reaching_study_writes_consistent_results() {
         for model in ["CONT18", "UMB10", "KDB18"] {
             assert!(js["metabolic_rate_W_per_kg"][model].as_f64().is_some_and(f64::is_finite));
         }
+        assert_eq!(js["status"], "converged", "{} did not converge: {:?}", s.name, s.status);
+        assert!(s.status.is_converged());
+        assert!(s.infeasibility.0 <= 1e-6 && s.infeasibility.1 <= 1e-6, "{}: {:?}", s.name, s.infeasibility);
         let traj = Trajectory::read_csv(&out.join(format!("{}.csv", s.name))).unwrap();
         assert_eq!(traj.time.len(), s.nodes);
         let theta = traj.column("theta").unwrap();
         let omega = traj.column("omega").unwrap();
-        assert!(traj.values[0][theta].abs() < 1e-12 && traj.values[0][omega].abs() < 1e-12);
-        assert!((traj.values[s.nodes / 2][theta] - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
-        // the written trajectory reproduces the solver's constraint violation (scaled rows)
+        let half = s.nodes / 2;
+        assert!(traj.values[0][theta].abs() < 1e-6 && traj.values[0][omega].abs() < 1e-6);
+        assert!((traj.values[half][theta] - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+        assert!(traj.values[half][omega].abs() < 1e-6);
+        // periodicity is built into the collocation (node 0 follows node N−1), so it is
+        // part of the dynamics residual below, which wraps around
         let r = dynamics_residual_of(&traj, cfg.duration).unwrap();
-        let reported = s.infeasibility.0;
-        assert!(
-            (r - reported).abs() <= 1e-6 * (1.0 + reported),
-            "{}: residual from CSV {r:e} vs reported {reported:e}",
-            s.name
-        );
+        assert!(r <= 1e-6, "{}: dynamics residual from the CSV {r:e}", s.name);
+        // the minimum-metabolic solution spends less energy (CONT18) than the effort one
+        if s.objective == "metabolic" && s.nodes == cfg.nodes {
+            let rate = |n: &str| sols.iter().find(|x| x.name == n).unwrap().metabolic_rate[0].1;
+            assert!(rate("metabolic") < rate("effort"), "metabolic {} vs effort {}", rate("metabolic"), rate("effort"));
+        }
     }
     std::fs::remove_dir_all(&out).ok();
 }
