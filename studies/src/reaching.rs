@@ -73,7 +73,7 @@ impl Default for ReachingConfig {
             eps_schedule: vec![1e-2, 1e-3],
             preset: "CONT18".into(),
             extra_nodes: vec![50, 100],
-            max_iter: 500,
+            max_iter: 3000,
             output: PathBuf::from("results/reaching"),
             verbose: false,
         }
@@ -136,6 +136,9 @@ pub struct ReachingSolution {
     pub infeasibility: (f64, f64),
     /// Nodes, states, controls and derived columns.
     pub trajectory: Trajectory,
+    /// Each stage of the ε continuation (one for effort): ε, status, iterations,
+    /// objective, wall time [s].
+    pub stages: Vec<(Option<f64>, SqpStatus, usize, f64, f64)>,
 }
 
 /// The transcribed reaching problem with a goal.
@@ -247,6 +250,7 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
     let mut lambda: Option<Vec<f64>> = None;
     let (mut iterations, mut qps) = (0, 0);
     let mut last = None;
+    let mut records = Vec::new();
     for (s, eps) in stages.iter().enumerate() {
         let t = match eps {
             None => build(nodes, cfg.duration, ArmEffort, 1.0 / cfg.duration)?,
@@ -277,9 +281,13 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
         qps += r.stats.qp_solves;
         y = Some(r.x.clone());
         lambda = Some(r.lambda.clone());
-        let converged = r.status.is_converged();
+        records.push((*eps, r.status.clone(), r.stats.iterations, r.objective, ts.elapsed().as_secs_f64()));
+        // An earlier ε stage only provides the next stage's initial guess: a feasible end
+        // short of the dual tolerance is good enough for that (the final stage decides
+        // the status). An infeasible end stops the continuation.
+        let usable = r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal;
         last = Some((t, r, *eps));
-        if !converged {
+        if !usable {
             break;
         }
     }
@@ -301,6 +309,7 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
         peak_angular_acceleration,
         infeasibility: (r.stats.primal_infeasibility, r.stats.dual_infeasibility),
         trajectory,
+        stages: records,
     })
 }
 
@@ -324,6 +333,9 @@ pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_js
             "peak_activation": s.peak_activation,
             "peak_angular_acceleration_rad_per_s2": s.peak_angular_acceleration,
             "final_infeasibility": { "primal": s.infeasibility.0, "dual": s.infeasibility.1 },
+            "stages": s.stages.iter().map(|(e, st, it, obj, t)| serde_json::json!({
+                "epsilon": e, "status": st.as_str(), "iterations": it, "objective_value": obj, "solve_time_s": t,
+            })).collect::<Vec<_>>(),
             "scheme": "backward_euler", "model_preset": if s.objective == "metabolic" { cfg.preset.as_str() } else { "none" },
         })).collect::<Vec<_>>(),
     })

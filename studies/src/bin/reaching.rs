@@ -10,7 +10,7 @@ const HELP: &str = "reaching [options]
   --eps LIST           epsilon schedule of the metabolic problem (default 1e-2,1e-3)
   --preset NAME        energy model optimised (default CONT18)
   --extra-nodes LIST   node counts of the extra metabolic solutions (default 50,100; 'none')
-  --max-iter N         SQP iterations per stage (default 500)
+  --max-iter N         SQP iterations per stage (default 3000)
   --output DIR         output folder (default results/reaching)
   --config FILE        TOML file with any of: nodes, eps_schedule, preset, extra_nodes,
                        max_iter, output, duration_s (command-line options override it)
