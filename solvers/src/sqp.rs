@@ -62,8 +62,9 @@ pub struct SqpSettings {
     /// Smallest penalty the decrease rule goes to (1e-8). Exactness needs only ν > ‖λ‖∞;
     /// a floor far above the multipliers (e.g. ν₀ for an objective of size 1e-4) makes
     /// the merit function count second-order constraint errors far more than objective
-    /// progress, and the iteration crawls with tiny trust regions (measured on the
-    /// reaching study: no convergence in 3000 iterations with floor 10, 494 with ‖λ‖).
+    /// progress, and the iteration crawls with tiny trust regions (measured on the 50-node
+    /// reaching effort problem: no convergence in 3000 iterations with floor 10,
+    /// convergence in 622 with floor 1e-8).
     pub penalty_floor: f64,
 }
 

@@ -136,9 +136,23 @@ pub struct ReachingSolution {
     pub infeasibility: (f64, f64),
     /// Nodes, states, controls and derived columns.
     pub trajectory: Trajectory,
-    /// Each stage of the ε continuation (one for effort): ε, status, iterations,
-    /// objective, wall time [s].
-    pub stages: Vec<(Option<f64>, SqpStatus, usize, f64, f64)>,
+    /// Each stage of the ε continuation (one for effort).
+    pub stages: Vec<StageRecord>,
+}
+
+/// How one stage of a solve ended.
+#[derive(Clone, Debug)]
+pub struct StageRecord {
+    /// ε of the energy model (none for effort).
+    pub epsilon: Option<f64>,
+    /// Solver status.
+    pub status: SqpStatus,
+    /// SQP iterations.
+    pub iterations: usize,
+    /// Objective at the end of the stage.
+    pub objective_value: f64,
+    /// Wall time of the stage's solve [s].
+    pub solve_time_s: f64,
 }
 
 /// The transcribed reaching problem with a goal.
@@ -264,7 +278,6 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
             table: solvers::TablePrinter::with_prefix(format!("[{name} stage {}] ", s + 1)),
             verbose: cfg.verbose,
         };
-        let ts = Instant::now();
         let r = Sqp::new(settings.clone()).solve_warm(&t, &y0, lambda.as_deref(), &mut obs);
         eprintln!(
             "  {name}: stage {}/{} ({}): {} after {} iterations, {} QPs, objective {:.6}, {:.2} s",
@@ -275,13 +288,19 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
             r.stats.iterations,
             r.stats.qp_solves,
             r.objective,
-            ts.elapsed().as_secs_f64()
+            r.stats.time_total
         );
         iterations += r.stats.iterations;
         qps += r.stats.qp_solves;
         y = Some(r.x.clone());
         lambda = Some(r.lambda.clone());
-        records.push((*eps, r.status.clone(), r.stats.iterations, r.objective, ts.elapsed().as_secs_f64()));
+        records.push(StageRecord {
+            epsilon: *eps,
+            status: r.status.clone(),
+            iterations: r.stats.iterations,
+            objective_value: r.objective,
+            solve_time_s: r.stats.time_total,
+        });
         // An earlier ε stage only provides the next stage's initial guess: a feasible end
         // short of the dual tolerance is good enough for that (the final stage decides
         // the status). An infeasible end stops the continuation.
@@ -333,8 +352,9 @@ pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_js
             "peak_activation": s.peak_activation,
             "peak_angular_acceleration_rad_per_s2": s.peak_angular_acceleration,
             "final_infeasibility": { "primal": s.infeasibility.0, "dual": s.infeasibility.1 },
-            "stages": s.stages.iter().map(|(e, st, it, obj, t)| serde_json::json!({
-                "epsilon": e, "status": st.as_str(), "iterations": it, "objective_value": obj, "solve_time_s": t,
+            "stages": s.stages.iter().map(|st| serde_json::json!({
+                "epsilon": st.epsilon, "status": st.status.as_str(), "iterations": st.iterations,
+                "objective_value": st.objective_value, "solve_time_s": st.solve_time_s,
             })).collect::<Vec<_>>(),
             "scheme": "backward_euler", "model_preset": if s.objective == "metabolic" { cfg.preset.as_str() } else { "none" },
         })).collect::<Vec<_>>(),

@@ -44,16 +44,27 @@ fn reduced_reaching_study_writes_consistent_results() {
         let theta = traj.column("theta").unwrap();
         let omega = traj.column("omega").unwrap();
         let half = s.nodes / 2;
-        assert!(traj.values[0][theta].abs() < 1e-6 && traj.values[0][omega].abs() < 1e-6);
-        assert!((traj.values[half][theta] - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
-        assert!(traj.values[half][omega].abs() < 1e-6);
+        assert!(traj.values[0][theta].abs() < 1e-12 && traj.values[0][omega].abs() < 1e-12);
+        assert!((traj.values[half][theta] - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!(traj.values[half][omega].abs() < 1e-12);
         // periodicity is built into the collocation (node 0 follows node N−1), so it is
         // part of the dynamics residual below, which wraps around
         let r = dynamics_residual_of(&traj, cfg.duration).unwrap();
         assert!(r <= 1e-6, "{}: dynamics residual from the CSV {r:e}", s.name);
+        // and it reproduces the solver's own report of the constraint violation
+        let reported = s.infeasibility.0;
+        assert!(
+            (r - reported).abs() <= 1e-6 * (1.0 + reported),
+            "{}: residual from CSV {r:e} vs reported {reported:e}",
+            s.name
+        );
+        assert_eq!(js["stages"].as_array().map(Vec::len), Some(s.stages.len()));
         // the minimum-metabolic solution spends less energy (CONT18) than the effort one
         if s.objective == "metabolic" && s.nodes == cfg.nodes {
-            let rate = |n: &str| sols.iter().find(|x| x.name == n).unwrap().metabolic_rate[0].1;
+            let rate = |n: &str| {
+                let sol = sols.iter().find(|x| x.name == n).unwrap();
+                sol.metabolic_rate.iter().find(|(m, _)| m == "CONT18").unwrap().1
+            };
             assert!(rate("metabolic") < rate("effort"), "metabolic {} vs effort {}", rate("metabolic"), rate("effort"));
         }
     }
