@@ -4,9 +4,9 @@
 //! object-safe `f64` view, implemented for every `VectorFn`, and it is the one place that
 //! chooses which dual types run:
 //!
-//! * Jacobian: `DualSVec64<K>` passes over chunks of K input columns, with K the
-//!   smallest of 1, 2, 4, 8, 16 that covers the inputs (chunks of 16 beyond that);
-//! * Hessian of wᵀf: one `Dual2SVec64<K>` pass for up to [`DUAL2_MAX`] inputs (the whole
+//! * Jacobian: one `DualSVec64<n>` pass of exactly the input count n up to 16, passes
+//!   over chunks of 16 input columns beyond that;
+//! * Hessian of wᵀf: one `Dual2SVec64<n>` pass for up to [`DUAL2_MAX`] inputs (the whole
 //!   symmetric Hessian at once), `HyperDualSVec64<8, 8>` passes over the upper-triangular
 //!   chunk pairs beyond that.
 //!
@@ -46,6 +46,49 @@ pub trait Evaluator: Send + Sync {
     fn jacobian(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]);
     /// The dense n×n Hessian of wᵀf(x).
     fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]);
+    /// [`Evaluator::hessian`] given the function's structural Hessian pattern (upper
+    /// triangle): functions too wide for one dual pass skip the chunk pairs the pattern
+    /// proves zero (e.g. a multibody residual, linear in the accelerations).
+    fn hessian_with_pattern(&self, x: &[f64], w: &[f64], pattern: &crate::Pattern, hess: &mut [f64]) {
+        let _ = pattern;
+        self.hessian(x, w, hess)
+    }
+    /// A positive-semidefinite version of [`Evaluator::hessian`]: eigenvalues below
+    /// `margin` raised to it over the inputs the Hessian involves. Structured functions
+    /// ([`crate::structured::Composed`]) clip each element instead, which keeps the
+    /// sparsity.
+    fn hessian_psd(&self, x: &[f64], w: &[f64], margin: f64, hess: &mut [f64]) {
+        self.hessian(x, w, hess);
+        clip_psd(hess, x.len(), margin);
+    }
+}
+
+/// Raise the eigenvalues of the symmetric dense n×n `h` to at least `margin`, over the
+/// rows and columns that are not entirely zero (inputs without curvature stay zero, so the
+/// pattern of a block does not grow beyond its active inputs).
+pub fn clip_psd(h: &mut [f64], n: usize, margin: f64) {
+    let act: Vec<usize> = (0..n).filter(|&i| (0..n).any(|j| h[i * n + j] != 0.0)).collect();
+    let k = act.len();
+    if k == 0 {
+        return;
+    }
+    if k == 1 {
+        let d = &mut h[act[0] * n + act[0]];
+        *d = d.max(margin);
+        return;
+    }
+    let m = nalgebra::DMatrix::from_fn(k, k, |a, b| h[act[a] * n + act[b]]);
+    let eig = nalgebra::SymmetricEigen::new(m);
+    if eig.eigenvalues.iter().all(|&l| l >= margin) {
+        return;
+    }
+    let d = eig.eigenvalues.map(|l| l.max(margin));
+    let c = &eig.eigenvectors * nalgebra::DMatrix::from_diagonal(&d) * eig.eigenvectors.transpose();
+    for a in 0..k {
+        for b in 0..k {
+            h[act[a] * n + act[b]] = c[(a, b)];
+        }
+    }
 }
 
 /// Largest input count for which the Hessian is taken in one `Dual2SVec64` pass.
@@ -69,6 +112,26 @@ impl<F: VectorFn> Evaluator for F {
     fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
         hessian_dense(self, x, w, hess)
     }
+    fn hessian_with_pattern(&self, x: &[f64], w: &[f64], pattern: &crate::Pattern, hess: &mut [f64]) {
+        let n = x.len();
+        if n <= DUAL2_MAX {
+            return hessian_dense(self, x, w, hess);
+        }
+        let nc = n.div_ceil(HYPER_CHUNK);
+        let mut needed = vec![false; nc * nc];
+        for (i, j) in pattern.entries() {
+            let (a, b) = (i / HYPER_CHUNK, j / HYPER_CHUNK);
+            needed[a.min(b) * nc + a.max(b)] = true;
+        }
+        hess.fill(0.0);
+        for bi in 0..nc {
+            for bj in bi..nc {
+                if needed[bi * nc + bj] {
+                    hess_hyper_block(self, x, w, bi * HYPER_CHUNK, bj * HYPER_CHUNK, hess);
+                }
+            }
+        }
+    }
 }
 
 /// Values and dense row-major Jacobian of `f` at `x`.
@@ -82,19 +145,23 @@ pub fn jacobian_dense<F: VectorFn + ?Sized>(f: &F, x: &[f64], y: &mut [f64], jac
         f.eval(x, y);
         return;
     }
-    match n {
-        1 => jac_pass::<F, 1>(f, x, 0, y, jac),
-        2 => jac_pass::<F, 2>(f, x, 0, y, jac),
-        3..=4 => jac_pass::<F, 4>(f, x, 0, y, jac),
-        5..=8 => jac_pass::<F, 8>(f, x, 0, y, jac),
-        _ => {
-            let mut c0 = 0;
-            while c0 < n {
-                jac_pass::<F, 16>(f, x, c0, y, jac);
-                c0 += 16;
+    // exact static widths up to 16: the cost of a dual operation grows with its width,
+    // so a 5-input block in 8-wide duals would pay 60 % for nothing
+    macro_rules! exact {
+        ($($k:literal)*) => {
+            match n {
+                $($k => jac_pass::<F, $k>(f, x, 0, y, jac),)*
+                _ => {
+                    let mut c0 = 0;
+                    while c0 < n {
+                        jac_pass::<F, 16>(f, x, c0, y, jac);
+                        c0 += 16;
+                    }
+                }
             }
-        }
+        };
     }
+    exact!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 }
 
 /// One forward pass seeding columns `c0 .. c0 + K` (clipped to n).
@@ -133,22 +200,23 @@ pub fn hessian_dense<F: VectorFn + ?Sized>(f: &F, x: &[f64], w: &[f64], hess: &m
     assert_eq!(x.len(), n, "hessian: x has {} entries, the function takes {n}", x.len());
     assert_eq!(w.len(), m, "hessian: w has {} entries, the function gives {m}", w.len());
     assert_eq!(hess.len(), n * n, "hessian: output has {} entries, needs {}", hess.len(), n * n);
-    match n {
-        0 => {}
-        1 => hess_dual2::<F, 1>(f, x, w, hess),
-        2 => hess_dual2::<F, 2>(f, x, w, hess),
-        3..=4 => hess_dual2::<F, 4>(f, x, w, hess),
-        5..=8 => hess_dual2::<F, 8>(f, x, w, hess),
-        9..=DUAL2_MAX => hess_dual2::<F, 16>(f, x, w, hess),
-        _ => {
-            let nc = n.div_ceil(HYPER_CHUNK);
-            for bi in 0..nc {
-                for bj in bi..nc {
-                    hess_hyper_block(f, x, w, bi * HYPER_CHUNK, bj * HYPER_CHUNK, hess);
+    macro_rules! exact {
+        ($($k:literal)*) => {
+            match n {
+                0 => {}
+                $($k => hess_dual2::<F, $k>(f, x, w, hess),)*
+                _ => {
+                    let nc = n.div_ceil(HYPER_CHUNK);
+                    for bi in 0..nc {
+                        for bj in bi..nc {
+                            hess_hyper_block(f, x, w, bi * HYPER_CHUNK, bj * HYPER_CHUNK, hess);
+                        }
+                    }
                 }
             }
-        }
+        };
     }
+    exact!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
 }
 
 fn hess_dual2<F: VectorFn + ?Sized, const K: usize>(f: &F, x: &[f64], w: &[f64], hess: &mut [f64]) {

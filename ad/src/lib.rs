@@ -14,6 +14,9 @@
 //! * [`Pattern`] and [`detect`]: structural-zero detection inside a local function (union
 //!   over probe points) and CSC patterns; [`assembly`] scatters many local blocks into
 //!   a global CSC matrix through index maps built once.
+//! * [`structured`]: functions assembled from small additive elements, differentiated
+//!   element by element (duals of each element's own width) and composed by the chain
+//!   rule, with an element-wise PSD Hessian that keeps the sparsity.
 //! * [`check`]: central finite differences against which every derivative in the
 //!   workspace is tested.
 //!
@@ -46,9 +49,11 @@ pub mod derivatives;
 pub mod detect;
 pub mod pattern;
 pub mod smooth;
+pub mod structured;
 
 pub use derivatives::{Evaluator, VectorFn};
 pub use pattern::Pattern;
+pub use structured::{Affine, Composed, Element, ElementSum};
 
 /// Re-exported dual number types (model code never needs to name them).
 pub use num_dual::{Derivative, Dual2SVec64, Dual64, DualNum, DualSVec64, HyperDual64, HyperDualSVec64};

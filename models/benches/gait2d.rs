@@ -7,6 +7,7 @@ use ad::{Evaluator, Scalar, VectorFn};
 use criterion::{criterion_group, BenchmarkId, Criterion};
 use models::gait2d::{Gait2d, Gait2dParams, NodeResidual};
 use models::metabolics::{Continuous2018, EnergyModel, MuscleEnergyParams, MuscleState};
+use models::Model;
 use std::hint::black_box;
 
 /// One muscle's contraction residual and CONT18 rate from (u, a, l̃, ṽ, L_mt).
@@ -44,6 +45,18 @@ fn bench(c: &mut Criterion) {
         b.iter(|| r.hessian(black_box(&z), black_box(&w), &mut h))
     });
     g.sample_size(100);
+    // the same node through its elements (each differentiated at its own width)
+    let s = ad::Composed::new(m.elements().expect("gait2d elements"), ad::Affine::identity(116), 1.0);
+    g.bench_function(BenchmarkId::new("f64", "node_structured"), |b| b.iter(|| s.values(black_box(&z), &mut y)));
+    g.bench_function(BenchmarkId::new("jacobian", "node_structured"), |b| {
+        b.iter(|| s.jacobian(black_box(&z), &mut y, &mut jac))
+    });
+    g.bench_function(BenchmarkId::new("hessian", "node_structured"), |b| {
+        b.iter(|| s.hessian(black_box(&z), black_box(&w), &mut h))
+    });
+    g.bench_function(BenchmarkId::new("hessian_psd", "node_structured"), |b| {
+        b.iter(|| s.hessian_psd(black_box(&z), black_box(&w), 0.0, &mut h))
+    });
     let mb = MuscleBlock(m.params.muscles[4].hill.clone(), (&m.params.muscles[4].hill).into());
     let zm = [0.4, 0.3, 0.9, -1.2, 0.3];
     let (mut ym, mut jm, mut hm) = ([0.0; 2], [0.0; 10], [0.0; 25]);
@@ -68,10 +81,25 @@ fn main() {
         "{:>8} {:>12} {:>12} {:>12} {:>9} {:>9}",
         "block", "f64 [ns]", "jac [ns]", "hess [ns]", "jac/f64", "hess/f64"
     );
+    let est = |kind: &str, block: &str| ad::bench_support::criterion_mean_ns(&dir, "gait2d", kind, block);
     for block in ["node", "muscle"] {
-        let est = |kind: &str| ad::bench_support::criterion_mean_ns(&dir, "gait2d", kind, block);
-        if let (Some(f), Some(j), Some(h)) = (est("f64"), est("jacobian"), est("hessian")) {
+        if let (Some(f), Some(j), Some(h)) = (est("f64", block), est("jacobian", block), est("hessian", block)) {
             println!("{block:>8} {f:>12.0} {j:>12.0} {h:>12.0} {:>9.1} {:>9.1}", j / f, h / f);
         }
+    }
+    // structured: ratios to the plain node residual's f64 evaluation (the same function)
+    if let (Some(f), Some(j), Some(h), Some(hp)) = (
+        est("f64", "node"),
+        est("jacobian", "node_structured"),
+        est("hessian", "node_structured"),
+        est("hessian_psd", "node_structured"),
+    ) {
+        println!(
+            "structured node (elements): jacobian {j:.0} ns = {:.1}x, hessian {h:.0} ns = {:.1}x, \
+             PSD hessian {hp:.0} ns = {:.1}x the f64 node residual",
+            j / f,
+            h / f,
+            hp / f
+        );
     }
 }

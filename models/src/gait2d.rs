@@ -9,8 +9,9 @@
 
 use crate::muscle_table::{parse_muscle_csv, PathMuscle};
 use crate::planar::{Body, BodyState, PlanarTree};
-use crate::{Layout, Model, ModelError, VarInfo};
-use ad::Scalar;
+use crate::{element_sum, sum_parts, Layout, Model, ModelError, Part, VarInfo};
+use ad::{ElementSum, Scalar, VectorFn};
+use std::sync::Arc;
 
 /// Mass, inertia and geometry of a segment.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -341,6 +342,149 @@ pub struct Gait2d {
     pub params: Gait2dParams,
     tree: PlanarTree,
     layout: Layout,
+    /// The residual as a sum of parts (the one definition of which equation goes where).
+    parts: Vec<Part<Gait2dPart>>,
+    /// The same parts as differentiable elements.
+    elements: Arc<ElementSum>,
+}
+
+/// One additive piece of the gait2d residual (see [`Part`]); point indices are
+/// `[x (50) | ẋ (50) | u (16)]`.
+#[derive(Clone, Debug)]
+pub enum Gait2dPart {
+    /// q̇_i − dq_i/dt: inputs (q̇_i, dq_i/dt).
+    Kinematic,
+    /// The inertial and gravity terms of the equations of motion: inputs the 7 angles
+    /// q₂…q₈, their 7 speeds and all 9 accelerations (they do not depend on the position
+    /// or velocity of the root joint); outputs the 9 equations of motion.
+    Multibody(PlanarTree),
+    /// Heel and toe contact of one foot: inputs q₀…q₂ and the foot's leg angles, then the
+    /// same speeds; outputs the generalised forces on those 6 coordinates.
+    Contact {
+        /// The tree (for the foot's kinematics).
+        tree: PlanarTree,
+        /// Contact model.
+        contact: Contact,
+        /// Foot body.
+        body: usize,
+        /// Heel and toe in the foot frame.
+        points: [[f64; 2]; 2],
+        /// Leg offset: 0 right, 3 left.
+        side: usize,
+    },
+    /// One passive joint: inputs (φ, φ̇); output its equation-of-motion row.
+    Passive(PassiveJoint),
+    /// One muscle: inputs (a, l̃, dl̃/dt, then the angles of the joints it crosses);
+    /// outputs its contraction residual and its moments on those joints.
+    Muscle(PathMuscle),
+    /// Activation dynamics: inputs (ȧ, u, a); output ȧ − rate(u, a).
+    Activation(crate::muscle::HillMuscle),
+}
+
+impl VectorFn for Gait2dPart {
+    fn n_in(&self) -> usize {
+        match self {
+            Self::Kinematic | Self::Passive(_) => 2,
+            Self::Multibody(_) => 23,
+            Self::Contact { .. } => 12,
+            Self::Muscle(m) => 3 + crossed(m).count(),
+            Self::Activation(_) => 3,
+        }
+    }
+    fn n_out(&self) -> usize {
+        match self {
+            Self::Kinematic | Self::Passive(_) | Self::Activation(_) => 1,
+            Self::Multibody(_) => 9,
+            Self::Contact { .. } => 6,
+            Self::Muscle(m) => 1 + crossed(m).count(),
+        }
+    }
+    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
+        let zero = D::cst(0.0);
+        match self {
+            Self::Kinematic => y[0] = z[0] - z[1],
+            Self::Multibody(tree) => {
+                let mut q = [zero; 9];
+                let mut qd = [zero; 9];
+                q[2..9].copy_from_slice(&z[0..7]);
+                qd[2..9].copy_from_slice(&z[7..14]);
+                let kin = tree.kinematics(&q, &qd, &z[14..23]);
+                tree.add_inertial_and_gravity(&kin, &[zero; 6], y);
+            }
+            Self::Contact { tree, contact, body, points, side } => {
+                let mut q = [zero; 9];
+                let mut qd = [zero; 9];
+                q[..3].copy_from_slice(&z[..3]);
+                q[3 + side..6 + side].copy_from_slice(&z[3..6]);
+                qd[..3].copy_from_slice(&z[6..9]);
+                qd[3 + side..6 + side].copy_from_slice(&z[9..12]);
+                let kin = tree.positions_velocities(&q, &qd);
+                let mut gen = [zero; 9];
+                for pt in points {
+                    let (pos, vel) = tree.point(&kin, *body, *pt);
+                    let fxy = contact.force(pos[1], vel[0], vel[1]);
+                    tree.add_point_force(&kin, *body, pos, fxy, &mut gen);
+                }
+                y[..3].copy_from_slice(&gen[..3]);
+                y[3..6].copy_from_slice(&gen[3 + side..6 + side]);
+            }
+            Self::Passive(j) => y[0] = j.moment(z[0], z[1]),
+            Self::Muscle(m) => {
+                let mut lmt = D::cst(m.l0);
+                for (i, k) in crossed(m).enumerate() {
+                    lmt -= z[3 + i] * m.moment_arms[k];
+                }
+                let o = m.hill.eval(z[0], z[1], z[2], lmt);
+                y[0] = o.residual;
+                for (i, k) in crossed(m).enumerate() {
+                    y[1 + i] = o.force_n * m.moment_arms[k];
+                }
+            }
+            Self::Activation(h) => y[0] = z[0] - h.activation_rate(z[1], z[2]),
+        }
+    }
+}
+
+/// The joints (0–5) a muscle crosses.
+fn crossed(m: &PathMuscle) -> impl Iterator<Item = usize> + '_ {
+    (0..6).filter(|&k| m.moment_arms[k] != 0.0)
+}
+
+/// The parts of the gait2d residual, with their point inputs and residual rows.
+fn gait2d_parts(p: &Gait2dParams, tree: &PlanarTree) -> Vec<Part<Gait2dPart>> {
+    const XD: usize = 50;
+    const U: usize = 100;
+    let part = |f, inputs: Vec<usize>, outputs: Vec<usize>| Part { f, inputs, outputs };
+    let mut parts = Vec::new();
+    for i in 0..9 {
+        parts.push(part(Gait2dPart::Kinematic, vec![9 + i, XD + i], vec![i]));
+    }
+    let mb_in: Vec<usize> = (2..9).chain(11..18).chain(XD + 9..XD + 18).collect();
+    parts.push(part(Gait2dPart::Multibody(tree.clone()), mb_in, (9..18).collect()));
+    let [hx, tx, cy] = p.contact_points;
+    for (foot, &body) in CONTACT_BODIES.iter().enumerate() {
+        let side = 3 * foot;
+        let leg = [0, 1, 2, 3 + side, 4 + side, 5 + side];
+        let inputs = leg.iter().copied().chain(leg.iter().map(|k| 9 + k)).collect();
+        let outputs = leg.iter().map(|k| 9 + k).collect();
+        let f =
+            Gait2dPart::Contact { tree: tree.clone(), contact: p.contact, body, points: [[hx, cy], [tx, cy]], side };
+        parts.push(part(f, inputs, outputs));
+    }
+    for k in 0..6 {
+        parts.push(part(Gait2dPart::Passive(p.passive[k]), vec![3 + k, 12 + k], vec![12 + k]));
+    }
+    for (j, m) in p.muscles.iter().enumerate() {
+        let mut inputs = vec![34 + j, 18 + j, XD + 18 + j];
+        let mut outputs = vec![18 + j];
+        for k in crossed(m) {
+            inputs.push(3 + k);
+            outputs.push(12 + k);
+        }
+        parts.push(part(Gait2dPart::Muscle(m.clone()), inputs, outputs));
+        parts.push(part(Gait2dPart::Activation(m.hill.clone()), vec![XD + 34 + j, U + j, 34 + j], vec![34 + j]));
+    }
+    parts
 }
 
 /// Contact points: (foot body, heel or toe).
@@ -409,7 +553,10 @@ impl Gait2d {
         for m in &p.muscles {
             residuals.push(VarInfo::new(format!("activation_{}", m.hill.name), 0.0, 0.0, 10.0));
         }
-        Self { params, tree, layout: Layout { states, controls, residuals } }
+        let layout = Layout { states, controls, residuals };
+        let parts = gait2d_parts(&params, &tree);
+        let elements = Arc::new(element_sum(&layout, &parts));
+        Self { params, tree, layout, parts, elements }
     }
 
     /// The multibody tree.
@@ -455,14 +602,12 @@ impl Gait2d {
         ]
     }
 
-    /// Residual and outputs at (x, ẋ, u).
+    /// Residual and outputs at (x, ẋ, u). The residual is the sum of the model's parts
+    /// ([`Gait2dPart`]); the outputs are computed from the same functions.
     pub fn evaluate<D: Scalar>(&self, x: &[D], xd: &[D], u: &[D], f: &mut [D]) -> Gait2dOutputs<D> {
+        sum_parts(&self.parts, x, xd, u, f);
         let (q, qd, qdd) = (&x[0..9], &x[9..18], &xd[9..18]);
-        for i in 0..9 {
-            f[i] = x[9 + i] - xd[i];
-        }
         let kin = self.kinematics(q, qd, qdd);
-        // muscles
         let nm = self.params.muscles.len();
         let mut forces = Vec::with_capacity(nm);
         let mut lengths = Vec::with_capacity(nm);
@@ -471,19 +616,13 @@ impl Gait2d {
         let mut moments = [D::cst(0.0); 6];
         for (j, m) in self.params.muscles.iter().enumerate() {
             let mut lmt = D::cst(m.l0);
-            for k in 0..6 {
-                if m.moment_arms[k] != 0.0 {
-                    lmt -= q[3 + k] * m.moment_arms[k];
-                }
+            for k in crossed(m) {
+                lmt -= q[3 + k] * m.moment_arms[k];
             }
             let o = m.hill.eval(x[34 + j], x[18 + j], xd[18 + j], lmt);
-            for k in 0..6 {
-                if m.moment_arms[k] != 0.0 {
-                    moments[k] += o.force_n * m.moment_arms[k];
-                }
+            for k in crossed(m) {
+                moments[k] += o.force_n * m.moment_arms[k];
             }
-            f[18 + j] = o.residual;
-            f[34 + j] = xd[34 + j] - m.hill.activation_rate(u[j], x[34 + j]);
             forces.push(o.force_n);
             lengths.push(lmt);
             contraction.push(o.residual);
@@ -491,17 +630,13 @@ impl Gait2d {
         }
         let passive: [D; 6] = std::array::from_fn(|k| self.params.passive[k].moment(q[3 + k], qd[3 + k]));
         let tau: [D; 6] = std::array::from_fn(|k| moments[k] + passive[k]);
-        let mut eom = [D::cst(0.0); 9];
-        self.tree.add_inertial_and_gravity(&kin, &tau, &mut eom);
         let cps = self.contact_points(&kin);
         let mut grf = [D::cst(0.0); 4];
         for (i, (pos, vel)) in cps.iter().enumerate() {
             let fxy = self.params.contact.force(pos[1], vel[0], vel[1]);
-            self.tree.add_point_force(&kin, CONTACT_BODIES[i / 2], *pos, fxy, &mut eom);
             grf[2 * (i / 2)] += fxy[0];
             grf[2 * (i / 2) + 1] += fxy[1];
         }
-        f[9..18].copy_from_slice(&eom);
         Gait2dOutputs {
             grf,
             joint_moments: tau,
@@ -511,6 +646,11 @@ impl Gait2d {
             contraction,
             muscle: mouts,
         }
+    }
+
+    /// The parts of the residual (their sum is [`Model::residual`]).
+    pub fn parts(&self) -> &[Part<Gait2dPart>] {
+        &self.parts
     }
 
     /// The left/right mirror map of states and controls (for the half-cycle periodicity):
@@ -556,6 +696,9 @@ impl Model for Gait2d {
         &self.layout
     }
     fn residual<D: Scalar>(&self, x: &[D], xd: &[D], u: &[D], f: &mut [D]) {
-        self.evaluate(x, xd, u, f);
+        sum_parts(&self.parts, x, xd, u, f);
+    }
+    fn elements(&self) -> Option<Arc<ElementSum>> {
+        Some(self.elements.clone())
     }
 }

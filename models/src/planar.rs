@@ -87,10 +87,23 @@ impl PlanarTree {
 
     /// Kinematics of every body at (q, q̇, q̈).
     pub fn kinematics<D: Scalar>(&self, q: &[D], qd: &[D], qdd: &[D]) -> Vec<BodyState<D>> {
+        self.kinematics_impl(q, qd, Some(qdd))
+    }
+
+    /// Positions and velocities of every body at (q, q̇); the accelerations are left
+    /// zero (for forces that depend on position and velocity only, such as contact,
+    /// whose derivatives would otherwise pay for unused acceleration terms).
+    pub fn positions_velocities<D: Scalar>(&self, q: &[D], qd: &[D]) -> Vec<BodyState<D>> {
+        self.kinematics_impl(q, qd, None)
+    }
+
+    fn kinematics_impl<D: Scalar>(&self, q: &[D], qd: &[D], qdd: Option<&[D]>) -> Vec<BodyState<D>> {
+        let zero = D::cst(0.0);
+        let acc = |i: usize| qdd.map_or(zero, |a| a[i]);
         let mut out: Vec<BodyState<D>> = Vec::with_capacity(self.bodies.len());
         for (i, b) in self.bodies.iter().enumerate() {
             let (angle, omega, alpha, joint) = match b.parent {
-                None => (q[2], qd[2], qdd[2], [[q[0], q[1]], [qd[0], qd[1]], [qdd[0], qdd[1]]]),
+                None => (q[2], qd[2], acc(2), [[q[0], q[1]], [qd[0], qd[1]], [acc(0), acc(1)]]),
                 Some(p) => {
                     let ps = &out[p];
                     let (s, c) = ps.angle.sin_cos();
@@ -98,19 +111,27 @@ impl PlanarTree {
                     let jp = [ps.joint[0][0] + r[0], ps.joint[0][1] + r[1]];
                     // v = v_p + ω × r, a = a_p + α × r − ω² r
                     let jv = [ps.joint[1][0] - ps.omega * r[1], ps.joint[1][1] + ps.omega * r[0]];
-                    let w2 = ps.omega * ps.omega;
-                    let ja =
-                        [ps.joint[2][0] - ps.alpha * r[1] - w2 * r[0], ps.joint[2][1] + ps.alpha * r[0] - w2 * r[1]];
-                    (ps.angle + q[2 + i], ps.omega + qd[2 + i], ps.alpha + qdd[2 + i], [jp, jv, ja])
+                    let ja = if qdd.is_some() {
+                        let w2 = ps.omega * ps.omega;
+                        [ps.joint[2][0] - ps.alpha * r[1] - w2 * r[0], ps.joint[2][1] + ps.alpha * r[0] - w2 * r[1]]
+                    } else {
+                        [zero; 2]
+                    };
+                    (ps.angle + q[2 + i], ps.omega + qd[2 + i], ps.alpha + acc(2 + i), [jp, jv, ja])
                 }
             };
             let (s, c) = angle.sin_cos();
             let r = rot(c, s, b.com);
-            let w2 = omega * omega;
+            let com_acc = if qdd.is_some() {
+                let w2 = omega * omega;
+                [joint[2][0] - alpha * r[1] - w2 * r[0], joint[2][1] + alpha * r[0] - w2 * r[1]]
+            } else {
+                [zero; 2]
+            };
             let com = [
                 [joint[0][0] + r[0], joint[0][1] + r[1]],
                 [joint[1][0] - omega * r[1], joint[1][1] + omega * r[0]],
-                [joint[2][0] - alpha * r[1] - w2 * r[0], joint[2][1] + alpha * r[0] - w2 * r[1]],
+                com_acc,
             ];
             out.push(BodyState { angle, omega, alpha, joint, com });
         }

@@ -73,3 +73,48 @@ fn gait_nlp_derivatives_match_finite_differences() {
         .collect();
     assert!(missing.is_empty(), "Hessian entries outside the pattern: {:?}", &missing[..missing.len().min(10)]);
 }
+
+/// The convexified Lagrangian Hessian of the gait NLP (element-wise clipping) is PSD, lies
+/// inside its declared pattern, and that pattern stays close to the exact one instead of
+/// filling each 132-variable interval block.
+#[test]
+fn convexified_gait_hessian_is_psd_and_sparse() {
+    let build = |convex: bool| {
+        let model = Gait2d::new(Gait2dParams::recommended());
+        let (xs, us) = model.mirror();
+        let mut shift = vec![0.0; 50];
+        shift[0] = 0.5 * 1.325 * 1.1396;
+        let map = StateMap {
+            x_index: xs,
+            x_sign: vec![1.0; 50],
+            x_shift: shift,
+            x_shift_per_second: vec![0.0; 50],
+            u_index: us,
+        };
+        let mut p = OcpProblem::new(model, 4, 0.4);
+        p.boundary(Boundary::Periodic(map)).add_regularization(0.01).convexify_blocks(convex);
+        p.transcribe().unwrap()
+    };
+    let (exact, convex) = (build(false), build(true));
+    let (ne, nc) = (exact.hessian_pattern().nnz(), convex.hessian_pattern().nnz());
+    let n = convex.n();
+    // dense interval blocks would give ~4 · 132²/2 ≈ 35 000 entries
+    assert!(nc < 2 * ne, "convexified pattern {nc} entries, exact {ne}");
+    for (i, j) in exact.hessian_pattern().entries() {
+        assert!(convex.hessian_pattern().contains(i, j), "exact entry ({i}, {j}) missing");
+    }
+    let y = convex.random_guess(5);
+    let lambda: Vec<f64> = (0..convex.m()).map(|i| ((i * 7) % 11) as f64 / 11.0 - 0.5).collect();
+    let mut hv = vec![0.0; nc];
+    assert!(convex.convex_hessian_values(&y, 1.0, &lambda, 1e-8, &mut hv).unwrap().is_ok());
+    let mut hd = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for (k, (i, j)) in convex.hessian_pattern().entries().enumerate() {
+        hd[(i, j)] += hv[k];
+        if i != j {
+            hd[(j, i)] += hv[k];
+        }
+    }
+    let scale = hv.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    let min = nalgebra::SymmetricEigen::new(hd).eigenvalues.min();
+    assert!(min >= -1e-9 * scale, "min eigenvalue {min}, scale {scale}");
+}

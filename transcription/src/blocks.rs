@@ -2,7 +2,7 @@
 //! variables `[x_a, u_a, x_b, u_b]` of one mesh interval, as `ad::VectorFn`s.
 
 use crate::problem::{Scheme, StateMap};
-use ad::{Scalar, VectorFn};
+use ad::{Affine, ElementSum, Evaluator, Pattern, Scalar, VectorFn};
 use models::Model;
 use std::sync::Arc;
 
@@ -46,6 +46,53 @@ pub trait Goal<M: Model>: Send + Sync + 'static {
     fn name(&self) -> &str;
     /// The integrand L at a collocation point.
     fn integrand<D: Scalar>(&self, model: &M, p: &IntervalPoint<'_, D>) -> D;
+    /// The integrand as a sum of elements over the point `[x | ẋ | u]` (one output), if
+    /// the goal offers one (e.g. a per-muscle energy rate): then it is differentiated and
+    /// convexified element by element, like a structured model. It must equal
+    /// [`Goal::integrand`] (and must not depend on h). Default: none.
+    fn elements(&self, model: &M) -> Option<Arc<ElementSum>> {
+        let _ = model;
+        None
+    }
+}
+
+/// A block known to be convex (the regularisation: a sum of squares over h, jointly
+/// convex for h > 0): its exact Hessian is already PSD, so no clipping (which would fill
+/// its pattern) is needed.
+pub(crate) struct Convex<F>(pub F);
+
+impl<F: VectorFn> Evaluator for Convex<F> {
+    fn n_in(&self) -> usize {
+        self.0.n_in()
+    }
+    fn n_out(&self) -> usize {
+        self.0.n_out()
+    }
+    fn values(&self, x: &[f64], y: &mut [f64]) {
+        self.0.values(x, y)
+    }
+    fn jacobian(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) {
+        self.0.jacobian(x, y, jac)
+    }
+    fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
+        self.0.hessian(x, w, hess)
+    }
+    fn hessian_psd(&self, x: &[f64], w: &[f64], _margin: f64, hess: &mut [f64]) {
+        self.0.hessian(x, w, hess)
+    }
+}
+
+/// The upper pattern a block's PSD Hessian has when clipped as a whole: dense over the
+/// inputs its exact pattern involves.
+pub(crate) fn dense_over_active(hp: &Pattern) -> Pattern {
+    let nl = hp.ncols();
+    let mut active = vec![false; nl];
+    for (i, j) in hp.entries() {
+        active[i] = true;
+        active[j] = true;
+    }
+    let act: Vec<usize> = (0..nl).filter(|&i| active[i]).collect();
+    Pattern::from_entries(nl, nl, act.iter().flat_map(|&i| act.iter().filter(move |&&j| j >= i).map(move |&j| (i, j))))
 }
 
 /// How an interval's raw variables map to its collocation point.
@@ -103,6 +150,53 @@ impl IntervalMap {
                 )
             }
         }
+    }
+
+    /// The collocation point `[x | ẋ | u]` as an affine map of the interval's local
+    /// variables, or `None` when the duration is free (ẋ is then not affine in them).
+    /// Structured models and goals are differentiated through it element by element.
+    pub fn affine(&self) -> Option<Affine> {
+        if self.free_intervals.is_some() {
+            return None;
+        }
+        let (nx, nu) = (self.nx, self.nu);
+        let off = nx + nu;
+        let xb = |i: usize| match &self.wrap {
+            None => (off + i, 1.0, 0.0),
+            Some(m) => (off + m.x_index[i], m.x_sign[i], m.x_shift[i]),
+        };
+        let ub = |i: usize| match &self.wrap {
+            None => off + nx + i,
+            Some(m) => off + nx + m.u_index[i],
+        };
+        let mut rows = Vec::with_capacity(2 * nx + nu);
+        let mut offset = Vec::with_capacity(2 * nx + nu);
+        for i in 0..nx {
+            let (j, sign, shift) = xb(i);
+            match self.scheme {
+                Scheme::BackwardEuler => {
+                    rows.push(vec![(j, sign)]);
+                    offset.push(shift);
+                }
+                Scheme::Midpoint => {
+                    rows.push(vec![(i, 0.5), (j, 0.5 * sign)]);
+                    offset.push(0.5 * shift);
+                }
+            }
+        }
+        for i in 0..nx {
+            let (j, sign, shift) = xb(i);
+            rows.push(vec![(j, sign / self.h), (i, -1.0 / self.h)]);
+            offset.push(shift / self.h);
+        }
+        for i in 0..nu {
+            match self.scheme {
+                Scheme::BackwardEuler => rows.push(vec![(ub(i), 1.0)]),
+                Scheme::Midpoint => rows.push(vec![(nx + i, 0.5), (ub(i), 0.5)]),
+            }
+            offset.push(0.0);
+        }
+        Some(Affine { n_in: self.n_local(), rows, offset })
     }
 
     /// (x, ẋ, u) of the collocation point.

@@ -1,14 +1,13 @@
 //! The problem builder and the transcribed NLP.
 
 use crate::blocks::{
-    DynamicsBlock, EndpointBlock, EndpointGoal, Goal, GoalBlock, IntervalMap, PathBlock, PathConstraint,
-    RegularizationBlock,
+    dense_over_active, Convex, DynamicsBlock, EndpointBlock, EndpointGoal, Goal, GoalBlock, IntervalMap, PathBlock,
+    PathConstraint, RegularizationBlock,
 };
 use crate::trajectory::Trajectory;
 use ad::assembly::{self, ScatterMap};
-use ad::{detect, Evaluator, Pattern};
+use ad::{detect, Composed, Evaluator, Pattern};
 use models::Model;
-use nalgebra::{DMatrix, SymmetricEigen};
 use solvers::{EvalError, Nlp, NlpBounds};
 use std::sync::Arc;
 
@@ -72,9 +71,13 @@ pub enum ProblemError {
     UnknownVariable(String),
 }
 
-/// Builds a goal's block for an interval kind and detects its Hessian pattern (with the
+/// A block and its Hessian patterns: exact, and that of its PSD version
+/// ([`Evaluator::hessian_psd`]).
+type BuiltBlock = (Arc<dyn Evaluator>, Pattern, Pattern);
+
+/// Builds a goal's block for an interval kind and detects its Hessian patterns (with the
 /// concrete type, so structural zeros are found exactly).
-type BlockFactory<M> = Box<dyn Fn(Arc<M>, IntervalMap, &[Vec<f64>]) -> (Arc<dyn Evaluator>, Pattern) + Send + Sync>;
+type BlockFactory<M> = Box<dyn Fn(Arc<M>, IntervalMap, &[Vec<f64>]) -> BuiltBlock + Send + Sync>;
 
 struct GoalEntry<M> {
     name: String,
@@ -162,9 +165,17 @@ impl<M: Model> OcpProblem<M> {
             name,
             weight,
             factory: Box::new(move |model, map, probes| {
+                // element-wise when the goal offers elements and the point is affine in
+                // the interval's variables (fixed duration)
+                if let (Some(sum), Some(affine)) = (goal.elements(&model), map.affine()) {
+                    let c = Composed::new(sum, affine, map.h);
+                    let (hp, hpsd) = (c.hessian_pattern(false), c.hessian_pattern(true));
+                    return (Arc::new(c) as Arc<dyn Evaluator>, hp, hpsd);
+                }
                 let b = GoalBlock { model, goal: goal.clone(), map };
                 let hp = detect::hessian_pattern(&b, probes);
-                (Arc::new(b) as Arc<dyn Evaluator>, hp)
+                let hpsd = dense_over_active(&hp);
+                (Arc::new(b) as Arc<dyn Evaluator>, hp, hpsd)
             }),
         });
         self
@@ -218,7 +229,7 @@ impl<M: Model> OcpProblem<M> {
             factory: Box::new(|_, map, probes| {
                 let b = RegularizationBlock { map };
                 let hp = detect::hessian_pattern(&b, probes);
-                (Arc::new(b) as Arc<dyn Evaluator>, hp)
+                (Arc::new(Convex(b)) as Arc<dyn Evaluator>, hp.clone(), hp)
             }),
         });
         self
@@ -448,41 +459,45 @@ impl<M: Model> Transcription<M> {
             }
             detect::probe_points(&lo, &hi, count, seed)
         };
-        let dense_over_active = |hp: &Pattern| -> Pattern {
-            let nl = hp.ncols();
-            let mut active = vec![false; nl];
-            for (i, j) in hp.entries() {
-                active[i] = true;
-                active[j] = true;
-            }
-            let act: Vec<usize> = (0..nl).filter(|&i| active[i]).collect();
-            Pattern::from_entries(
-                nl,
-                nl,
-                act.iter().flat_map(|&i| act.iter().filter(move |&&j| j >= i).map(move |&j| (i, j))),
-            )
-        };
         let make_kind = |wrap: Option<Arc<StateMap>>| -> KindBlocks {
             let is_wrap = wrap.is_some();
             let map = IntervalMap { nx, nu, h, free_intervals: free.then_some(n_int), scheme: p.scheme, wrap };
             let probes = probes_for(5, if is_wrap { 17 } else { 11 });
-            let dyn_block = DynamicsBlock { model: p.model.clone(), map: map.clone(), n_res };
-            let mut jac_patterns = vec![detect::jacobian_pattern(&dyn_block, &probes)];
-            let mut hp = detect::hessian_pattern(&dyn_block, &probes);
-            let mut constraints: Vec<Arc<dyn Evaluator>> = vec![Arc::new(dyn_block)];
+            let psd = p.convexify_blocks;
+            // the dynamics element by element when the model is structured and the point
+            // is affine in the interval's variables, else as one dense block
+            let (dyn_ev, dyn_jp, dyn_hp, dyn_hpsd): (Arc<dyn Evaluator>, Pattern, Pattern, Pattern) =
+                match (p.model.elements(), map.affine()) {
+                    (Some(sum), Some(affine)) => {
+                        let c = Composed::new(sum, affine, 1.0);
+                        let (jp, hp, hpsd) = (c.jacobian_pattern(), c.hessian_pattern(false), c.hessian_pattern(true));
+                        (Arc::new(c), jp, hp, hpsd)
+                    }
+                    _ => {
+                        let b = DynamicsBlock { model: p.model.clone(), map: map.clone(), n_res };
+                        let jp = detect::jacobian_pattern(&b, &probes);
+                        let hp = detect::hessian_pattern(&b, &probes);
+                        let hpsd = dense_over_active(&hp);
+                        (Arc::new(b), jp, hp, hpsd)
+                    }
+                };
+            let mut jac_patterns = vec![dyn_jp];
+            let mut hp = if psd { dyn_hpsd } else { dyn_hp };
+            let mut constraints: Vec<Arc<dyn Evaluator>> = vec![dyn_ev];
             for c in &p.paths {
                 let (ev, jp, chp) = (c.factory)(p.model.clone(), map.clone(), &probes);
                 jac_patterns.push(jp);
-                hp = hp.union(&chp);
+                hp = hp.union(&if psd { dense_over_active(&chp) } else { chp });
                 constraints.push(ev);
             }
             let mut goals: Vec<Arc<dyn Evaluator>> = Vec::new();
             for g in &p.goals {
-                let (ev, gp) = (g.factory)(p.model.clone(), map.clone(), &probes);
-                hp = hp.union(&gp);
+                let (ev, gp, gpsd) = (g.factory)(p.model.clone(), map.clone(), &probes);
+                hp = hp.union(if psd { &gpsd } else { &gp });
                 goals.push(ev);
             }
-            let hess_pattern = if p.convexify_blocks { dense_over_active(&hp) } else { hp };
+            // the PSD Hessian gets a margin on the diagonal of every variable it involves
+            let hess_pattern = if psd { with_active_diagonal(&hp) } else { hp };
             KindBlocks { constraints, goals, jac_patterns, hess_pattern }
         };
         let inner = make_kind(None);
@@ -538,7 +553,7 @@ impl<M: Model> Transcription<M> {
             let last = p.nodes - 1;
             let mut vars: Vec<usize> = (0..nv).chain((0..nv).map(|k| last * nv + k)).collect();
             vars.extend(t_index);
-            let hess_pattern = if p.convexify_blocks { dense_over_active(&hp) } else { hp };
+            let hess_pattern = if p.convexify_blocks { with_active_diagonal(&dense_over_active(&hp)) } else { hp };
             Some(Endpoints { vars, blocks, hess_pattern, hess_map: ScatterMap::default() })
         };
         let kind_of = |iv: &Interval| if iv.wrap { closing.as_ref().expect("closing blocks") } else { &inner };
@@ -778,6 +793,7 @@ impl<M: Model> Transcription<M> {
         v.fill(0.0);
         let mut local = Vec::new();
         let mut tmp = Vec::new();
+        let psd = margin.is_some();
         let mut add_block =
             |vars: &[usize], blocks: &mut LocalHessianSum<'_>, pattern: &Pattern, map: &ScatterMap, v: &mut [f64]| {
                 let nl = vars.len();
@@ -791,22 +807,35 @@ impl<M: Model> Transcription<M> {
                         local[i * nl + j] *= self.scale[vars[i]] * self.scale[vars[j]];
                     }
                 }
+                // each block's Hessian is PSD already (clipped element by element or as a
+                // whole); a margin on the diagonal, in scaled variables, makes it definite
                 if let Some(margin) = margin {
-                    clip_block(&mut local, nl, pattern, margin);
+                    for (i, j) in pattern.entries() {
+                        if i == j {
+                            local[i * nl + i] += margin;
+                        }
+                    }
                 }
                 map.add(&local, 1.0, v);
             };
+        let hess_of = |ev: &Arc<dyn Evaluator>, z: &[f64], w: &[f64], out: &mut [f64]| {
+            if psd {
+                ev.hessian_psd(z, w, 0.0, out)
+            } else {
+                ev.hessian(z, w, out)
+            }
+        };
         for iv in &self.intervals {
             let kb = self.kind(iv);
             let mut sum = |z: &[f64], local: &mut Vec<f64>, tmp: &mut Vec<f64>| {
                 for (c, ev) in kb.constraints.iter().enumerate() {
                     let w: Vec<f64> =
                         (0..ev.n_out()).map(|r| lambda[iv.rows0[c] + r] / self.block_row_scale[c][r]).collect();
-                    ev.hessian(z, &w, tmp);
+                    hess_of(ev, z, &w, tmp);
                     local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
                 }
                 for (g, ev) in kb.goals.iter().enumerate() {
-                    ev.hessian(z, &[sigma * self.problem.goals[g].weight], tmp);
+                    hess_of(ev, z, &[sigma * self.problem.goals[g].weight], tmp);
                     local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
                 }
             };
@@ -815,7 +844,7 @@ impl<M: Model> Transcription<M> {
         if let Some(ep) = &self.endpoints {
             let mut sum = |z: &[f64], local: &mut Vec<f64>, tmp: &mut Vec<f64>| {
                 for (b, e) in ep.blocks.iter().zip(&self.problem.endpoints) {
-                    b.hessian(z, &[sigma * e.weight], tmp);
+                    hess_of(b, z, &[sigma * e.weight], tmp);
                     local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
                 }
             };
@@ -828,30 +857,14 @@ impl<M: Model> Transcription<M> {
 /// Adds a block's weighted local Hessians into `local` (dense n×n) using `tmp` as scratch.
 type LocalHessianSum<'a> = dyn FnMut(&[f64], &mut Vec<f64>, &mut Vec<f64>) + 'a;
 
-/// Eigenvalue clipping of the symmetric local block restricted to its active inputs.
-fn clip_block(local: &mut [f64], nl: usize, pattern: &Pattern, margin: f64) {
-    let mut active = vec![false; nl];
-    for (i, j) in pattern.entries() {
-        active[i] = true;
-        active[j] = true;
+/// `p` plus the diagonal entry of every variable it involves.
+fn with_active_diagonal(p: &Pattern) -> Pattern {
+    let mut on = vec![false; p.ncols()];
+    for (i, j) in p.entries() {
+        on[i] = true;
+        on[j] = true;
     }
-    let act: Vec<usize> = (0..nl).filter(|&i| active[i]).collect();
-    let k = act.len();
-    if k == 0 {
-        return;
-    }
-    let m = DMatrix::from_fn(k, k, |a, b| local[act[a] * nl + act[b]]);
-    let eig = SymmetricEigen::new(m);
-    if eig.eigenvalues.iter().all(|&l| l >= margin) {
-        return;
-    }
-    let d = eig.eigenvalues.map(|l| l.max(margin));
-    let c = &eig.eigenvectors * DMatrix::from_diagonal(&d) * eig.eigenvectors.transpose();
-    for a in 0..k {
-        for b in 0..k {
-            local[act[a] * nl + act[b]] = c[(a, b)];
-        }
-    }
+    p.union(&Pattern::from_entries(p.nrows(), p.ncols(), (0..p.ncols()).filter(|&i| on[i]).map(|i| (i, i))))
 }
 
 impl<M: Model> Nlp for Transcription<M> {
