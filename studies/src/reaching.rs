@@ -59,6 +59,10 @@ pub struct ReachingConfig {
     pub extra_nodes: Vec<usize>,
     /// SQP iteration limit per stage.
     pub max_iter: usize,
+    /// Mesh continuation: solve every stage on this many nodes first, then only the last
+    /// stage on the full mesh from the interpolated coarse solution (0: off). Solutions on
+    /// this many nodes or fewer are solved directly.
+    pub coarse_nodes: usize,
     /// Output folder.
     pub output: PathBuf,
     /// Print the SQP iteration table.
@@ -74,6 +78,7 @@ impl Default for ReachingConfig {
             preset: "CONT18".into(),
             extra_nodes: vec![50, 100],
             max_iter: 3000,
+            coarse_nodes: 20,
             output: PathBuf::from("results/reaching"),
             verbose: false,
         }
@@ -100,6 +105,9 @@ impl ReachingConfig {
         AnyEnergyModel::from_name(&self.preset, self.eps_schedule[0]).map_err(|e| e.to_string())?;
         if self.max_iter == 0 {
             return Err("max_iter must be at least 1".into());
+        }
+        if self.coarse_nodes != 0 && (self.coarse_nodes < 4 || !self.coarse_nodes.is_multiple_of(2)) {
+            return Err(format!("coarse_nodes must be 0 (off) or an even number ≥ 4, got {}", self.coarse_nodes));
         }
         Ok(())
     }
@@ -143,6 +151,8 @@ pub struct ReachingSolution {
 /// How one stage of a solve ended.
 #[derive(Clone, Debug)]
 pub struct StageRecord {
+    /// Nodes of the stage's mesh (smaller than the solution's on a coarse stage).
+    pub nodes: usize,
     /// ε of the energy model (none for effort).
     pub epsilon: Option<f64>,
     /// Solver status.
@@ -258,29 +268,43 @@ impl Observer for Progress {
 pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) -> Result<ReachingSolution, String> {
     let settings = SqpSettings { max_iter: cfg.max_iter, ..Default::default() };
     let start = Instant::now();
-    let stages: Vec<Option<f64>> =
+    let eps_stages: Vec<Option<f64>> =
         if objective == "effort" { vec![None] } else { cfg.eps_schedule.iter().map(|&e| Some(e)).collect() };
-    let mut y: Option<Vec<f64>> = None;
-    let mut lambda: Option<Vec<f64>> = None;
+    // every stage on the coarse mesh, then the last one on the full mesh
+    let coarse = cfg.coarse_nodes > 0 && cfg.coarse_nodes < nodes;
+    let mut stages: Vec<(usize, Option<f64>)> = Vec::new();
+    if coarse {
+        stages.extend(eps_stages.iter().map(|e| (cfg.coarse_nodes, *e)));
+    }
+    stages.push((nodes, *eps_stages.last().expect("at least one stage")));
+    if !coarse {
+        stages = eps_stages.iter().map(|e| (nodes, *e)).collect();
+    }
+    let mut last: Option<(Transcription<TwoMuscleArm>, solvers::SqpResult, Option<f64>)> = None;
     let (mut iterations, mut qps) = (0, 0);
-    let mut last = None;
     let mut records = Vec::new();
-    for (s, eps) in stages.iter().enumerate() {
+    for (s, &(n, eps)) in stages.iter().enumerate() {
         let t = match eps {
-            None => build(nodes, cfg.duration, ArmEffort, 1.0 / cfg.duration)?,
+            None => build(n, cfg.duration, ArmEffort, 1.0 / cfg.duration)?,
             Some(e) => {
-                let model = AnyEnergyModel::from_name(&cfg.preset, *e).map_err(|e| e.to_string())?;
-                build(nodes, cfg.duration, ArmMetabolic { model }, 1.0 / cfg.duration)?
+                let model = AnyEnergyModel::from_name(&cfg.preset, e).map_err(|e| e.to_string())?;
+                build(n, cfg.duration, ArmMetabolic { model }, 1.0 / cfg.duration)?
             }
         };
-        let y0 = y.clone().unwrap_or_else(|| initial_guess(&t));
+        // the previous stage's solution: as it is on the same mesh (with its multipliers),
+        // interpolated onto this mesh otherwise
+        let (y0, lambda0) = match &last {
+            None => (initial_guess(&t), None),
+            Some((pt, pr, _)) if pt.nodes() == n => (pr.x.clone(), Some(pr.lambda.clone())),
+            Some((pt, pr, _)) => (t.refine_from(pt, &pr.x).map_err(|e| e.to_string())?, None),
+        };
         let mut obs = Progress {
             table: solvers::TablePrinter::with_prefix(format!("[{name} stage {}] ", s + 1)),
             verbose: cfg.verbose,
         };
-        let r = Sqp::new(settings.clone()).solve_warm(&t, &y0, lambda.as_deref(), &mut obs);
+        let r = Sqp::new(settings.clone()).solve_warm(&t, &y0, lambda0.as_deref(), &mut obs);
         eprintln!(
-            "  {name}: stage {}/{} ({}): {} after {} iterations, {} QPs, objective {:.6}, {:.2} s",
+            "  {name}: stage {}/{} ({n} nodes, {}): {} after {} iterations, {} QPs, objective {:.6}, {:.2} s",
             s + 1,
             stages.len(),
             eps.map_or("effort".to_string(), |e| format!("eps = {e:e}")),
@@ -292,20 +316,19 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
         );
         iterations += r.stats.iterations;
         qps += r.stats.qp_solves;
-        y = Some(r.x.clone());
-        lambda = Some(r.lambda.clone());
         records.push(StageRecord {
-            epsilon: *eps,
+            nodes: n,
+            epsilon: eps,
             status: r.status.clone(),
             iterations: r.stats.iterations,
             objective_value: r.objective,
             solve_time_s: r.stats.time_total,
         });
-        // An earlier ε stage only provides the next stage's initial guess: a feasible end
+        // An earlier stage only provides the next stage's initial guess: a feasible end
         // short of the dual tolerance is good enough for that (the final stage decides
         // the status). An infeasible end stops the continuation.
         let usable = r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal;
-        last = Some((t, r, *eps));
+        last = Some((t, r, eps));
         if !usable {
             break;
         }
@@ -353,7 +376,7 @@ pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_js
             "peak_angular_acceleration_rad_per_s2": s.peak_angular_acceleration,
             "final_infeasibility": { "primal": s.infeasibility.0, "dual": s.infeasibility.1 },
             "stages": s.stages.iter().map(|st| serde_json::json!({
-                "epsilon": st.epsilon, "status": st.status.as_str(), "iterations": st.iterations,
+                "nodes": st.nodes, "epsilon": st.epsilon, "status": st.status.as_str(), "iterations": st.iterations,
                 "objective_value": st.objective_value, "solve_time_s": st.solve_time_s,
             })).collect::<Vec<_>>(),
             "scheme": "backward_euler", "model_preset": if s.objective == "metabolic" { cfg.preset.as_str() } else { "none" },

@@ -731,6 +731,58 @@ impl<M: Model> Transcription<M> {
         Ok(self.pack(&values))
     }
 
+    /// Mesh continuation: the solution `y_coarse` of the same problem on another (usually
+    /// coarser) mesh, interpolated onto this one's nodes. Times are matched relative to
+    /// each problem's duration; for a periodic problem the node after the last is the
+    /// first node seen through the periodic map, so the last interval interpolates towards
+    /// it instead of holding the last value. A free duration takes the coarse one.
+    ///
+    /// Solving on a coarse mesh first and finishing here is far cheaper than solving here
+    /// from a poor guess: the coarse solve finds the shape of the motion at a fraction of
+    /// the cost, and the fine solve then only refines it.
+    ///
+    /// # Errors
+    /// [`ProblemError::Invalid`] when the two problems have different variables or
+    /// `y_coarse` has the wrong length.
+    pub fn refine_from(&self, coarse: &Transcription<M>, y_coarse: &[f64]) -> Result<Vec<f64>, ProblemError> {
+        if coarse.variable_names() != self.variable_names() {
+            return Err(ProblemError::Invalid("mesh continuation between problems with different variables".into()));
+        }
+        if y_coarse.len() != coarse.n() {
+            return Err(ProblemError::Invalid(format!(
+                "coarse solution has {} entries, its problem {}",
+                y_coarse.len(),
+                coarse.n()
+            )));
+        }
+        let t_coarse = coarse.duration(y_coarse);
+        let mut traj = coarse.unpack(y_coarse);
+        if let Boundary::Periodic(m) = &coarse.problem.boundary {
+            let first = traj.values[0].clone();
+            let (nx, nu) = (self.nx, self.nu);
+            let mut wrapped = vec![0.0; nx + nu];
+            for i in 0..nx {
+                wrapped[i] = first[m.x_index[i]] * m.x_sign[i] + m.x_shift[i] + m.x_shift_per_second[i] * t_coarse;
+            }
+            for i in 0..nu {
+                wrapped[nx + i] = first[nx + m.u_index[i]];
+            }
+            traj.time.push(t_coarse);
+            traj.values.push(wrapped);
+        }
+        // this mesh's node times mapped onto the coarse time axis
+        let ratio = t_coarse / self.problem.duration;
+        let times: Vec<f64> = self.times().iter().map(|t| t * ratio).collect();
+        let nv = self.nx + self.nu;
+        let values: Vec<Vec<f64>> =
+            times.iter().map(|&tk| (0..nv).map(|c| traj.interpolate(c, tk)).collect()).collect();
+        let mut y = self.pack(&values);
+        if let Some(ti) = self.t_index {
+            y[ti] = (t_coarse / self.scale[ti]).clamp(self.y_lower[ti], self.y_upper[ti]);
+        }
+        Ok(y)
+    }
+
     fn interval_map(&self, iv: &Interval) -> IntervalMap {
         let wrap = match (&self.problem.boundary, iv.wrap) {
             (Boundary::Periodic(m), true) => Some(Arc::new(m.clone())),

@@ -11,9 +11,11 @@ const HELP: &str = "reaching [options]
   --preset NAME        energy model optimised (default CONT18)
   --extra-nodes LIST   node counts of the extra metabolic solutions (default 50,100; 'none')
   --max-iter N         SQP iterations per stage (default 3000)
+  --coarse-nodes N     mesh continuation: all stages on N nodes first, then the last
+                       stage on the full mesh (default 20; 0 = off)
   --output DIR         output folder (default results/reaching)
   --config FILE        TOML file with any of: nodes, eps_schedule, preset, extra_nodes,
-                       max_iter, output, duration_s (command-line options override it)
+                       max_iter, coarse_nodes, output, duration_s (command-line options override it)
   --verbose            print the SQP iteration tables";
 
 fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<Vec<T>, String> {
@@ -49,9 +51,10 @@ fn apply_config(cfg: &mut ReachingConfig, path: &str) -> Result<(), String> {
             "eps_schedule" => cfg.eps_schedule = list()?,
             "extra_nodes" => cfg.extra_nodes = list()?.into_iter().map(|x| x as usize).collect(),
             "max_iter" => cfg.max_iter = num()? as usize,
+            "coarse_nodes" => cfg.coarse_nodes = num()? as usize,
             "preset" => cfg.preset = val.as_str().ok_or(format!("config {path}: `preset` must be a string"))?.to_string(),
             "output" => cfg.output = PathBuf::from(val.as_str().ok_or(format!("config {path}: `output` must be a string"))?),
-            other => return Err(format!("config {path}: unknown key `{other}` (known: nodes, duration_s, eps_schedule, extra_nodes, max_iter, preset, output)")),
+            other => return Err(format!("config {path}: unknown key `{other}` (known: nodes, duration_s, eps_schedule, extra_nodes, max_iter, coarse_nodes, preset, output)")),
         }
     }
     Ok(())
@@ -72,6 +75,7 @@ fn parse_args() -> Result<ReachingConfig, String> {
             "--preset" => cfg.preset = val()?,
             "--extra-nodes" => cfg.extra_nodes = parse_list(&val()?, "--extra-nodes")?,
             "--max-iter" => cfg.max_iter = val()?.parse().map_err(|_| "--max-iter needs a whole number")?,
+            "--coarse-nodes" => cfg.coarse_nodes = val()?.parse().map_err(|_| "--coarse-nodes needs a whole number")?,
             "--output" => cfg.output = PathBuf::from(val()?),
             "--config" => {
                 val()?;
