@@ -358,8 +358,9 @@ pub enum Gait2dPart {
     /// q₂…q₈, their 7 speeds and all 9 accelerations (they do not depend on the position
     /// or velocity of the root joint); outputs the 9 equations of motion.
     Multibody(PlanarTree),
-    /// Heel and toe contact of one foot: inputs q₀…q₂ and the foot's leg angles, then the
-    /// same speeds; outputs the generalised forces on those 6 coordinates.
+    /// Heel and toe contact of one foot: inputs q₁, q₂ and the foot's leg angles, then
+    /// q̇₀…q̇₂ and the leg's speeds (11; the ground is flat, so the forces do not depend on
+    /// the horizontal position q₀); outputs the generalised forces on q₀…q₂ and the leg.
     Contact {
         /// The tree (for the foot's kinematics).
         tree: PlanarTree,
@@ -386,7 +387,7 @@ impl VectorFn for Gait2dPart {
         match self {
             Self::Kinematic | Self::Passive(_) => 2,
             Self::Multibody(_) => 23,
-            Self::Contact { .. } => 12,
+            Self::Contact { .. } => 11,
             Self::Muscle(m) => 3 + crossed(m).count(),
             Self::Activation(_) => 3,
         }
@@ -414,10 +415,10 @@ impl VectorFn for Gait2dPart {
             Self::Contact { tree, contact, body, points, side } => {
                 let mut q = [zero; 9];
                 let mut qd = [zero; 9];
-                q[..3].copy_from_slice(&z[..3]);
-                q[3 + side..6 + side].copy_from_slice(&z[3..6]);
-                qd[..3].copy_from_slice(&z[6..9]);
-                qd[3 + side..6 + side].copy_from_slice(&z[9..12]);
+                q[1..3].copy_from_slice(&z[..2]);
+                q[3 + side..6 + side].copy_from_slice(&z[2..5]);
+                qd[..3].copy_from_slice(&z[5..8]);
+                qd[3 + side..6 + side].copy_from_slice(&z[8..11]);
                 let kin = tree.positions_velocities(&q, &qd);
                 let mut gen = [zero; 9];
                 for pt in points {
@@ -465,7 +466,7 @@ fn gait2d_parts(p: &Gait2dParams, tree: &PlanarTree) -> Vec<Part<Gait2dPart>> {
     for (foot, &body) in CONTACT_BODIES.iter().enumerate() {
         let side = 3 * foot;
         let leg = [0, 1, 2, 3 + side, 4 + side, 5 + side];
-        let inputs = leg.iter().copied().chain(leg.iter().map(|k| 9 + k)).collect();
+        let inputs = leg[1..].iter().copied().chain(leg.iter().map(|k| 9 + k)).collect();
         let outputs = leg.iter().map(|k| 9 + k).collect();
         let f =
             Gait2dPart::Contact { tree: tree.clone(), contact: p.contact, body, points: [[hx, cy], [tx, cy]], side };

@@ -2,7 +2,7 @@
 //! variables `[x_a, u_a, x_b, u_b]` of one mesh interval, as `ad::VectorFn`s.
 
 use crate::problem::{Scheme, StateMap};
-use ad::{Affine, ElementSum, Evaluator, Pattern, Scalar, VectorFn};
+use ad::{Affine, Composed, Element, ElementSum, Evaluator, Pattern, Scalar, VectorFn};
 use models::Model;
 use std::sync::Arc;
 
@@ -303,6 +303,56 @@ impl<M: Model, G: Goal<M>> VectorFn for GoalBlock<M, G> {
         let h = self.map.h(z);
         y[0] = self.goal.integrand(&self.model, &IntervalPoint { x: &x, xdot: &xdot, u: &u, h: h.value() }) * h;
     }
+}
+
+/// One variable's term of the regularisation, (v_b − v_a)²·`factor`.
+#[derive(Clone)]
+struct SquaredChange {
+    factor: f64,
+}
+
+impl VectorFn for SquaredChange {
+    fn n_in(&self) -> usize {
+        2
+    }
+    fn n_out(&self) -> usize {
+        1
+    }
+    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
+        let d = z[1] - z[0];
+        y[0] = d * d * self.factor;
+    }
+}
+
+/// The regularisation of an interval with a fixed length as one element per variable
+/// (h·L = Σ_i (v_b,i − v_a,i)² / (h·n_v)), composed through the map to the effective
+/// node-b variables: a sparse, exactly convex Hessian instead of one dense block over all
+/// the interval's variables. `None` when the duration is free.
+pub(crate) fn regularization_elements(map: &IntervalMap) -> Option<Composed> {
+    if map.free_intervals.is_some() {
+        return None;
+    }
+    let (nx, nu) = (map.nx, map.nu);
+    let (nv, off) = (nx + nu, nx + nu);
+    let mut rows: Vec<Vec<(usize, f64)>> = (0..nv).map(|i| vec![(i, 1.0)]).collect();
+    let mut offset = vec![0.0; 2 * nv];
+    for i in 0..nx {
+        match &map.wrap {
+            None => rows.push(vec![(off + i, 1.0)]),
+            Some(m) => {
+                rows.push(vec![(off + m.x_index[i], m.x_sign[i])]);
+                offset[nv + i] = m.x_shift[i];
+            }
+        }
+    }
+    for i in 0..nu {
+        rows.push(vec![(off + nx + map.wrap.as_ref().map_or(i, |m| m.u_index[i]), 1.0)]);
+    }
+    let f = SquaredChange { factor: 1.0 / (map.h * nv as f64) };
+    let probes = [vec![0.1, 0.7], vec![-0.4, 0.2]];
+    let elements = (0..nv).map(|i| Element::new(f.clone(), vec![i, nv + i], vec![0], &probes)).collect();
+    let sum = Arc::new(ElementSum::new(2 * nv, 1, elements));
+    Some(Composed::new(sum, Affine { n_in: map.n_local(), rows, offset }, 1.0))
 }
 
 /// First-order regularisation term h·L: L = Σ over states and controls of the squared

@@ -1,8 +1,8 @@
 //! The problem builder and the transcribed NLP.
 
 use crate::blocks::{
-    dense_over_active, Convex, DynamicsBlock, EndpointBlock, EndpointGoal, Goal, GoalBlock, IntervalMap, PathBlock,
-    PathConstraint, RegularizationBlock,
+    dense_over_active, regularization_elements, Convex, DynamicsBlock, EndpointBlock, EndpointGoal, Goal, GoalBlock,
+    IntervalMap, PathBlock, PathConstraint, RegularizationBlock,
 };
 use crate::trajectory::Trajectory;
 use ad::assembly::{self, ScatterMap};
@@ -227,6 +227,10 @@ impl<M: Model> OcpProblem<M> {
             name: "regularization".into(),
             weight: weight / duration,
             factory: Box::new(|_, map, probes| {
+                if let Some(c) = regularization_elements(&map) {
+                    let hp = c.hessian_pattern(false);
+                    return (Arc::new(c) as Arc<dyn Evaluator>, hp.clone(), hp);
+                }
                 let b = RegularizationBlock { map };
                 let hp = detect::hessian_pattern(&b, probes);
                 (Arc::new(Convex(b)) as Arc<dyn Evaluator>, hp.clone(), hp)
