@@ -28,7 +28,7 @@ impl ScatterMap {
     }
 }
 
-/// The global Jacobian entries of a block: (rows[i], vars[j]) for (i, j) in `local`.
+/// The global Jacobian entries of a block: (rows\[i\], vars\[j\]) for (i, j) in `local`.
 pub fn jacobian_entries<'a>(
     local: &'a Pattern,
     rows: &'a [usize],

@@ -1,7 +1,7 @@
 //! Reading criterion's estimates back, so benchmarks can print cost *ratios* measured in
 //! the same run (criterion itself prints only absolute times).
 
-/// Mean time [ns] of benchmark `group/function/parameter` from criterion's
+/// Mean time \[ns\] of benchmark `group/function/parameter` from criterion's
 /// `target/criterion/.../new/estimates.json`, if it exists.
 pub fn criterion_mean_ns(target_dir: &str, group: &str, function: &str, parameter: &str) -> Option<f64> {
     let path = format!("{target_dir}/criterion/{group}/{function}/{parameter}/new/estimates.json");

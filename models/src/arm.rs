@@ -5,7 +5,7 @@
 //! States x = [θ, ω, a₁, a₂, l̃₁, l̃₂], controls u = [u₁, u₂]. Muscle–tendon lengths
 //! L₁ = l₀ − dθ (flexor), L₂ = l₀ + dθ (extensor); joint moment M = d(F_SEE,1 − F_SEE,2);
 //! J ω̇ = M. Residual rows: θ̇ − ω, (Jω̇ − M)/J, ȧ − (u − a)(…), and the two contraction
-//! residuals F_SEE − F_CE − F_PEE [F_max].
+//! residuals F_SEE − F_CE − F_PEE \[F_max\].
 
 use crate::metabolics::{MuscleEnergyParams, MuscleState, MUSCLE_DENSITY, SPECIFIC_TENSION};
 use crate::muscle::{HillMuscle, HillOutputs};
@@ -17,13 +17,13 @@ use ad::Scalar;
 pub struct TwoMuscleArm {
     /// Flexor (index 0) and extensor (index 1).
     pub muscles: [HillMuscle; 2],
-    /// Muscle–tendon length at θ = 0 [m].
+    /// Muscle–tendon length at θ = 0 \[m\].
     pub l0: f64,
-    /// Moment arm [m].
+    /// Moment arm \[m\].
     pub moment_arm: f64,
     /// Moment of inertia about the joint [kg m²].
     pub inertia: f64,
-    /// Arm mass [kg] (normalises the metabolic rate).
+    /// Arm mass \[kg\] (normalises the metabolic rate).
     pub mass: f64,
     layout: Layout,
 }
@@ -91,7 +91,7 @@ impl TwoMuscleArm {
         Self { muscles, l0, moment_arm, inertia, mass, layout }
     }
 
-    /// Muscle–tendon lengths [m] at joint angle θ.
+    /// Muscle–tendon lengths \[m\] at joint angle θ.
     pub fn mt_lengths<D: Scalar>(&self, theta: D) -> [D; 2] {
         [-(theta * self.moment_arm) + self.l0, theta * self.moment_arm + self.l0]
     }

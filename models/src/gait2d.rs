@@ -5,7 +5,7 @@
 //!
 //! State (50): q (9), q̇ (9), l̃_CE (16), a (16); controls (16): excitations. Residual
 //! (50): q̇ − dq/dt, the equations of motion Q − c − M q̈ [N, N m], the 16 contraction
-//! residuals [F_max] and the 16 activation equations [1/s].
+//! residuals \[F_max\] and the 16 activation equations [1/s].
 
 use crate::muscle_table::{parse_muscle_csv, PathMuscle};
 use crate::planar::{Body, BodyState, PlanarTree};
@@ -16,13 +16,13 @@ use std::sync::Arc;
 /// Mass, inertia and geometry of a segment.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Segment {
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
     /// Inertia about the centre of mass [kg m²].
     pub inertia: f64,
-    /// Centre of mass in the segment frame [m].
+    /// Centre of mass in the segment frame \[m\].
     pub com: [f64; 2],
-    /// Joint-to-joint length (trunk: hip to shoulder; foot: heel to toe) [m].
+    /// Joint-to-joint length (trunk: hip to shoulder; foot: heel to toe) \[m\].
     pub length: f64,
 }
 
@@ -33,7 +33,7 @@ pub struct Contact {
     pub stiffness: f64,
     /// Damping b [s/m] (F_y = k d (1 − b ẏ)).
     pub damping: f64,
-    /// Smoothing width y₀ of the penetration [m].
+    /// Smoothing width y₀ of the penetration \[m\].
     pub y0: f64,
     /// Friction coefficient μ.
     pub friction: f64,
@@ -59,19 +59,19 @@ impl Contact {
 /// Passive moment of one joint (`gait2d.md` §7).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PassiveJoint {
-    /// Range of motion [rad].
+    /// Range of motion \[rad\].
     pub min: f64,
-    /// Range of motion [rad].
+    /// Range of motion \[rad\].
     pub max: f64,
     /// Stiffness outside the range [N m/rad].
     pub k_outside: f64,
-    /// Transition width φ_d [rad].
+    /// Transition width φ_d \[rad\].
     pub transition: f64,
     /// Damping [N m s/rad].
     pub damping: f64,
     /// Linear stiffness K₁ [N m/rad] about `setpoint`.
     pub k_linear: f64,
-    /// Set point of the linear spring [rad].
+    /// Set point of the linear spring \[rad\].
     pub setpoint: f64,
 }
 
@@ -96,7 +96,7 @@ pub struct Gait2dParams {
     pub shank: Segment,
     /// Foot (`length` = foot length).
     pub foot: Segment,
-    /// Contact points in the foot frame: heel x, toe x, common y [m].
+    /// Contact points in the foot frame: heel x, toe x, common y \[m\].
     pub contact_points: [f64; 3],
     /// Contact model.
     pub contact: Contact,
@@ -238,7 +238,7 @@ impl Gait2dParams {
         Ok(p)
     }
 
-    /// Segments, inertias and contact points of a subject of `height` [m] and `mass` [kg]
+    /// Segments, inertias and contact points of a subject of `height` \[m\] and `mass` \[kg\]
     /// by Winter's (2005) rules (`gait2d.md` §3); muscles and the rest unchanged.
     ///
     /// # Errors
@@ -319,17 +319,17 @@ impl Gait2dParams {
 /// Everything the model computes at one instant besides the residual.
 #[derive(Clone, Debug)]
 pub struct Gait2dOutputs<D> {
-    /// Ground reaction forces [Fx_r, Fy_r, Fx_l, Fy_l] (heel + toe) [N].
+    /// Ground reaction forces [Fx_r, Fy_r, Fx_l, Fy_l] (heel + toe) \[N\].
     pub grf: [D; 4],
     /// Joint moments (passive + muscle), hip_r … ankle_l [N m].
     pub joint_moments: [D; 6],
     /// Passive joint moments [N m].
     pub passive_moments: [D; 6],
-    /// Muscle (SEE) forces [N].
+    /// Muscle (SEE) forces \[N\].
     pub muscle_forces: Vec<D>,
-    /// Muscle–tendon lengths [m].
+    /// Muscle–tendon lengths \[m\].
     pub muscle_lengths: Vec<D>,
-    /// Muscle contraction residuals [F_max].
+    /// Muscle contraction residuals \[F_max\].
     pub contraction: Vec<D>,
     /// Full muscle outputs (CE force, force–length factor, …).
     pub muscle: Vec<crate::muscle::HillOutputs<D>>,

@@ -31,15 +31,15 @@ pub fn positive_part<D: Scalar>(x: D) -> D {
 pub struct HillMuscle {
     /// Name (for messages and output columns).
     pub name: String,
-    /// Maximal isometric force F_max [N].
+    /// Maximal isometric force F_max \[N\].
     pub fmax: f64,
-    /// Optimal CE length L_CE,opt [m].
+    /// Optimal CE length L_CE,opt \[m\].
     pub lceopt: f64,
     /// Width W of the Gaussian force–length curve (relative to L_CE,opt).
     pub width: f64,
     /// PEE slack length, relative to L_CE,opt.
     pub pee_slack: f64,
-    /// SEE (tendon) slack length [m].
+    /// SEE (tendon) slack length \[m\].
     pub see_slack: f64,
     /// PEE stiffness k_PEE [F_max / L_CE,opt²].
     pub kpee: f64,
@@ -47,11 +47,11 @@ pub struct HillMuscle {
     pub umax: f64,
     /// Maximal shortening velocity V_max [L_CE,opt/s].
     pub vmax: f64,
-    /// Activation time constant [s].
+    /// Activation time constant \[s\].
     pub tact: f64,
-    /// Deactivation time constant [s] (≥ `tact`).
+    /// Deactivation time constant \[s\] (≥ `tact`).
     pub tdeact: f64,
-    /// Maximal eccentric force G_max [F_max].
+    /// Maximal eccentric force G_max \[F_max\].
     pub gmax: f64,
     /// Hill constant A_rel.
     pub arel: f64,
@@ -63,7 +63,7 @@ pub struct HillMuscle {
     pub damping: f64,
     /// Fast-twitch fibre fraction (0..1), for the energy models.
     pub fast_twitch: f64,
-    /// Muscle mass [kg], for the energy models.
+    /// Muscle mass \[kg\], for the energy models.
     pub mass: f64,
 }
 
@@ -74,17 +74,17 @@ pub struct HillOutputs<D> {
     pub force_length: D,
     /// Force–velocity factor F2(ṽ).
     pub force_velocity: D,
-    /// CE force a·F1·F2 + β·ṽ [F_max].
+    /// CE force a·F1·F2 + β·ṽ \[F_max\].
     pub ce_force: D,
-    /// PEE force [F_max].
+    /// PEE force \[F_max\].
     pub pee_force: D,
-    /// SEE (tendon) force [F_max]; the force on the skeleton is `fmax * see_force`.
+    /// SEE (tendon) force \[F_max\]; the force on the skeleton is `fmax * see_force`.
     pub see_force: D,
-    /// Contraction residual F_SEE − F_CE − F_PEE [F_max] (zero on a solution).
+    /// Contraction residual F_SEE − F_CE − F_PEE \[F_max\] (zero on a solution).
     pub residual: D,
-    /// Muscle (SEE) force [N].
+    /// Muscle (SEE) force \[N\].
     pub force_n: D,
-    /// CE power −F_CE·v_CE [W], positive when shortening under load.
+    /// CE power −F_CE·v_CE \[W\], positive when shortening under load.
     pub ce_power_w: D,
 }
 
@@ -123,7 +123,7 @@ impl HillMuscle {
         Ok(())
     }
 
-    /// Muscle mass from F_max, L_CE,opt, specific tension σ [Pa] and density ρ [kg/m³]:
+    /// Muscle mass from F_max, L_CE,opt, specific tension σ \[Pa\] and density ρ [kg/m³]:
     /// m = F_max/σ · ρ · L_CE,opt (σ = 0.25 MPa, ρ = 1059.7 kg/m³ in the energy models).
     pub fn mass_from_tension(fmax: f64, lceopt: f64, sigma: f64, rho: f64) -> f64 {
         fmax / sigma * rho * lceopt
@@ -157,14 +157,14 @@ impl HillMuscle {
         }
     }
 
-    /// PEE force [F_max] at normalised CE length l̃.
+    /// PEE force \[F_max\] at normalised CE length l̃.
     #[inline]
     pub fn pee_force<D: Scalar>(&self, lce: D) -> D {
         let x = lce - self.pee_slack;
         x * (self.pee_linear * self.lceopt) + positive_part(x) * positive_part(x) * self.kpee
     }
 
-    /// SEE force [F_max] at tendon elongation from muscle–tendon length `lmt` [m] and l̃.
+    /// SEE force \[F_max\] at tendon elongation from muscle–tendon length `lmt` \[m\] and l̃.
     #[inline]
     pub fn see_force<D: Scalar>(&self, lmt: D, lce: D) -> D {
         let x = lmt - lce * self.lceopt - self.see_slack;
@@ -173,7 +173,7 @@ impl HillMuscle {
     }
 
     /// Evaluate the muscle at activation `a`, normalised CE length `lce`, normalised CE
-    /// velocity `vce` [L_CE,opt/s] and muscle–tendon length `lmt` [m].
+    /// velocity `vce` [L_CE,opt/s] and muscle–tendon length `lmt` \[m\].
     #[inline]
     pub fn eval<D: Scalar>(&self, a: D, lce: D, vce: D, lmt: D) -> HillOutputs<D> {
         let force_length = self.force_length(lce);

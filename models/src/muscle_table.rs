@@ -11,9 +11,9 @@ use crate::ModelError;
 pub struct PathMuscle {
     /// The muscle.
     pub hill: HillMuscle,
-    /// Muscle–tendon length with all joint angles zero [m].
+    /// Muscle–tendon length with all joint angles zero \[m\].
     pub l0: f64,
-    /// Moment arms [m] about each joint of the model (positive: the muscle force produces
+    /// Moment arms \[m\] about each joint of the model (positive: the muscle force produces
     /// a counter-clockwise moment on the distal segment).
     pub moment_arms: Vec<f64>,
 }

@@ -17,11 +17,11 @@ pub struct Body {
     pub name: String,
     /// Parent body (`None` for the root, which must be body 0).
     pub parent: Option<usize>,
-    /// Position of this body's proximal joint in the parent's frame [m].
+    /// Position of this body's proximal joint in the parent's frame \[m\].
     pub joint_in_parent: [f64; 2],
-    /// Centre of mass in this body's frame (origin at its proximal joint) [m].
+    /// Centre of mass in this body's frame (origin at its proximal joint) \[m\].
     pub com: [f64; 2],
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
     /// Moment of inertia about the centre of mass [kg m²].
     pub inertia: f64,

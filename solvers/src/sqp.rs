@@ -155,17 +155,17 @@ pub struct SqpStats {
     pub qp_iterations: u64,
     /// Second-order corrections tried.
     pub soc_tries: usize,
-    /// Total wall time [s].
+    /// Total wall time \[s\].
     pub time_total: f64,
-    /// Time in derivative evaluations (gradient, Jacobian, Hessian) [s].
+    /// Time in derivative evaluations (gradient, Jacobian, Hessian) \[s\].
     pub time_derivatives: f64,
-    /// Time in function evaluations of trial points [s].
+    /// Time in function evaluations of trial points \[s\].
     pub time_functions: f64,
-    /// Time convexifying Hessians [s].
+    /// Time convexifying Hessians \[s\].
     pub time_convexify: f64,
-    /// Time building QPs [s].
+    /// Time building QPs \[s\].
     pub time_qp_assembly: f64,
-    /// Time inside clarabel [s].
+    /// Time inside clarabel \[s\].
     pub time_qp_solve: f64,
     /// Feasibility restorations run.
     pub restorations: usize,
@@ -226,7 +226,7 @@ pub struct IterInfo {
     pub rejected: usize,
     /// Whether the accepted step was a second-order correction.
     pub soc: bool,
-    /// Wall time since the start [s].
+    /// Wall time since the start \[s\].
     pub time: f64,
 }
 

@@ -329,9 +329,9 @@ pub struct Figure {
     pub panels: Vec<Panel>,
     /// Panels per row.
     pub cols: usize,
-    /// Panel width [px].
+    /// Panel width \[px\].
     pub panel_w: f64,
-    /// Panel height [px].
+    /// Panel height \[px\].
     pub panel_h: f64,
 }
 

@@ -49,7 +49,7 @@ impl Goal<TwoMuscleArm> for ArmMetabolic {
 pub struct ReachingConfig {
     /// Nodes of the main solutions.
     pub nodes: usize,
-    /// Movement period T [s].
+    /// Movement period T \[s\].
     pub duration: f64,
     /// ε continuation of the metabolic problem.
     pub eps_schedule: Vec<f64>,
@@ -130,7 +130,7 @@ pub struct ReachingSolution {
     pub iterations: usize,
     /// QP subproblems over all stages.
     pub qp_solves: usize,
-    /// Wall time of the solve [s].
+    /// Wall time of the solve \[s\].
     pub solve_time_s: f64,
     /// Objective value of the last stage.
     pub objective_value: f64,
@@ -161,7 +161,7 @@ pub struct StageRecord {
     pub iterations: usize,
     /// Objective at the end of the stage.
     pub objective_value: f64,
-    /// Wall time of the stage's solve [s].
+    /// Wall time of the stage's solve \[s\].
     pub solve_time_s: f64,
 }
 

@@ -16,7 +16,7 @@ pub struct IntervalPoint<'a, D> {
     pub xdot: &'a [D],
     /// Controls at the collocation point.
     pub u: &'a [D],
-    /// Interval length h [s] (its value at the current duration when that is free).
+    /// Interval length h \[s\] (its value at the current duration when that is free).
     pub h: f64,
 }
 

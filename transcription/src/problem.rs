@@ -639,15 +639,15 @@ impl<M: Model> Transcription<M> {
     pub fn problem(&self) -> &OcpProblem<M> {
         &self.problem
     }
-    /// The duration [s] at `y` (the fixed duration when it is not a variable).
+    /// The duration \[s\] at `y` (the fixed duration when it is not a variable).
     pub fn duration(&self, y: &[f64]) -> f64 {
         self.t_index.map_or(self.problem.duration, |t| y[t] * self.scale[t])
     }
-    /// Interval length [s] at the initial (or fixed) duration.
+    /// Interval length \[s\] at the initial (or fixed) duration.
     pub fn step(&self) -> f64 {
         self.h
     }
-    /// Node times t_k = k·h [s] at the initial (or fixed) duration.
+    /// Node times t_k = k·h \[s\] at the initial (or fixed) duration.
     pub fn times(&self) -> Vec<f64> {
         (0..self.problem.nodes).map(|k| k as f64 * self.h).collect()
     }

@@ -6,7 +6,7 @@ use std::path::Path;
 /// A trajectory: `values[node][column]` at `time[node]`.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Trajectory {
-    /// Node times [s].
+    /// Node times \[s\].
     pub time: Vec<f64>,
     /// Column names.
     pub names: Vec<String>,

@@ -314,3 +314,34 @@ fn bad_problems_are_errors() {
     p.set_duration_bounds(2.0, 3.0);
     assert!(p.transcribe().err().unwrap().to_string().contains("duration bounds"));
 }
+
+/// Mesh continuation: a coarse periodic solution is interpolated onto a finer mesh, with
+/// the last interval running towards the first node seen through the periodic map (here
+/// θ → θ + 2π, ω → −ω), and bad input is an error.
+#[test]
+fn refine_from_interpolates_through_the_periodic_wrap() {
+    let coarse = problem(Scheme::BackwardEuler, true, 4).transcribe().unwrap();
+    let fine = problem(Scheme::BackwardEuler, true, 8).transcribe().unwrap();
+    // node k of the coarse mesh (t = k/4): θ = k, ω = 1 + k, a = 0.1 k, e = 0.2, τ = −k
+    let values: Vec<Vec<f64>> =
+        (0..4).map(|k| vec![k as f64, 1.0 + k as f64, 0.1 * k as f64, 0.2, -(k as f64)]).collect();
+    let yc = coarse.pack(&values);
+    let yf = fine.refine_from(&coarse, &yc).unwrap();
+    let tf = fine.unpack(&yf);
+    // fine node 2j is coarse node j; fine node 2j + 1 is the midpoint
+    for j in 0..3 {
+        for c in 0..5 {
+            let (a, b) = (values[j][c], values[j + 1][c]);
+            assert!((tf.values[2 * j][c] - a).abs() < 1e-12, "node {} column {c}", 2 * j);
+            assert!((tf.values[2 * j + 1][c] - 0.5 * (a + b)).abs() < 1e-12, "node {} column {c}", 2 * j + 1);
+        }
+    }
+    // the last fine node lies between coarse node 3 and the mapped first node:
+    // θ(T) = θ₀ + 2π + 0.5·T, ω(T) = −ω₀, controls unchanged
+    let last = &tf.values[7];
+    let wrapped = [std::f64::consts::TAU + 0.5, -1.0, 0.0, 0.2, 0.0];
+    for c in 0..5 {
+        assert!((last[c] - 0.5 * (values[3][c] + wrapped[c])).abs() < 1e-12, "column {c}: {}", last[c]);
+    }
+    assert!(fine.refine_from(&coarse, &yc[..3]).is_err());
+}

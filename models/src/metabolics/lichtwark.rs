@@ -15,7 +15,7 @@ use ad::Scalar;
 pub struct LichtwarkWilson2005 {
     /// `None`: as published; `Some(ε)`: smoothed.
     pub smoothing: Option<f64>,
-    /// Time since stimulation onset [s] in γ = 0.8 e^(−0.72 t) + 0.175 e^(−0.022 t)
+    /// Time since stimulation onset \[s\] in γ = 0.8 e^(−0.72 t) + 0.175 e^(−0.022 t)
     /// (0 inside an optimisation, as in Koelewijn's code).
     pub stim_time: f64,
 }

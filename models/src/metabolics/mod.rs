@@ -41,7 +41,7 @@ use crate::muscle::{HillMuscle, HillOutputs};
 use crate::ModelError;
 use ad::Scalar;
 
-/// Specific tension σ [Pa] used for muscle masses (Umberger 2003; OpenSim; Koelewijn's code).
+/// Specific tension σ \[Pa\] used for muscle masses (Umberger 2003; OpenSim; Koelewijn's code).
 pub const SPECIFIC_TENSION: f64 = 0.25e6;
 /// Muscle density ρ [kg/m³].
 pub const MUSCLE_DENSITY: f64 = 1059.7;
@@ -115,11 +115,11 @@ impl MuscleState<f64> {
 /// The per-muscle parameters the energy models use.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MuscleEnergyParams {
-    /// F_max [N].
+    /// F_max \[N\].
     pub fmax: f64,
-    /// L_CE,opt [m].
+    /// L_CE,opt \[m\].
     pub lceopt: f64,
-    /// Muscle mass [kg].
+    /// Muscle mass \[kg\].
     pub mass: f64,
     /// Fast-twitch fibre fraction f_FT (0..1).
     pub fast_twitch: f64,

@@ -38,9 +38,9 @@ pub struct WholeBodyRate {
     pub model: String,
     /// W̄ [W/kg body mass].
     pub rate_w_per_kg: f64,
-    /// Mean rate of each muscle over the trajectory [W].
+    /// Mean rate of each muscle over the trajectory \[W\].
     pub per_muscle_w: Vec<f64>,
-    /// Rate of all muscles at each node [W] (for plots over time).
+    /// Rate of all muscles at each node \[W\] (for plots over time).
     pub per_node_w: Vec<f64>,
 }
 

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use studies::output::{ensure_dir, write_csv, write_json, VERSION};
 use studies::plot::{Figure, Panel, Series};
 
-/// A muscle of Umberger 2003 Fig. 1: name, slow-twitch fraction, mass [kg] (F_max = 1,
+/// A muscle of Umberger 2003 Fig. 1: name, slow-twitch fraction, mass \[kg\] (F_max = 1,
 /// L_opt = 1 so that k_w = 1/mass as in the published figure's provided masses).
 struct FigMuscle {
     name: &'static str,
