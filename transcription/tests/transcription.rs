@@ -340,8 +340,8 @@ fn refine_from_interpolates_through_the_periodic_wrap() {
     // θ(T) = θ₀ + 2π + 0.5·T, ω(T) = −ω₀, controls unchanged
     let last = &tf.values[7];
     let wrapped = [std::f64::consts::TAU + 0.5, -1.0, 0.0, 0.2, 0.0];
-    for c in 0..5 {
-        assert!((last[c] - 0.5 * (values[3][c] + wrapped[c])).abs() < 1e-12, "column {c}: {}", last[c]);
+    for (c, (&got, (&before, &after))) in last.iter().zip(values[3].iter().zip(&wrapped)).enumerate() {
+        assert!((got - 0.5 * (before + after)).abs() < 1e-12, "column {c}: {got}");
     }
     assert!(fine.refine_from(&coarse, &yc[..3]).is_err());
 }
