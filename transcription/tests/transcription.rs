@@ -330,8 +330,7 @@ fn refine_from_interpolates_through_the_periodic_wrap() {
     let tf = fine.unpack(&yf);
     // fine node 2j is coarse node j; fine node 2j + 1 is the midpoint
     for j in 0..3 {
-        for c in 0..5 {
-            let (a, b) = (values[j][c], values[j + 1][c]);
+        for (c, (&a, &b)) in values[j].iter().zip(&values[j + 1]).enumerate() {
             assert!((tf.values[2 * j][c] - a).abs() < 1e-12, "node {} column {c}", 2 * j);
             assert!((tf.values[2 * j + 1][c] - 0.5 * (a + b)).abs() < 1e-12, "node {} column {c}", 2 * j + 1);
         }
