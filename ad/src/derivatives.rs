@@ -123,14 +123,7 @@ impl<F: VectorFn> Evaluator for F {
             let (a, b) = (i / HYPER_CHUNK, j / HYPER_CHUNK);
             needed[a.min(b) * nc + a.max(b)] = true;
         }
-        hess.fill(0.0);
-        for bi in 0..nc {
-            for bj in bi..nc {
-                if needed[bi * nc + bj] {
-                    hess_hyper_block(self, x, w, bi * HYPER_CHUNK, bj * HYPER_CHUNK, hess);
-                }
-            }
-        }
+        hess_hyper_chunks(self, x, w, hess, |bi, bj| needed[bi * nc + bj]);
     }
 }
 
@@ -205,14 +198,7 @@ pub fn hessian_dense<F: VectorFn + ?Sized>(f: &F, x: &[f64], w: &[f64], hess: &m
             match n {
                 0 => {}
                 $($k => hess_dual2::<F, $k>(f, x, w, hess),)*
-                _ => {
-                    let nc = n.div_ceil(HYPER_CHUNK);
-                    for bi in 0..nc {
-                        for bj in bi..nc {
-                            hess_hyper_block(f, x, w, bi * HYPER_CHUNK, bj * HYPER_CHUNK, hess);
-                        }
-                    }
-                }
+                _ => hess_hyper_chunks(f, x, w, hess, |_, _| true),
             }
         };
     }
@@ -235,6 +221,26 @@ fn hess_dual2<F: VectorFn + ?Sized, const K: usize>(f: &F, x: &[f64], w: &[f64],
                 for j in 0..n {
                     hess[i * n + j] += wi * h[(i, j)];
                 }
+            }
+        }
+    }
+}
+
+/// The Hessian from hyper-dual passes over the upper-triangular chunk pairs (bi ≤ bj) for
+/// which `needed(bi, bj)`; the others are left zero.
+fn hess_hyper_chunks<F: VectorFn + ?Sized>(
+    f: &F,
+    x: &[f64],
+    w: &[f64],
+    hess: &mut [f64],
+    needed: impl Fn(usize, usize) -> bool,
+) {
+    let nc = x.len().div_ceil(HYPER_CHUNK);
+    hess.fill(0.0);
+    for bi in 0..nc {
+        for bj in bi..nc {
+            if needed(bi, bj) {
+                hess_hyper_block(f, x, w, bi * HYPER_CHUNK, bj * HYPER_CHUNK, hess);
             }
         }
     }

@@ -101,6 +101,34 @@ impl Pattern {
         Pattern::from_entries(self.nrows, self.ncols, self.entries().filter(|&(i, j)| i <= j))
     }
 
+    /// The indices that occur as a row or a column of an entry, in order (for a square
+    /// Hessian pattern: the inputs with any curvature).
+    pub fn involved(&self) -> Vec<usize> {
+        let mut on = vec![false; self.nrows.max(self.ncols)];
+        for (i, j) in self.entries() {
+            on[i] = true;
+            on[j] = true;
+        }
+        (0..on.len()).filter(|&i| on[i]).collect()
+    }
+
+    /// The upper-triangular pattern dense over [`Pattern::involved`]: what a symmetric
+    /// block has after an eigenvalue clipping of it as a whole.
+    pub fn dense_upper_over_involved(&self) -> Pattern {
+        let act = self.involved();
+        Pattern::from_entries(
+            self.nrows,
+            self.ncols,
+            act.iter().flat_map(|&i| act.iter().filter(move |&&j| j >= i).map(move |&j| (i, j))),
+        )
+    }
+
+    /// This pattern plus the diagonal entry of every index it involves (where a margin is
+    /// added to make a PSD Hessian definite).
+    pub fn with_involved_diagonal(&self) -> Pattern {
+        Pattern::from_entries(self.nrows, self.ncols, self.entries().chain(self.involved().into_iter().map(|i| (i, i))))
+    }
+
     /// For a pattern of a symmetric matrix given by any mix of lower and upper entries,
     /// the upper-triangular pattern of the full symmetric matrix.
     pub fn symmetric_upper(&self) -> Pattern {

@@ -168,7 +168,7 @@ impl Composed {
         let mut entries = Vec::new();
         for e in &self.sum.elements {
             let local: Vec<(usize, usize)> = if psd {
-                let act = active(&e.hess_pattern);
+                let act = e.hess_pattern.involved();
                 act.iter().flat_map(|&a| act.iter().map(move |&b| (a, b))).collect()
             } else {
                 e.hess_pattern.entries().flat_map(|(a, b)| [(a, b), (b, a)]).collect()
@@ -224,16 +224,6 @@ impl Composed {
             }
         }
     }
-}
-
-/// Inputs that appear in a local Hessian pattern.
-fn active(p: &Pattern) -> Vec<usize> {
-    let mut on = vec![false; p.ncols()];
-    for (i, j) in p.entries() {
-        on[i] = true;
-        on[j] = true;
-    }
-    (0..p.ncols()).filter(|&i| on[i]).collect()
 }
 
 impl Evaluator for Composed {

@@ -1,4 +1,5 @@
-//! Per-element cost of the gait2d derivatives (a profiling aid: `cargo run --release -p
+//! Per-element cost of the gait2d derivatives, as the structured path evaluates them (a
+//! profiling aid: `cargo run --release -p
 //! models --example element_cost`).
 use ad::{Evaluator, VectorFn};
 use models::gait2d::{Gait2d, Gait2dParams, Gait2dPart};
@@ -24,9 +25,13 @@ fn main() {
             p.f.jacobian(&x, &mut y, &mut j);
         }
         let tj = t.elapsed().as_secs_f64() / reps as f64;
+        // the path the transcription takes: chunk pairs the detected pattern proves zero
+        // are skipped
+        let probes: Vec<Vec<f64>> = (0..3).map(|s| x.iter().map(|v| v + 0.1 * s as f64).collect()).collect();
+        let pattern = ad::detect::hessian_pattern(&p.f, &probes);
         let t = Instant::now();
         for _ in 0..reps {
-            p.f.hessian(&x, &w, &mut h);
+            p.f.hessian_with_pattern(&x, &w, &pattern, &mut h);
         }
         let th = t.elapsed().as_secs_f64() / reps as f64;
         let name = match &p.f {

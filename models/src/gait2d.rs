@@ -431,10 +431,7 @@ impl VectorFn for Gait2dPart {
             }
             Self::Passive(j) => y[0] = j.moment(z[0], z[1]),
             Self::Muscle(m) => {
-                let mut lmt = D::cst(m.l0);
-                for (i, k) in crossed(m).enumerate() {
-                    lmt -= z[3 + i] * m.moment_arms[k];
-                }
+                let lmt = mt_length(m, z[3..].iter().copied());
                 let o = m.hill.eval(z[0], z[1], z[2], lmt);
                 y[0] = o.residual;
                 for (i, k) in crossed(m).enumerate() {
@@ -444,6 +441,12 @@ impl VectorFn for Gait2dPart {
             Self::Activation(h) => y[0] = z[0] - h.activation_rate(z[1], z[2]),
         }
     }
+}
+
+/// Musculotendon length L0 − Σ_k d_k φ_k from the angles of the joints the muscle crosses
+/// (in [`crossed`] order).
+fn mt_length<D: Scalar>(m: &PathMuscle, crossed_angles: impl Iterator<Item = D>) -> D {
+    crossed(m).zip(crossed_angles).fold(D::cst(m.l0), |l, (k, phi)| l - phi * m.moment_arms[k])
 }
 
 /// The joints (0–5) a muscle crosses.
@@ -616,10 +619,7 @@ impl Gait2d {
         let mut mouts = Vec::with_capacity(nm);
         let mut moments = [D::cst(0.0); 6];
         for (j, m) in self.params.muscles.iter().enumerate() {
-            let mut lmt = D::cst(m.l0);
-            for k in crossed(m) {
-                lmt -= q[3 + k] * m.moment_arms[k];
-            }
+            let lmt = mt_length(m, crossed(m).map(|k| q[3 + k]));
             let o = m.hill.eval(x[34 + j], x[18 + j], xd[18 + j], lmt);
             for k in crossed(m) {
                 moments[k] += o.force_n * m.moment_arms[k];

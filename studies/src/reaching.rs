@@ -271,15 +271,12 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
     let eps_stages: Vec<Option<f64>> =
         if objective == "effort" { vec![None] } else { cfg.eps_schedule.iter().map(|&e| Some(e)).collect() };
     // every stage on the coarse mesh, then the last one on the full mesh
-    let coarse = cfg.coarse_nodes > 0 && cfg.coarse_nodes < nodes;
-    let mut stages: Vec<(usize, Option<f64>)> = Vec::new();
-    if coarse {
-        stages.extend(eps_stages.iter().map(|e| (cfg.coarse_nodes, *e)));
-    }
-    stages.push((nodes, *eps_stages.last().expect("at least one stage")));
-    if !coarse {
-        stages = eps_stages.iter().map(|e| (nodes, *e)).collect();
-    }
+    let stages: Vec<(usize, Option<f64>)> = if cfg.coarse_nodes > 0 && cfg.coarse_nodes < nodes {
+        let last = *eps_stages.last().expect("at least one stage");
+        eps_stages.iter().map(|e| (cfg.coarse_nodes, *e)).chain([(nodes, last)]).collect()
+    } else {
+        eps_stages.iter().map(|e| (nodes, *e)).collect()
+    };
     let mut last: Option<(Transcription<TwoMuscleArm>, solvers::SqpResult, Option<f64>)> = None;
     let (mut iterations, mut qps) = (0, 0);
     let mut records = Vec::new();

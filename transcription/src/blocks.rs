@@ -2,7 +2,7 @@
 //! variables `[x_a, u_a, x_b, u_b]` of one mesh interval, as `ad::VectorFn`s.
 
 use crate::problem::{Scheme, StateMap};
-use ad::{Affine, Composed, Element, ElementSum, Evaluator, Pattern, Scalar, VectorFn};
+use ad::{Affine, Composed, Element, ElementSum, Evaluator, Scalar, VectorFn};
 use models::Model;
 use std::sync::Arc;
 
@@ -80,19 +80,6 @@ impl<F: VectorFn> Evaluator for Convex<F> {
     fn hessian_psd(&self, x: &[f64], w: &[f64], _margin: f64, hess: &mut [f64]) {
         self.0.hessian(x, w, hess)
     }
-}
-
-/// The upper pattern a block's PSD Hessian has when clipped as a whole: dense over the
-/// inputs its exact pattern involves.
-pub(crate) fn dense_over_active(hp: &Pattern) -> Pattern {
-    let nl = hp.ncols();
-    let mut active = vec![false; nl];
-    for (i, j) in hp.entries() {
-        active[i] = true;
-        active[j] = true;
-    }
-    let act: Vec<usize> = (0..nl).filter(|&i| active[i]).collect();
-    Pattern::from_entries(nl, nl, act.iter().flat_map(|&i| act.iter().filter(move |&&j| j >= i).map(move |&j| (i, j))))
 }
 
 /// How an interval's raw variables map to its collocation point.

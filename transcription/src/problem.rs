@@ -1,8 +1,8 @@
 //! The problem builder and the transcribed NLP.
 
 use crate::blocks::{
-    dense_over_active, regularization_elements, Convex, DynamicsBlock, EndpointBlock, EndpointGoal, Goal, GoalBlock,
-    IntervalMap, PathBlock, PathConstraint, RegularizationBlock,
+    regularization_elements, Convex, DynamicsBlock, EndpointBlock, EndpointGoal, Goal, GoalBlock, IntervalMap,
+    PathBlock, PathConstraint, RegularizationBlock,
 };
 use crate::trajectory::Trajectory;
 use ad::assembly::{self, ScatterMap};
@@ -174,7 +174,7 @@ impl<M: Model> OcpProblem<M> {
                 }
                 let b = GoalBlock { model, goal: goal.clone(), map };
                 let hp = detect::hessian_pattern(&b, probes);
-                let hpsd = dense_over_active(&hp);
+                let hpsd = hp.dense_upper_over_involved();
                 (Arc::new(b) as Arc<dyn Evaluator>, hp, hpsd)
             }),
         });
@@ -481,7 +481,7 @@ impl<M: Model> Transcription<M> {
                         let b = DynamicsBlock { model: p.model.clone(), map: map.clone(), n_res };
                         let jp = detect::jacobian_pattern(&b, &probes);
                         let hp = detect::hessian_pattern(&b, &probes);
-                        let hpsd = dense_over_active(&hp);
+                        let hpsd = hp.dense_upper_over_involved();
                         (Arc::new(b), jp, hp, hpsd)
                     }
                 };
@@ -491,7 +491,7 @@ impl<M: Model> Transcription<M> {
             for c in &p.paths {
                 let (ev, jp, chp) = (c.factory)(p.model.clone(), map.clone(), &probes);
                 jac_patterns.push(jp);
-                hp = hp.union(&if psd { dense_over_active(&chp) } else { chp });
+                hp = hp.union(&if psd { chp.dense_upper_over_involved() } else { chp });
                 constraints.push(ev);
             }
             let mut goals: Vec<Arc<dyn Evaluator>> = Vec::new();
@@ -501,7 +501,7 @@ impl<M: Model> Transcription<M> {
                 goals.push(ev);
             }
             // the PSD Hessian gets a margin on the diagonal of every variable it involves
-            let hess_pattern = if psd { with_active_diagonal(&hp) } else { hp };
+            let hess_pattern = if psd { hp.with_involved_diagonal() } else { hp };
             KindBlocks { constraints, goals, jac_patterns, hess_pattern }
         };
         let inner = make_kind(None);
@@ -557,7 +557,8 @@ impl<M: Model> Transcription<M> {
             let last = p.nodes - 1;
             let mut vars: Vec<usize> = (0..nv).chain((0..nv).map(|k| last * nv + k)).collect();
             vars.extend(t_index);
-            let hess_pattern = if p.convexify_blocks { with_active_diagonal(&dense_over_active(&hp)) } else { hp };
+            let hess_pattern =
+                if p.convexify_blocks { hp.dense_upper_over_involved().with_involved_diagonal() } else { hp };
             Some(Endpoints { vars, blocks, hess_pattern, hess_map: ScatterMap::default() })
         };
         let kind_of = |iv: &Interval| if iv.wrap { closing.as_ref().expect("closing blocks") } else { &inner };
@@ -912,16 +913,6 @@ impl<M: Model> Transcription<M> {
 
 /// Adds a block's weighted local Hessians into `local` (dense n×n) using `tmp` as scratch.
 type LocalHessianSum<'a> = dyn FnMut(&[f64], &mut Vec<f64>, &mut Vec<f64>) + 'a;
-
-/// `p` plus the diagonal entry of every variable it involves.
-fn with_active_diagonal(p: &Pattern) -> Pattern {
-    let mut on = vec![false; p.ncols()];
-    for (i, j) in p.entries() {
-        on[i] = true;
-        on[j] = true;
-    }
-    p.union(&Pattern::from_entries(p.nrows(), p.ncols(), (0..p.ncols()).filter(|&i| on[i]).map(|i| (i, i))))
-}
 
 impl<M: Model> Nlp for Transcription<M> {
     fn n(&self) -> usize {
