@@ -7,6 +7,7 @@
 //! (50): q̇ − dq/dt, the equations of motion Q − c − M q̈ [N, N m], the 16 contraction
 //! residuals \[F_max\] and the 16 activation equations [1/s].
 
+use crate::metabolics::{EnergyModel, MuscleEnergyParams, MuscleState};
 use crate::muscle_table::{parse_muscle_csv, PathMuscle};
 use crate::planar::{Body, BodyState, PlanarTree};
 use crate::{element_sum, sum_parts, Layout, Model, ModelError, Part, VarInfo};
@@ -489,6 +490,78 @@ fn gait2d_parts(p: &Gait2dParams, tree: &PlanarTree) -> Vec<Part<Gait2dPart>> {
         parts.push(part(Gait2dPart::Activation(m.hill.clone()), vec![XD + 34 + j, U + j, 34 + j], vec![34 + j]));
     }
     parts
+}
+
+/// One muscle's share of the whole-body metabolic rate, m_j·Ė_j/M [W/kg body]: inputs
+/// (u, a, l̃, dl̃/dt, then the angles of the joints it crosses, as [`Gait2dPart::Muscle`]);
+/// one output. The metabolic goal of the gait study is the sum of these parts, so the
+/// transcription differentiates it per muscle with 4–7 duals instead of over the node.
+#[derive(Clone, Debug)]
+pub struct MuscleEnergyPart<E> {
+    /// The muscle (its Hill model gives the CE force the energy model needs).
+    pub muscle: PathMuscle,
+    /// Its energy parameters.
+    pub params: MuscleEnergyParams,
+    /// The energy model.
+    pub energy: E,
+    /// m_j / M.
+    pub weight: f64,
+}
+
+impl<E: EnergyModel> VectorFn for MuscleEnergyPart<E> {
+    fn n_in(&self) -> usize {
+        4 + crossed(&self.muscle).count()
+    }
+    fn n_out(&self) -> usize {
+        1
+    }
+    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
+        let lmt = mt_length(&self.muscle, z[4..].iter().copied());
+        let o = self.muscle.hill.eval(z[1], z[2], z[3], lmt);
+        let s = MuscleState::from_hill(z[0], z[1], z[2], z[3], &o);
+        y[0] = self.energy.rate(&self.params, &s).total * self.weight;
+    }
+}
+
+impl Gait2d {
+    /// The whole-body metabolic rate Σ_j m_j·Ė_j / M [W/kg body] under `energy`, as one
+    /// part per muscle over the point `[x | ẋ | u]`, all adding into output row 0.
+    pub fn metabolic_parts<E: EnergyModel + Clone>(&self, energy: &E) -> Vec<Part<MuscleEnergyPart<E>>> {
+        const XD: usize = 50;
+        const U: usize = 100;
+        let body_mass = self.params.body.1;
+        self.params
+            .muscles
+            .iter()
+            .enumerate()
+            .map(|(j, m)| {
+                let mut inputs = vec![U + j, 34 + j, 18 + j, XD + 18 + j];
+                inputs.extend(crossed(m).map(|k| 3 + k));
+                let params = MuscleEnergyParams::from(&m.hill);
+                let f = MuscleEnergyPart {
+                    muscle: m.clone(),
+                    params,
+                    energy: energy.clone(),
+                    weight: m.hill.mass / body_mass,
+                };
+                Part { f, inputs, outputs: vec![0] }
+            })
+            .collect()
+    }
+
+    /// The energy-model state of every muscle at (x, ẋ, u), for reports.
+    pub fn muscle_states<D: Scalar>(&self, x: &[D], xd: &[D], u: &[D]) -> Vec<MuscleState<D>> {
+        self.params
+            .muscles
+            .iter()
+            .enumerate()
+            .map(|(j, m)| {
+                let lmt = mt_length(m, crossed(m).map(|k| x[3 + k]));
+                let o = m.hill.eval(x[34 + j], x[18 + j], xd[18 + j], lmt);
+                MuscleState::from_hill(u[j], x[34 + j], x[18 + j], xd[18 + j], &o)
+            })
+            .collect()
+    }
 }
 
 /// Contact points: (foot body, heel or toe).

@@ -19,7 +19,7 @@
 // Index loops mirror the equations (joint k, muscle j) in the model code.
 #![allow(clippy::needless_range_loop)]
 
-pub use model::{element_sum, sum_parts, Layout, Model, Part, VarInfo};
+pub use model::{element_sum, element_sum_rows, sum_parts, Layout, Model, Part, VarInfo};
 
 pub mod arm;
 pub mod gait2d;

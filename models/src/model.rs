@@ -111,6 +111,12 @@ pub fn sum_parts<D: Scalar, F: VectorFn>(parts: &[Part<F>], x: &[D], xd: &[D], u
 /// detected at a few points inside the layout's bounds (ẋ within ±10 per second of each
 /// state's range).
 pub fn element_sum<F: VectorFn + Clone + 'static>(layout: &Layout, parts: &[Part<F>]) -> ElementSum {
+    element_sum_rows(layout, parts, layout.residuals.len())
+}
+
+/// [`element_sum`] for parts that add into `rows` outputs of their own (e.g. the one row of
+/// an objective's integrand) instead of the model's residual rows.
+pub fn element_sum_rows<F: VectorFn + Clone + 'static>(layout: &Layout, parts: &[Part<F>], rows: usize) -> ElementSum {
     let box_of = |v: &VarInfo| {
         let lo = if v.lower.is_finite() { v.lower } else { -1.0 };
         let hi = if v.upper.is_finite() { v.upper } else { lo + 2.0 };
@@ -141,5 +147,5 @@ pub fn element_sum<F: VectorFn + Clone + 'static>(layout: &Layout, parts: &[Part
             Element::new(p.f.clone(), p.inputs.clone(), p.outputs.clone(), &local)
         })
         .collect();
-    ElementSum::new(lo.len(), layout.residuals.len(), elements)
+    ElementSum::new(lo.len(), rows, elements)
 }

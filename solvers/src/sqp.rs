@@ -66,6 +66,13 @@ pub struct SqpSettings {
     /// reaching effort problem: no convergence in 3000 iterations with floor 10,
     /// convergence in 622 with floor 1e-8).
     pub penalty_floor: f64,
+    /// Watchdog on infeasibility: when the constraint violation (max norm) has not fallen
+    /// by 10 % over this many iterations while the iterate is infeasible, ν rises tenfold
+    /// (0: off; default 10). The per-step steering rule only asks a step for a fraction of
+    /// the achievable linearised decrease; on the gait problem from random guesses that
+    /// lets the iteration trade feasibility for objective for hundreds of iterations at
+    /// ν = 10 with the violation stuck near 1 (measured).
+    pub stall_window: usize,
 }
 
 impl Default for SqpSettings {
@@ -95,6 +102,7 @@ impl Default for SqpSettings {
             restore_at_start: false,
             penalty_decrease: true,
             penalty_floor: 1e-8,
+            stall_window: 10,
         }
     }
 }
@@ -775,6 +783,8 @@ impl<Q: QpSolver> Sqp<Q> {
         let mut null_steps = 0usize;
         let mut restorations = 0usize;
         let (mut it_qps, mut it_qpit, mut it_rej) = (0usize, 0u64, 0usize);
+        let mut violation_history: Vec<f64> = Vec::new();
+        let mut last_raise = 0usize;
 
         for iter in 0..=set.max_iter {
             stats.iterations = iter;
@@ -791,6 +801,8 @@ impl<Q: QpSolver> Sqp<Q> {
                 break;
             }
             let (_, inf_pr) = violation(&pt.c, &gl, &gu);
+            violation_history.push(inf_pr);
+            penalty = stalled_penalty(&violation_history, &mut last_raise, penalty, &set);
             let (inf_du, compl, z) = kkt_errors(n, &grad, &jac, &lambda, &pt.x, &pt.c, &xl, &xu, &gl, &gu);
             z_bounds = z;
             stats.primal_infeasibility = inf_pr;
@@ -1156,6 +1168,28 @@ impl<P: Nlp> Nlp for GradientScaled<'_, P> {
         let l: Vec<f64> = lambda.iter().zip(&self.sc).map(|(l, s)| l * s).collect();
         self.nlp.convex_hessian_values(x, sigma * self.sf, &l, margin, v)
     }
+}
+
+/// The penalty after the infeasibility watchdog (see [`SqpSettings::stall_window`]):
+/// ×10 when the violation of the last `stall_window` iterations stayed above 90 % of the
+/// value before them, at most once per window.
+fn stalled_penalty(history: &[f64], last_raise: &mut usize, penalty: f64, set: &SqpSettings) -> f64 {
+    let w = set.stall_window;
+    let iter = history.len().saturating_sub(1);
+    if w == 0 || iter < w || iter < *last_raise + w {
+        return penalty;
+    }
+    let now = history[iter];
+    if now <= set.tol_primal {
+        return penalty;
+    }
+    let before = history[iter - w];
+    let best = history[iter - w + 1..].iter().copied().fold(f64::INFINITY, f64::min);
+    if best > 0.9 * before {
+        *last_raise = iter;
+        return (penalty * 10.0).min(set.penalty_max);
+    }
+    penalty
 }
 
 /// Trust-region update after an accepted step with reduction ratio `ratio`.

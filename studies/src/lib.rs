@@ -5,6 +5,9 @@
 //! library, [`output`] writes CSV and JSON files and reports where they went.
 #![warn(missing_docs)]
 
+pub mod batch;
+pub mod gait;
+pub mod gait_study;
 pub mod output;
 pub mod plot;
 pub mod reaching;

@@ -1,0 +1,273 @@
+//! Batches of independent jobs (the starts of the gait study, the simulations of the
+//! correlation study, a user's parameter sweep): run in parallel, with live progress,
+//! every finished job's record written atomically to disk, resumable and shardable.
+//!
+//! A job's record is `DIR/<job id>.json`. It is written last, through a temporary file
+//! and a rename, so it exists only when everything the job wrote is complete: a rerun
+//! skips every job whose record exists and parses, and an interrupted run loses at most
+//! the jobs that were running. `--shard I/N` runs only jobs I, I+N, I+2N, … (1-based), so
+//! N machines sharing one output folder cover the batch once; the summary is rebuilt
+//! from whatever records are on disk.
+
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Which part of a batch this process runs: jobs `index`, `index + count`, … (1-based).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, 1..=count.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl Default for Shard {
+    fn default() -> Self {
+        Self { index: 1, count: 1 }
+    }
+}
+
+impl FromStr for Shard {
+    type Err = String;
+    /// `I/N` with 1 ≤ I ≤ N.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("shard must be I/N with 1 ≤ I ≤ N (e.g. 2/4), got `{s}`");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let index: usize = i.trim().parse().map_err(|_| bad())?;
+        let count: usize = n.trim().parse().map_err(|_| bad())?;
+        if count == 0 || index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+}
+
+impl Shard {
+    /// Whether the job at `position` (0-based, in batch order) belongs to this shard.
+    pub fn contains(&self, position: usize) -> bool {
+        position % self.count == self.index - 1
+    }
+}
+
+/// Write `bytes` to `path` atomically (temporary file in the same folder, then rename).
+///
+/// # Errors
+/// The I/O error, with the file named.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let dir = path.parent().ok_or_else(|| format!("{} has no parent folder", path.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("record");
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("cannot move {} to {}: {e}", tmp.display(), path.display()))
+}
+
+/// Every record `DIR/*.json` that parses as `R`, sorted by file name; files that do not
+/// parse are reported by name in the second list (not silently dropped).
+pub fn read_records<R: DeserializeOwned>(dir: &Path) -> (Vec<(String, R)>, Vec<String>) {
+    let mut ok = Vec::new();
+    let mut bad = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return (ok, bad);
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    paths.sort();
+    for p in paths {
+        let id = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+        match std::fs::read_to_string(&p).ok().and_then(|t| serde_json::from_str::<R>(&t).ok()) {
+            Some(r) => ok.push((id, r)),
+            None => bad.push(p.display().to_string()),
+        }
+    }
+    (ok, bad)
+}
+
+/// What a running job reports to the progress display.
+pub struct JobProgress {
+    bar: Option<ProgressBar>,
+    label: String,
+    last_print: Mutex<Instant>,
+}
+
+impl JobProgress {
+    /// Show `status` (e.g. "stage 2/3, iteration 140, inf 3e-4") for this job. Without a
+    /// terminal it is printed at most every 30 s.
+    pub fn set(&self, status: &str) {
+        match &self.bar {
+            Some(b) => b.set_message(format!("{}: {status}", self.label)),
+            None => {
+                let mut last = self.last_print.lock().unwrap_or_else(|e| e.into_inner());
+                if last.elapsed() >= Duration::from_secs(30) {
+                    *last = Instant::now();
+                    eprintln!("  {}: {status}", self.label);
+                }
+            }
+        }
+    }
+}
+
+/// How a batch went.
+#[derive(Clone, Debug, Default)]
+pub struct BatchReport {
+    /// Jobs in this shard.
+    pub in_shard: usize,
+    /// Jobs skipped because their record was already on disk.
+    pub resumed: usize,
+    /// Jobs run now.
+    pub ran: usize,
+    /// Jobs whose run returned an error (message per job id); their records are absent.
+    pub errors: Vec<(String, String)>,
+    /// Wall time \[s\].
+    pub time_s: f64,
+}
+
+/// Run `jobs` (id, job) of this shard on `threads` threads, skipping those whose record
+/// `DIR/<id>.json` exists. `run` does the work and returns the record, which is then
+/// written atomically; `success` says whether a record counts as a success for the
+/// progress display.
+///
+/// # Errors
+/// Only for a folder that cannot be created; a job's failure is listed in the report.
+pub fn run_batch<J, R>(
+    jobs: &[(String, J)],
+    dir: &Path,
+    shard: Shard,
+    threads: usize,
+    run: impl Fn(&J, &JobProgress) -> Result<R, String> + Sync,
+    success: impl Fn(&R) -> bool + Sync,
+) -> Result<BatchReport, String>
+where
+    J: Sync,
+    R: Serialize + DeserializeOwned + Send,
+{
+    let start = Instant::now();
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let record_path = |id: &str| dir.join(format!("{id}.json"));
+    let mine: Vec<&(String, J)> = jobs.iter().enumerate().filter(|(k, _)| shard.contains(*k)).map(|(_, j)| j).collect();
+    let (todo, resumed): (Vec<&(String, J)>, Vec<&(String, J)>) = mine.iter().partition(|(id, _)| {
+        std::fs::read_to_string(record_path(id)).ok().and_then(|t| serde_json::from_str::<R>(&t).ok()).is_none()
+    });
+    let mut report = BatchReport { in_shard: mine.len(), resumed: resumed.len(), ..Default::default() };
+    if !resumed.is_empty() {
+        eprintln!("{} of {} jobs already done in {} (resuming)", resumed.len(), mine.len(), dir.display());
+    }
+    let tty = std::io::stderr().is_terminal();
+    let multi =
+        MultiProgress::with_draw_target(if tty { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    let total = todo.len();
+    let overall = multi.add(ProgressBar::new(total as u64));
+    overall.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} done, {msg} [{elapsed_precise}, about {eta} left]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let successes = AtomicUsize::new(0);
+    let finished = AtomicUsize::new(0);
+    overall.set_message("0 successful");
+    let errors = Mutex::new(Vec::new());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| format!("cannot start {threads} worker threads: {e}"))?;
+    pool.scope(|s| {
+        for (id, job) in todo.iter().map(|j| (&j.0, &j.1)) {
+            let (multi, overall, successes, finished, errors) = (&multi, &overall, &successes, &finished, &errors);
+            let (run, success, record_path) = (&run, &success, &record_path);
+            s.spawn(move |_| {
+                let bar = tty.then(|| {
+                    let b = multi.add(ProgressBar::new_spinner());
+                    b.enable_steady_tick(Duration::from_millis(500));
+                    b
+                });
+                let progress = JobProgress { bar, label: id.clone(), last_print: Mutex::new(Instant::now()) };
+                let t = Instant::now();
+                let outcome = run(job, &progress).and_then(|r| {
+                    let text = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
+                    write_atomic(&record_path(id), text.as_bytes())?;
+                    Ok(r)
+                });
+                if let Some(b) = &progress.bar {
+                    b.finish_and_clear();
+                    multi.remove(b);
+                }
+                let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                let line = match &outcome {
+                    Ok(r) => {
+                        let ok = success(r);
+                        if ok {
+                            successes.fetch_add(1, Ordering::SeqCst);
+                        }
+                        format!(
+                            "[{done}/{total}] {id}: {} in {:.1} s",
+                            if ok { "success" } else { "no success" },
+                            t.elapsed().as_secs_f64()
+                        )
+                    }
+                    Err(e) => {
+                        errors.lock().unwrap_or_else(|e| e.into_inner()).push((id.clone(), e.clone()));
+                        format!("[{done}/{total}] {id}: error: {e}")
+                    }
+                };
+                if tty {
+                    overall.println(&line);
+                } else {
+                    eprintln!("{line}");
+                }
+                overall.inc(1);
+                overall.set_message(format!("{} successful", successes.load(Ordering::SeqCst)));
+            });
+        }
+    });
+    overall.finish_and_clear();
+    report.ran = total;
+    report.errors = errors.into_inner().unwrap_or_else(|e| e.into_inner());
+    report.time_s = start.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shard_parses_and_partitions() {
+        assert_eq!("2/4".parse::<Shard>().unwrap(), Shard { index: 2, count: 4 });
+        for bad in ["0/4", "5/4", "1/0", "x", "1/2/3", ""] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+        let s: Vec<Shard> = (1..=3).map(|i| Shard { index: i, count: 3 }).collect();
+        for k in 0..10 {
+            assert_eq!(s.iter().filter(|s| s.contains(k)).count(), 1);
+        }
+    }
+
+    #[test]
+    fn batch_resumes_and_shards_into_one_folder() {
+        let dir = std::env::temp_dir().join(format!("batch_test_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let jobs: Vec<(String, u32)> = (0..7).map(|k| (format!("job_{k:02}"), k)).collect();
+        let square = |j: &u32, _: &JobProgress| if *j == 5 { Err("five fails".to_string()) } else { Ok(j * j) };
+        let r1 = run_batch(&jobs, &dir, "1/2".parse().unwrap(), 2, square, |_| true).unwrap();
+        assert_eq!((r1.in_shard, r1.ran, r1.resumed), (4, 4, 0));
+        let r2 = run_batch(&jobs, &dir, "2/2".parse().unwrap(), 2, square, |_| true).unwrap();
+        assert_eq!((r2.in_shard, r2.ran), (3, 3));
+        assert_eq!(r2.errors, vec![("job_05".to_string(), "five fails".to_string())]);
+        // a full rerun only does the failed job again
+        let r3 = run_batch(&jobs, &dir, Shard::default(), 1, square, |_| true).unwrap();
+        assert_eq!((r3.resumed, r3.ran), (6, 1));
+        let (records, bad) = read_records::<u32>(&dir);
+        assert!(bad.is_empty());
+        let values: Vec<u32> = records.iter().map(|(_, v)| *v).collect();
+        assert_eq!(values, vec![0, 1, 4, 9, 16, 36]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

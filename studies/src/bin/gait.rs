@@ -1,0 +1,125 @@
+//! Study B, the main job: predictive gait from random initial guesses, minimum metabolic
+//! rate versus minimum effort (`studies.md` §3). `cargo run --release -p studies --bin gait -- --help`
+
+use clap::Parser;
+use std::path::PathBuf;
+use studies::batch::Shard;
+use studies::gait::GaitObjective;
+use studies::gait_study::{run, GaitStudyConfig};
+
+/// Predictive gait with gait2d: random starts per objective, three homotopy stages each.
+/// Every option can also be set in a TOML config (`--config`); the command line overrides it.
+#[derive(Parser, Debug)]
+#[command(name = "gait", version)]
+struct Args {
+    /// TOML file with any of the study's settings (keys as in results/gait/summary.json's
+    /// settings; see README).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Random starts per objective (the paper: 50).
+    #[arg(long)]
+    starts: Option<usize>,
+    /// Seed of the first start.
+    #[arg(long)]
+    first_seed: Option<u64>,
+    /// Objectives, comma-separated: effort, metabolic.
+    #[arg(long, value_delimiter = ',', value_parser = GaitObjective::parse)]
+    objectives: Option<Vec<GaitObjective>>,
+    /// Starts solved at once (default: one per core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run only every N-th start: I/N (1-based), for several machines sharing one folder.
+    #[arg(long, default_value = "1/1")]
+    shard: Shard,
+    /// SQP iterations per stage.
+    #[arg(long)]
+    max_iter: Option<usize>,
+    /// Wall-time limit per stage in seconds (0: none).
+    #[arg(long)]
+    max_time: Option<f64>,
+    /// Nodes per half cycle.
+    #[arg(long)]
+    nodes: Option<usize>,
+    /// Output folder.
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// Print the effective configuration as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+}
+
+fn config(a: &Args) -> Result<GaitStudyConfig, String> {
+    let mut cfg = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("config {}: {e}", p.display()))?;
+            GaitStudyConfig::from_toml(&text, &p.display().to_string())?
+        }
+        None => GaitStudyConfig::default(),
+    };
+    if let Some(v) = a.starts {
+        cfg.starts = v;
+    }
+    if let Some(v) = a.first_seed {
+        cfg.first_seed = v;
+    }
+    if let Some(v) = &a.objectives {
+        cfg.objectives = v.clone();
+    }
+    if let Some(v) = a.threads {
+        cfg.threads = v;
+    }
+    if let Some(v) = a.max_iter {
+        cfg.problem.max_iter_per_stage = v;
+    }
+    if let Some(v) = a.max_time {
+        cfg.problem.max_time_per_stage_s = v;
+    }
+    if let Some(v) = a.nodes {
+        cfg.problem.nodes = v;
+    }
+    if let Some(v) = &a.output {
+        cfg.output = v.clone();
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+fn main() {
+    let args = Args::parse();
+    let cfg = match config(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("gait: {e}");
+            std::process::exit(2);
+        }
+    };
+    if args.print_config {
+        match toml::to_string_pretty(&cfg) {
+            Ok(t) => print!("{t}"),
+            Err(e) => eprintln!("gait: {e}"),
+        }
+        return;
+    }
+    let out = match run(&cfg, args.shard) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("gait: {e}");
+            std::process::exit(1);
+        }
+    };
+    println!("\n{}", studies::gait_study::table(&cfg, &out.records));
+    for (id, e) in &out.errors {
+        println!("error in {id}: {e}");
+    }
+    for f in &out.unreadable {
+        println!("could not read record {f}");
+    }
+    println!(
+        "this run: {:.1} s; wrote {}/starts/ (one JSON record and CSV trajectory per start) and",
+        out.time_s,
+        cfg.output.display()
+    );
+    for f in &out.files {
+        println!("  {}", f.display());
+    }
+}

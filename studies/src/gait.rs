@@ -1,0 +1,781 @@
+//! Study B: predictive gait with the 9-DOF, 16-muscle gait2d model from random initial
+//! guesses, minimum metabolic rate versus minimum effort (`studies.md` §3).
+//!
+//! The problem: one half cycle of a left/right symmetric gait on 30 backward-Euler nodes,
+//! closed by the mirror map (the node after the last is the first node with left and
+//! right swapped and the hip moved forward by v·T/2), solved in three stages (ε and
+//! regularisation homotopy), each warm-started from the last. [`solve_start`] runs one
+//! seeded start through its stages; the binary `gait` runs batches of them through
+//! [`crate::batch`].
+
+use ad::{Element, ElementSum, Scalar, VectorFn};
+use models::gait2d::{Gait2d, Gait2dParams, MuscleEnergyPart};
+use models::metabolics::AnyEnergyModel;
+use models::{element_sum_rows, sum_parts, Model, Part};
+use serde::{Deserialize, Serialize};
+use solvers::{Observer, Sqp, SqpSettings, SqpStatus};
+use std::sync::Arc;
+use std::time::Instant;
+use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, StateMap, Transcription};
+
+/// Which objective a start minimises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "lowercase")]
+pub enum GaitObjective {
+    /// 1/T ∫ Σ_j a_j² dt.
+    Effort,
+    /// 1/(T·M) ∫ Σ_j m_j Ė_j dt under the continuous model (CONT18).
+    Metabolic,
+}
+
+impl GaitObjective {
+    /// The name used in files and tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Effort => "effort",
+            Self::Metabolic => "metabolic",
+        }
+    }
+    /// Parse `effort` or `metabolic`.
+    ///
+    /// # Errors
+    /// A message naming the accepted values.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "effort" => Ok(Self::Effort),
+            "metabolic" => Ok(Self::Metabolic),
+            other => Err(format!("unknown objective `{other}` (known: effort, metabolic)")),
+        }
+    }
+}
+
+/// a² of one activation: an element of the effort goal.
+#[derive(Clone, Debug)]
+struct Squared;
+
+impl VectorFn for Squared {
+    fn n_in(&self) -> usize {
+        1
+    }
+    fn n_out(&self) -> usize {
+        1
+    }
+    fn eval<D: Scalar>(&self, x: &[D], y: &mut [D]) {
+        y[0] = x[0] * x[0];
+    }
+}
+
+/// Muscular effort Σ_j a_j² (Eq. 11 of the paper summed over the 16 muscles), one element
+/// per muscle.
+#[derive(Clone, Debug, Default)]
+pub struct GaitEffort;
+
+impl Goal<Gait2d> for GaitEffort {
+    fn name(&self) -> &str {
+        "effort"
+    }
+    fn integrand<D: Scalar>(&self, _: &Gait2d, p: &IntervalPoint<'_, D>) -> D {
+        (34..50).fold(D::cst(0.0), |s, i| s + p.x[i] * p.x[i])
+    }
+    fn elements(&self, model: &Gait2d) -> Option<Arc<ElementSum>> {
+        let n_point = 2 * model.layout().states.len() + model.layout().controls.len();
+        let probes = [vec![0.3], vec![0.7]];
+        let el = (0..16).map(|j| Element::new(Squared, vec![34 + j], vec![0], &probes)).collect();
+        Some(Arc::new(ElementSum::new(n_point, 1, el)))
+    }
+}
+
+/// The whole-body metabolic rate Σ_j m_j Ė_j / M [W/kg] under an energy model, one part
+/// per muscle (the same parts give the value and the structured derivatives).
+pub struct GaitMetabolic {
+    parts: Vec<Part<MuscleEnergyPart<AnyEnergyModel>>>,
+    elements: Arc<ElementSum>,
+}
+
+impl GaitMetabolic {
+    /// The goal for `model` under `energy`.
+    pub fn new(model: &Gait2d, energy: &AnyEnergyModel) -> Self {
+        let parts = model.metabolic_parts(energy);
+        let elements = Arc::new(element_sum_rows(model.layout(), &parts, 1));
+        Self { parts, elements }
+    }
+}
+
+impl Goal<Gait2d> for GaitMetabolic {
+    fn name(&self) -> &str {
+        "metabolic"
+    }
+    fn integrand<D: Scalar>(&self, _: &Gait2d, p: &IntervalPoint<'_, D>) -> D {
+        let mut out = [D::cst(0.0)];
+        sum_parts(&self.parts, p.x, p.xdot, p.u, &mut out);
+        out[0]
+    }
+    fn elements(&self, _: &Gait2d) -> Option<Arc<ElementSum>> {
+        Some(self.elements.clone())
+    }
+}
+
+/// One stage of the homotopy.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaitStage {
+    /// Smoothing ε of the continuous energy model.
+    pub epsilon: f64,
+    /// Weight of the first-order regularisation (0: none).
+    pub regularization: f64,
+}
+
+/// Variable bounds of the gait problem (`studies.md` §3), in SI units and degrees.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaitBounds {
+    /// Hip x within ± this of v·t at each node \[m\].
+    pub hip_x_band_m: f64,
+    /// Hip height \[m\].
+    pub hip_y_m: [f64; 2],
+    /// Trunk angle \[deg\].
+    pub trunk_deg: [f64; 2],
+    /// Hip angles \[deg\].
+    pub hip_deg: [f64; 2],
+    /// Knee angles \[deg\].
+    pub knee_deg: [f64; 2],
+    /// Ankle angles \[deg\].
+    pub ankle_deg: [f64; 2],
+    /// |horizontal and vertical velocity| \[m/s\].
+    pub linear_velocity_m_per_s: f64,
+    /// |angular velocity| \[rad/s\].
+    pub angular_velocity_rad_per_s: f64,
+    /// Normalised fibre length.
+    pub fibre_length: [f64; 2],
+}
+
+impl Default for GaitBounds {
+    fn default() -> Self {
+        Self {
+            hip_x_band_m: 0.5,
+            hip_y_m: [0.6, 1.2],
+            trunk_deg: [-30.0, 30.0],
+            hip_deg: [-60.0, 90.0],
+            knee_deg: [-150.0, 0.0],
+            ankle_deg: [-60.0, 60.0],
+            linear_velocity_m_per_s: 5.0,
+            angular_velocity_rad_per_s: 20.0,
+            fibre_length: [0.2, 2.0],
+        }
+    }
+}
+
+impl GaitBounds {
+    fn validate(&self) -> Result<(), String> {
+        let pair = |name: &str, b: [f64; 2]| {
+            if b.iter().all(|v| v.is_finite()) && b[0] < b[1] {
+                Ok(())
+            } else {
+                Err(format!("bounds.{name} must be finite with lower < upper, got {b:?}"))
+            }
+        };
+        pair("hip_y_m", self.hip_y_m)?;
+        pair("trunk_deg", self.trunk_deg)?;
+        pair("hip_deg", self.hip_deg)?;
+        pair("knee_deg", self.knee_deg)?;
+        pair("ankle_deg", self.ankle_deg)?;
+        pair("fibre_length", self.fibre_length)?;
+        if self.fibre_length[0] <= 0.0 {
+            return Err(format!("bounds.fibre_length must be positive, got {:?}", self.fibre_length));
+        }
+        for (name, v) in [
+            ("hip_x_band_m", self.hip_x_band_m),
+            ("linear_velocity_m_per_s", self.linear_velocity_m_per_s),
+            ("angular_velocity_rad_per_s", self.angular_velocity_rad_per_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("bounds.{name} must be positive, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Everything one start needs: the problem and the solver settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaitProblemConfig {
+    /// Walking speed v \[m/s\].
+    pub speed_m_per_s: f64,
+    /// Gait cycle duration T \[s\] (the half cycle lasts T/2).
+    pub cycle_duration_s: f64,
+    /// Backward-Euler nodes per half cycle.
+    pub nodes: usize,
+    /// Energy model of the metabolic objective.
+    pub energy_model: String,
+    /// The homotopy.
+    pub stages: Vec<GaitStage>,
+    /// SQP iterations per stage.
+    pub max_iter_per_stage: usize,
+    /// Wall-time limit per stage \[s\] (0: none).
+    pub max_time_per_stage_s: f64,
+    /// Run a feasibility restoration (Levenberg–Marquardt) before the first stage.
+    pub restore_at_start: bool,
+    /// Variable bounds.
+    pub bounds: GaitBounds,
+}
+
+impl Default for GaitProblemConfig {
+    fn default() -> Self {
+        Self {
+            speed_m_per_s: 1.325,
+            cycle_duration_s: 1.1396,
+            nodes: 30,
+            energy_model: "CONT18".into(),
+            stages: vec![
+                GaitStage { epsilon: 1e-2, regularization: 0.012 },
+                GaitStage { epsilon: 1e-2, regularization: 1.2e-4 },
+                GaitStage { epsilon: 1e-3, regularization: 0.0 },
+            ],
+            max_iter_per_stage: 1000,
+            max_time_per_stage_s: 0.0,
+            restore_at_start: true,
+            bounds: GaitBounds::default(),
+        }
+    }
+}
+
+impl GaitProblemConfig {
+    /// Check every setting before work starts.
+    ///
+    /// # Errors
+    /// A message naming the bad setting and its value.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.speed_m_per_s.is_finite() && self.speed_m_per_s > 0.0) {
+            return Err(format!("speed_m_per_s must be positive, got {}", self.speed_m_per_s));
+        }
+        if !(self.cycle_duration_s.is_finite() && self.cycle_duration_s > 0.0) {
+            return Err(format!("cycle_duration_s must be positive, got {}", self.cycle_duration_s));
+        }
+        if self.nodes < 4 {
+            return Err(format!("nodes must be at least 4, got {}", self.nodes));
+        }
+        if self.stages.is_empty() {
+            return Err("stages: at least one stage is needed".into());
+        }
+        for (k, s) in self.stages.iter().enumerate() {
+            if !(s.epsilon.is_finite() && s.epsilon > 0.0) {
+                return Err(format!("stages[{k}].epsilon must be positive, got {}", s.epsilon));
+            }
+            if !(s.regularization.is_finite() && s.regularization >= 0.0) {
+                return Err(format!("stages[{k}].regularization must be ≥ 0, got {}", s.regularization));
+            }
+        }
+        AnyEnergyModel::from_name(&self.energy_model, 1e-2).map_err(|e| format!("energy_model: {e}"))?;
+        if self.max_iter_per_stage == 0 {
+            return Err("max_iter_per_stage must be at least 1".into());
+        }
+        if !(self.max_time_per_stage_s.is_finite() && self.max_time_per_stage_s >= 0.0) {
+            return Err(format!("max_time_per_stage_s must be ≥ 0, got {}", self.max_time_per_stage_s));
+        }
+        self.bounds.validate()
+    }
+
+    /// Duration of the transcribed half cycle.
+    pub fn half_cycle(&self) -> f64 {
+        0.5 * self.cycle_duration_s
+    }
+}
+
+/// The mirror map that closes the half cycle: left and right swapped, hip moved forward
+/// by v·T/2.
+pub fn mirror_map(model: &Gait2d, cfg: &GaitProblemConfig) -> StateMap {
+    let (xs, us) = model.mirror();
+    let nx = model.layout().states.len();
+    let mut shift = vec![0.0; nx];
+    shift[0] = cfg.speed_m_per_s * cfg.half_cycle();
+    StateMap { x_index: xs, x_sign: vec![1.0; nx], x_shift: shift, x_shift_per_second: vec![0.0; nx], u_index: us }
+}
+
+/// The transcribed gait problem of one stage.
+///
+/// # Errors
+/// A message if the configuration is invalid or the problem cannot be transcribed.
+pub fn build(
+    cfg: &GaitProblemConfig,
+    params: &Gait2dParams,
+    objective: GaitObjective,
+    stage: &GaitStage,
+) -> Result<Transcription<Gait2d>, String> {
+    let model = Gait2d::new(params.clone());
+    let map = mirror_map(&model, cfg);
+    let half = cfg.half_cycle();
+    let goal_weight = 1.0 / half; // mean over the half cycle = mean over the cycle
+    let energy = AnyEnergyModel::from_name(&cfg.energy_model, stage.epsilon).map_err(|e| e.to_string())?;
+    let metabolic = (objective == GaitObjective::Metabolic).then(|| GaitMetabolic::new(&model, &energy));
+    let mut p = OcpProblem::new(model, cfg.nodes, half);
+    p.boundary(Boundary::Periodic(map));
+    match metabolic {
+        Some(g) => p.add_goal(g, goal_weight),
+        None => p.add_goal(GaitEffort, goal_weight),
+    };
+    if stage.regularization > 0.0 {
+        p.add_regularization(stage.regularization);
+    }
+    let b = &cfg.bounds;
+    let e = |e: transcription::ProblemError| e.to_string();
+    let deg = std::f64::consts::PI / 180.0;
+    p.set_bounds("trunk_y", b.hip_y_m[0], b.hip_y_m[1]).map_err(e)?;
+    p.set_bounds("trunk_angle", b.trunk_deg[0] * deg, b.trunk_deg[1] * deg).map_err(e)?;
+    for side in ["r", "l"] {
+        p.set_bounds(&format!("hip_{side}"), b.hip_deg[0] * deg, b.hip_deg[1] * deg).map_err(e)?;
+        p.set_bounds(&format!("knee_{side}"), b.knee_deg[0] * deg, b.knee_deg[1] * deg).map_err(e)?;
+        p.set_bounds(&format!("ankle_{side}"), b.ankle_deg[0] * deg, b.ankle_deg[1] * deg).map_err(e)?;
+    }
+    let names: Vec<String> = p.model().layout().states.iter().map(|v| v.name.clone()).collect();
+    for (i, name) in names.iter().enumerate() {
+        if (9..11).contains(&i) {
+            p.set_bounds(name, -b.linear_velocity_m_per_s, b.linear_velocity_m_per_s).map_err(e)?;
+        } else if (11..18).contains(&i) {
+            p.set_bounds(name, -b.angular_velocity_rad_per_s, b.angular_velocity_rad_per_s).map_err(e)?;
+        } else if (18..34).contains(&i) {
+            p.set_bounds(name, b.fibre_length[0], b.fibre_length[1]).map_err(e)?;
+        }
+    }
+    // hip x follows v·t within a band; fixed to 0 at the first node (translation)
+    let h = p.step();
+    for k in 0..cfg.nodes {
+        let centre = cfg.speed_m_per_s * k as f64 * h;
+        let (lo, hi) = if k == 0 { (0.0, 0.0) } else { (centre - b.hip_x_band_m, centre + b.hip_x_band_m) };
+        p.set_node_bounds(k, "trunk_x", lo, hi).map_err(e)?;
+    }
+    p.transcribe().map_err(|e| e.to_string())
+}
+
+/// How one stage of a start ended.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct StageOutcome {
+    /// ε of the stage.
+    pub epsilon: f64,
+    /// Regularisation weight of the stage.
+    pub regularization: f64,
+    /// Solver status (`converged`, `iteration_limit`, …).
+    pub status: String,
+    /// Why it failed, if it did.
+    pub message: Option<String>,
+    /// SQP iterations.
+    pub iterations: usize,
+    /// QP subproblems.
+    pub qp_solves: usize,
+    /// Objective at the end of the stage (with its regularisation).
+    pub objective_value: f64,
+    /// Final constraint violation (max norm).
+    pub primal_infeasibility: f64,
+    /// Final scaled dual infeasibility.
+    pub dual_infeasibility: f64,
+    /// Wall time \[s\].
+    pub time_s: f64,
+    /// Time in derivatives, QP assembly and clarabel \[s\].
+    pub time_derivatives_s: f64,
+    /// Time building QPs \[s\].
+    pub time_qp_assembly_s: f64,
+    /// Time inside clarabel \[s\].
+    pub time_qp_solve_s: f64,
+}
+
+/// The result of one start: its stages and the final point.
+pub struct StartSolution {
+    /// Each stage that was run.
+    pub stages: Vec<StageOutcome>,
+    /// The last stage's transcription and solution vector.
+    pub transcription: Transcription<Gait2d>,
+    /// NLP variables at the end.
+    pub y: Vec<f64>,
+    /// Status of the last stage run.
+    pub status: SqpStatus,
+    /// Wall time of all stages \[s\].
+    pub time_s: f64,
+}
+
+/// Where a start begins.
+pub enum InitialGuess {
+    /// Every variable drawn uniformly within its bounds by a generator with this seed.
+    Random(u64),
+    /// [`data_guess`] from these data.
+    Data(GaitData),
+}
+
+/// Run one start: an initial guess through every stage. `observer(stage)` gives the
+/// iteration observer of each stage (progress display).
+///
+/// # Errors
+/// A message if a stage's problem cannot be built; solver failures are statuses.
+pub fn solve_start<'o>(
+    cfg: &GaitProblemConfig,
+    params: &Gait2dParams,
+    objective: GaitObjective,
+    guess: &InitialGuess,
+    observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
+) -> Result<StartSolution, String> {
+    cfg.validate()?;
+    let start = Instant::now();
+    let mut stages = Vec::new();
+    let mut y: Option<Vec<f64>> = None;
+    let mut lambda: Option<Vec<f64>> = None;
+    let mut last = None;
+    for (s, stage) in cfg.stages.iter().enumerate() {
+        let t = build(cfg, params, objective, stage)?;
+        let y0 = match y.take() {
+            Some(y) => y,
+            None => match guess {
+                InitialGuess::Random(seed) => t.random_guess(*seed),
+                InitialGuess::Data(d) => data_guess(&t, cfg, d),
+            },
+        };
+        let settings = SqpSettings {
+            max_iter: cfg.max_iter_per_stage,
+            max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
+            restore_at_start: cfg.restore_at_start && s == 0,
+            ..Default::default()
+        };
+        let mut obs = observer(s);
+        let r = Sqp::new(settings.clone()).solve_warm(&t, &y0, lambda.as_deref(), obs.as_mut());
+        let message = match &r.status {
+            SqpStatus::QpFailed(m) | SqpStatus::EvaluationError(m) => Some(m.clone()),
+            _ => None,
+        };
+        stages.push(StageOutcome {
+            epsilon: stage.epsilon,
+            regularization: stage.regularization,
+            status: r.status.as_str().into(),
+            message,
+            iterations: r.stats.iterations,
+            qp_solves: r.stats.qp_solves,
+            objective_value: r.objective,
+            primal_infeasibility: r.stats.primal_infeasibility,
+            dual_infeasibility: r.stats.dual_infeasibility,
+            time_s: r.stats.time_total,
+            time_derivatives_s: r.stats.time_derivatives,
+            time_qp_assembly_s: r.stats.time_qp_assembly,
+            time_qp_solve_s: r.stats.time_qp_solve,
+        });
+        // an earlier stage only gives the next one its guess: feasible is enough
+        let usable = r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal;
+        y = Some(r.x.clone());
+        lambda = Some(r.lambda.clone());
+        let done = s + 1 == cfg.stages.len() || !usable;
+        last = Some((t, r));
+        if done {
+            break;
+        }
+    }
+    let (transcription, r) = last.ok_or("no stage was run")?;
+    Ok(StartSolution { stages, transcription, y: r.x, status: r.status, time_s: start.elapsed().as_secs_f64() })
+}
+
+/// The mean joint angles of a gait data file (`winter_normal_walking.csv` layout: a
+/// `fraction` column over one cycle and `<joint>_angle_mean_rad` columns), as functions of
+/// the cycle fraction, for the data-based initial guess.
+pub struct GaitData {
+    fraction: Vec<f64>,
+    /// hip_r, knee_r, ankle_r, hip_l, knee_l, ankle_l.
+    angles: Vec<[f64; 6]>,
+}
+
+/// The Winter (2009) normal-walking data shipped with the studies.
+pub const WINTER_WALKING_CSV: &str = include_str!("../../data/winter_normal_walking.csv");
+
+impl GaitData {
+    /// Parse the CSV text.
+    ///
+    /// # Errors
+    /// A missing column or a value that is not a number, naming the file and row.
+    pub fn parse(text: &str, file: &str) -> Result<Self, String> {
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+        let header: Vec<&str> = lines.next().ok_or(format!("{file}: empty"))?.split(',').map(str::trim).collect();
+        let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("{file}: missing column `{name}`"));
+        let fc = col("fraction")?;
+        let mut cols = Vec::new();
+        for side in ["r", "l"] {
+            for j in ["hip_flexion", "knee_angle", "ankle_angle"] {
+                cols.push(col(&format!("{j}_{side}_angle_mean_rad"))?);
+            }
+        }
+        let (mut fraction, mut angles) = (Vec::new(), Vec::new());
+        for (row, line) in lines.enumerate() {
+            let v: Vec<&str> = line.split(',').collect();
+            let num = |c: usize| -> Result<f64, String> {
+                v.get(c).and_then(|s| s.trim().parse::<f64>().ok()).filter(|x| x.is_finite()).ok_or(format!(
+                    "{file}: row {}: column `{}` is not a number",
+                    row + 2,
+                    header[c]
+                ))
+            };
+            fraction.push(num(fc)?);
+            let mut a = [0.0; 6];
+            for (k, &c) in cols.iter().enumerate() {
+                a[k] = num(c)?;
+            }
+            angles.push(a);
+        }
+        if fraction.len() < 2 || fraction.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(format!("{file}: `fraction` must increase over at least two rows"));
+        }
+        Ok(Self { fraction, angles })
+    }
+
+    /// The six joint angles at cycle fraction `f` (periodic, linear interpolation).
+    pub fn angles_at(&self, f: f64) -> [f64; 6] {
+        let (f0, f1) = (self.fraction[0], *self.fraction.last().expect("two rows"));
+        let span = f1 - f0;
+        let x = f0 + (f - f0).rem_euclid(span.max(1e-12));
+        let k = self.fraction.partition_point(|&v| v <= x).clamp(1, self.fraction.len() - 1);
+        let w = (x - self.fraction[k - 1]) / (self.fraction[k] - self.fraction[k - 1]);
+        std::array::from_fn(|j| (1.0 - w) * self.angles[k - 1][j] + w * self.angles[k][j])
+    }
+}
+
+/// A data-based initial guess: joint angles from `data` at each node's cycle fraction,
+/// hip moving at v with the lowest contact point on the ground, upright trunk, speeds by
+/// differences, fibres at optimal length, activations and excitations 0.1.
+pub fn data_guess(t: &Transcription<Gait2d>, cfg: &GaitProblemConfig, data: &GaitData) -> Vec<f64> {
+    let model = t.problem().model();
+    let n = cfg.nodes;
+    let h = cfg.half_cycle() / n as f64;
+    let q_at = |time: f64| {
+        let a = data.angles_at(time / cfg.cycle_duration_s);
+        let mut q = [0.0; 9];
+        q[0] = cfg.speed_m_per_s * time;
+        q[3..9].copy_from_slice(&a);
+        let pts = model.stick_points(&q);
+        let lowest = [4, 5, 8, 9].iter().map(|&i| pts[i][1]).fold(f64::INFINITY, f64::min);
+        q[1] = -lowest;
+        q
+    };
+    let values: Vec<Vec<f64>> = (0..n)
+        .map(|k| {
+            let time = k as f64 * h;
+            let (q, qp, qm) = (q_at(time), q_at(time + h), q_at(time - h));
+            let mut row = vec![0.0; 66];
+            row[..9].copy_from_slice(&q);
+            for i in 0..9 {
+                row[9 + i] = (qp[i] - qm[i]) / (2.0 * h);
+            }
+            row[18..34].fill(1.0);
+            row[34..50].fill(0.1);
+            row[50..66].fill(0.1);
+            row
+        })
+        .collect();
+    let mut y = t.pack(&values);
+    let b = solvers::Nlp::bounds(t);
+    for (j, v) in y.iter_mut().enumerate() {
+        *v = v.clamp(b.x_lower[j], b.x_upper[j]);
+    }
+    y
+}
+
+/// Energy models evaluated on every solution (the optimised one first).
+pub const REPORTED_MODELS: [&str; 6] = ["CONT18", "UMB10", "UMB03", "KDB18", "BHA04", "MIN97"];
+
+/// The full gait cycle of a half-cycle solution: the nodes, then the same nodes mirrored
+/// (left and right swapped, hip moved by v·T/2), with collocation-point derivatives.
+pub struct FullCycle {
+    /// Time of each node over the cycle \[s\].
+    pub time: Vec<f64>,
+    /// (x, ẋ, u) at each node.
+    pub points: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)>,
+}
+
+/// Unfold a half-cycle solution into the whole cycle.
+pub fn full_cycle(t: &Transcription<Gait2d>, y: &[f64], cfg: &GaitProblemConfig) -> FullCycle {
+    let n = t.nodes();
+    let points = t.collocation_points(y);
+    // node k is the collocation point of the interval ending at it (backward Euler)
+    let half: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..n).map(|k| points[(k + n - 1) % n].clone()).collect();
+    let map = mirror_map(t.problem().model(), cfg);
+    let mut all = half.clone();
+    for (x, xd, u) in &half {
+        let xm: Vec<f64> = (0..x.len()).map(|i| x[map.x_index[i]] + map.x_shift[i]).collect();
+        let xdm: Vec<f64> = (0..xd.len()).map(|i| xd[map.x_index[i]]).collect();
+        let um: Vec<f64> = (0..u.len()).map(|i| u[map.u_index[i]]).collect();
+        all.push((xm, xdm, um));
+    }
+    let h = cfg.half_cycle() / n as f64;
+    FullCycle { time: (0..2 * n).map(|k| k as f64 * h).collect(), points: all }
+}
+
+/// The plausibility check of a gait (`studies.md` §3; `solver_notes.md` lists the contact
+/// exploits it catches).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Plausibility {
+    /// Whether every check passed.
+    pub plausible: bool,
+    /// One sentence per failed check.
+    pub reasons: Vec<String>,
+    /// Most negative vertical force of any contact point [body weights].
+    pub min_point_grf_y_bw: f64,
+    /// Stance phases (cyclic runs of nodes with ground contact) of the right and left foot.
+    pub stance_phases: [usize; 2],
+    /// Nodes with neither foot on the ground.
+    pub flight_nodes: usize,
+    /// Deepest contact-point penetration \[m\] (positive: below the ground).
+    pub max_penetration_m: f64,
+}
+
+/// Thresholds of the plausibility check.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlausibilityLimits {
+    /// A contact point's vertical force below −this × body weight is a pulling ground.
+    pub max_pull_bw: f64,
+    /// A foot is in stance where its vertical force exceeds this × body weight.
+    pub stance_threshold_bw: f64,
+    /// A contact point deeper than this is "deep in the ground" \[m\].
+    pub max_penetration_m: f64,
+    /// Whether flight phases are allowed (running).
+    pub allow_flight: bool,
+}
+
+impl Default for PlausibilityLimits {
+    fn default() -> Self {
+        // quiet standing compresses the ground by ~4 mm per foot (k = 1e5 N/m)
+        Self { max_pull_bw: 0.05, stance_threshold_bw: 0.02, max_penetration_m: 0.02, allow_flight: false }
+    }
+}
+
+/// Check a full cycle.
+pub fn check_plausibility(model: &Gait2d, cycle: &FullCycle, limits: &PlausibilityLimits) -> Plausibility {
+    let bw = model.params.body.1 * model.params.gravity;
+    let mut min_point = f64::INFINITY;
+    let mut max_pen = f64::NEG_INFINITY;
+    let mut on: [Vec<bool>; 2] = [Vec::new(), Vec::new()];
+    for (x, _, _) in &cycle.points {
+        let z = [0.0; 9];
+        let kin = model.kinematics(&x[..9], &x[9..18], &z);
+        let cps = model.contact_points(&kin);
+        let mut foot = [0.0; 2];
+        for (i, (pos, vel)) in cps.iter().enumerate() {
+            let f = model.params.contact.force(pos[1], vel[0], vel[1]);
+            min_point = min_point.min(f[1] / bw);
+            max_pen = max_pen.max(-pos[1]);
+            foot[i / 2] += f[1];
+        }
+        for s in 0..2 {
+            on[s].push(foot[s] > limits.stance_threshold_bw * bw);
+        }
+    }
+    let runs = |v: &[bool]| {
+        let n = v.len();
+        if v.iter().all(|&b| b) {
+            return 1;
+        }
+        (0..n).filter(|&k| v[k] && !v[(k + n - 1) % n]).count()
+    };
+    let stance = [runs(&on[0]), runs(&on[1])];
+    let flight = (0..cycle.points.len()).filter(|&k| !on[0][k] && !on[1][k]).count();
+    let mut reasons = Vec::new();
+    if min_point < -limits.max_pull_bw {
+        reasons.push(format!(
+            "the ground pulls on a contact point ({:.2} body weights, limit −{})",
+            min_point, limits.max_pull_bw
+        ));
+    }
+    for (s, name) in ["right", "left"].iter().enumerate() {
+        if stance[s] != 1 {
+            reasons.push(format!("{name} foot has {} stance phases per cycle (expected 1)", stance[s]));
+        }
+    }
+    if flight > 0 && !limits.allow_flight {
+        reasons.push(format!("flight phase: {flight} nodes with neither foot on the ground"));
+    }
+    if max_pen > limits.max_penetration_m {
+        reasons.push(format!(
+            "a contact point is {:.1} mm deep in the ground (limit {:.0} mm)",
+            max_pen * 1e3,
+            limits.max_penetration_m * 1e3
+        ));
+    }
+    Plausibility {
+        plausible: reasons.is_empty(),
+        reasons,
+        min_point_grf_y_bw: min_point,
+        stance_phases: stance,
+        flight_nodes: flight,
+        max_penetration_m: max_pen,
+    }
+}
+
+/// Everything derived from a solution over the full cycle: a trajectory table (states,
+/// controls, joint moments, ground reaction forces, muscle forces) and the metabolic rate
+/// and cost of transport under each reported energy model.
+pub struct GaitMetrics {
+    /// Time and named columns over the full cycle.
+    pub trajectory: transcription::Trajectory,
+    /// (model, W/kg) for each of [`REPORTED_MODELS`] that evaluated.
+    pub metabolic_rate: Vec<(String, f64)>,
+    /// (model, J/kg/m).
+    pub cost_of_transport: Vec<(String, f64)>,
+    /// Energy models that could not be evaluated, with the reason.
+    pub energy_errors: Vec<(String, String)>,
+    /// The plausibility check.
+    pub plausibility: Plausibility,
+}
+
+/// Evaluate a solution: see [`GaitMetrics`]. `epsilon` is the CONT18 smoothing reported.
+///
+/// # Errors
+/// A message if the cycle contains a non-finite value.
+pub fn evaluate(
+    t: &Transcription<Gait2d>,
+    y: &[f64],
+    cfg: &GaitProblemConfig,
+    epsilon: f64,
+    limits: &PlausibilityLimits,
+) -> Result<GaitMetrics, String> {
+    if let Some(j) = y.iter().position(|v| !v.is_finite()) {
+        return Err(format!("the solution has a non-finite value at NLP variable {j}"));
+    }
+    let model = t.problem().model();
+    let cycle = full_cycle(t, y, cfg);
+    let layout = model.layout();
+    let mut names: Vec<String> = layout.states.iter().chain(&layout.controls).map(|v| v.name.clone()).collect();
+    let mut values: Vec<Vec<f64>> = Vec::new();
+    let mut states = Vec::new();
+    let joints = ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"];
+    for (x, xd, u) in &cycle.points {
+        let mut f = vec![0.0; layout.residuals.len()];
+        let o = model.evaluate(x, xd, u, &mut f);
+        let mut row: Vec<f64> = x.iter().chain(u).copied().collect();
+        row.extend(o.joint_moments);
+        row.extend(o.grf);
+        row.extend(&o.muscle_forces);
+        values.push(row);
+        states.push(model.muscle_states(x, xd, u));
+    }
+    names.extend(joints.iter().map(|j| format!("moment_{j}_Nm")));
+    names.extend(["grf_x_r_N", "grf_y_r_N", "grf_x_l_N", "grf_y_l_N"].map(String::from));
+    names.extend(model.params.muscles.iter().map(|m| format!("force_{}_N", m.hill.name)));
+    let params: Vec<models::metabolics::MuscleEnergyParams> =
+        model.params.muscles.iter().map(|m| (&m.hill).into()).collect();
+    let q = models::metabolics::Quadrature::uniform_periodic(cycle.points.len(), cfg.cycle_duration_s);
+    let (mut rates, mut cots, mut errors) = (Vec::new(), Vec::new(), Vec::new());
+    let body_mass = model.params.body.1;
+    for name in REPORTED_MODELS {
+        let r = AnyEnergyModel::from_name(name, epsilon)
+            .and_then(|m| models::metabolics::whole_body_rate(&m, &params, &states, &q, body_mass));
+        match r {
+            Ok(r) => {
+                if name == "CONT18" {
+                    names.push("Edot_total_CONT18_W_per_kg".into());
+                    for (row, w) in values.iter_mut().zip(&r.per_node_w) {
+                        row.push(w / body_mass);
+                    }
+                }
+                rates.push((name.to_string(), r.rate_w_per_kg));
+                if let Ok(c) = models::metabolics::cost_of_transport(r.rate_w_per_kg, cfg.speed_m_per_s) {
+                    cots.push((name.to_string(), c));
+                }
+            }
+            Err(e) => errors.push((name.to_string(), e.to_string())),
+        }
+    }
+    let plausibility = check_plausibility(model, &cycle, limits);
+    let trajectory = transcription::Trajectory { time: cycle.time, names, values };
+    Ok(GaitMetrics { trajectory, metabolic_rate: rates, cost_of_transport: cots, energy_errors: errors, plausibility })
+}

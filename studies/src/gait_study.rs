@@ -1,0 +1,649 @@
+//! The gait study as a batch: starts × objectives through [`crate::batch`], one record per
+//! start on disk, then the summary, the table, the figures and the report, rebuilt from
+//! whatever records are on disk (so shards and resumed runs give one summary).
+
+use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
+use crate::gait::{
+    evaluate, solve_start, GaitObjective, GaitProblemConfig, InitialGuess, Plausibility, PlausibilityLimits,
+    StageOutcome, WINTER_WALKING_CSV,
+};
+use crate::output::{ensure_dir, write_json, VERSION};
+use crate::plot::{Band, Figure, Panel, Series};
+use models::gait2d::{Gait2d, Gait2dParams};
+use serde::{Deserialize, Serialize};
+use solvers::{IterInfo, Observer};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+/// Measured joint moments for the figures (Dorschky et al. 2019, participant 1).
+pub const DORSCHKY_WALKING_CSV: &str = include_str!("../../data/dorschky2019_P01_walking.csv");
+
+/// Every setting of the study (TOML config; the command line overrides it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaitStudyConfig {
+    /// Starts per objective (seeds `first_seed`, `first_seed + 1`, …).
+    pub starts: usize,
+    /// Seed of the first start.
+    pub first_seed: u64,
+    /// Objectives solved.
+    pub objectives: Vec<GaitObjective>,
+    /// Starts solved at once (0: one per core).
+    pub threads: usize,
+    /// Output folder.
+    pub output: PathBuf,
+    /// The problem and solver settings of every start.
+    pub problem: GaitProblemConfig,
+    /// Thresholds of the plausibility check.
+    pub plausibility: PlausibilityLimits,
+}
+
+impl Default for GaitStudyConfig {
+    fn default() -> Self {
+        Self {
+            starts: 1,
+            first_seed: 1,
+            objectives: vec![GaitObjective::Effort, GaitObjective::Metabolic],
+            threads: 0,
+            output: PathBuf::from("results/gait"),
+            problem: GaitProblemConfig { max_iter_per_stage: 150, max_time_per_stage_s: 90.0, ..Default::default() },
+            plausibility: PlausibilityLimits::default(),
+        }
+    }
+}
+
+impl GaitStudyConfig {
+    /// Parse a TOML config (unknown keys are errors).
+    ///
+    /// # Errors
+    /// The TOML error with the file named.
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
+        toml::from_str(text).map_err(|e| format!("config {file}: {e}"))
+    }
+    /// Check every setting.
+    ///
+    /// # Errors
+    /// A message naming the bad setting.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.starts == 0 {
+            return Err("starts must be at least 1".into());
+        }
+        if self.objectives.is_empty() {
+            return Err("objectives: at least one of effort, metabolic".into());
+        }
+        self.problem.validate()
+    }
+}
+
+/// The record of one start, written as `starts/<objective>_seed<NNN>.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct StartRecord {
+    /// Objective.
+    pub objective: GaitObjective,
+    /// Seed of the random initial guess.
+    pub seed: u64,
+    /// Status of the last stage run (`converged` only if every stage ran and converged).
+    pub status: String,
+    /// Each stage.
+    pub stages: Vec<StageOutcome>,
+    /// Wall time of all stages \[s\].
+    pub time_s: f64,
+    /// Objective value of the last stage.
+    pub objective_value: f64,
+    /// Metabolic rate [W/kg] under each reported energy model.
+    pub metabolic_rate_w_per_kg: BTreeMap<String, f64>,
+    /// Cost of transport [J/kg/m] under each reported energy model.
+    pub cost_of_transport_j_per_kg_m: BTreeMap<String, f64>,
+    /// The plausibility check.
+    pub plausibility: Plausibility,
+    /// The trajectory file (full cycle), relative to the output folder.
+    pub trajectory_csv: String,
+}
+
+impl StartRecord {
+    /// Converged through every stage.
+    pub fn converged(&self) -> bool {
+        self.status == "converged"
+    }
+}
+
+fn job_id(objective: GaitObjective, seed: u64) -> String {
+    format!("{}_seed{seed:03}", objective.as_str())
+}
+
+/// Shows stage and iteration of a running start.
+struct StartProgress<'a> {
+    progress: &'a JobProgress,
+    stage: usize,
+    stages: usize,
+}
+
+impl Observer for StartProgress<'_> {
+    fn on_iter(&mut self, i: &IterInfo) -> ControlFlow<()> {
+        self.progress.set(&format!(
+            "stage {}/{}, iteration {}, objective {:.4e}, infeasibility {:.1e}, {:.0} s",
+            self.stage + 1,
+            self.stages,
+            i.iter,
+            i.objective,
+            i.primal_inf,
+            i.time
+        ));
+        ControlFlow::Continue(())
+    }
+}
+
+/// Solve one start and write its trajectory; the record is written by the batch.
+///
+/// # Errors
+/// A problem that cannot be built or a file that cannot be written.
+pub fn run_start(
+    cfg: &GaitStudyConfig,
+    params: &Gait2dParams,
+    objective: GaitObjective,
+    seed: u64,
+    progress: &JobProgress,
+) -> Result<StartRecord, String> {
+    let stages = cfg.problem.stages.len();
+    let mut observer = |stage: usize| -> Box<dyn Observer + '_> { Box::new(StartProgress { progress, stage, stages }) };
+    let sol = solve_start(&cfg.problem, params, objective, &InitialGuess::Random(seed), &mut observer)?;
+    let all_ran = sol.stages.len() == stages;
+    let status = if all_ran || !sol.status.is_converged() { sol.status.as_str().to_string() } else { "stopped".into() };
+    let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
+    let m = evaluate(&sol.transcription, &sol.y, &cfg.problem, eps, &cfg.plausibility)?;
+    let dir = cfg.output.join("starts");
+    let csv = format!("{}.csv", job_id(objective, seed));
+    let tmp = dir.join(format!(".{csv}.tmp"));
+    ensure_dir(&dir)?;
+    m.trajectory.write_csv(&tmp).map_err(|e| e.to_string())?;
+    std::fs::rename(&tmp, dir.join(&csv)).map_err(|e| format!("cannot write {csv}: {e}"))?;
+    Ok(StartRecord {
+        objective,
+        seed,
+        status,
+        objective_value: sol.stages.last().map_or(f64::NAN, |s| s.objective_value),
+        stages: sol.stages,
+        time_s: sol.time_s,
+        metabolic_rate_w_per_kg: m.metabolic_rate.into_iter().collect(),
+        cost_of_transport_j_per_kg_m: m.cost_of_transport.into_iter().collect(),
+        plausibility: m.plausibility,
+        trajectory_csv: format!("starts/{csv}"),
+    })
+}
+
+/// What a whole run produced.
+pub struct StudyOutcome {
+    /// Every record on disk.
+    pub records: Vec<StartRecord>,
+    /// Record files that could not be read.
+    pub unreadable: Vec<String>,
+    /// Starts whose run failed with an error (no record).
+    pub errors: Vec<(String, String)>,
+    /// Files written (summary, figures, report).
+    pub files: Vec<PathBuf>,
+    /// Wall time of this run \[s\].
+    pub time_s: f64,
+}
+
+/// Run this shard's starts (skipping finished ones), then rebuild the summary, figures and
+/// report from all records on disk.
+///
+/// # Errors
+/// An invalid configuration or an output folder that cannot be written.
+pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> {
+    cfg.validate()?;
+    let params = Gait2dParams::recommended();
+    ensure_dir(&cfg.output)?;
+    let jobs: Vec<(String, (GaitObjective, u64))> = cfg
+        .objectives
+        .iter()
+        .flat_map(|&o| (0..cfg.starts as u64).map(move |k| (o, cfg.first_seed + k)))
+        .map(|(o, s)| (job_id(o, s), (o, s)))
+        .collect();
+    let threads =
+        if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
+    eprintln!(
+        "gait: {} starts ({} per objective × {}), shard {}/{}, {threads} at a time; records in {}",
+        jobs.len(),
+        cfg.starts,
+        cfg.objectives.iter().map(|o| o.as_str()).collect::<Vec<_>>().join(" and "),
+        shard.index,
+        shard.count,
+        cfg.output.join("starts").display()
+    );
+    let report = run_batch(
+        &jobs,
+        &cfg.output.join("starts"),
+        shard,
+        threads,
+        |&(o, s), p| run_start(cfg, &params, o, s, p),
+        |r: &StartRecord| r.converged(),
+    )?;
+    let (records, unreadable) = read_records::<StartRecord>(&cfg.output.join("starts"));
+    // only the records of this configuration's jobs
+    let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
+    let records: Vec<StartRecord> = records.into_iter().filter(|(id, _)| wanted.contains(id)).map(|(_, r)| r).collect();
+    let mut files = Vec::new();
+    let summary = summary_json(cfg, &records);
+    let path = cfg.output.join("summary.json");
+    write_json(&path, &summary)?;
+    files.push(path);
+    files.extend(figures(cfg, &params, &records)?);
+    let table = table(cfg, &records);
+    let path = cfg.output.join("report.md");
+    write_atomic(&path, report_markdown(cfg, &records, &table, &files).as_bytes())?;
+    files.push(path);
+    Ok(StudyOutcome { records, unreadable, errors: report.errors, files, time_s: report.time_s })
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+}
+
+/// The best start of an objective: lowest objective among converged, plausible starts.
+pub fn best(records: &[StartRecord], objective: GaitObjective) -> Option<&StartRecord> {
+    records
+        .iter()
+        .filter(|r| r.objective == objective && r.converged() && r.plausibility.plausible)
+        .min_by(|a, b| a.objective_value.total_cmp(&b.objective_value))
+}
+
+/// The start shown in the figures: the best one, else (marked as such) the start that got
+/// closest to feasibility.
+fn shown(records: &[StartRecord], objective: GaitObjective) -> Option<(&StartRecord, bool)> {
+    best(records, objective).map(|r| (r, true)).or_else(|| {
+        records
+            .iter()
+            .filter(|r| r.objective == objective)
+            .filter_map(|r| r.stages.last().map(|s| (r, s.primal_infeasibility)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(r, _)| (r, false))
+    })
+}
+
+fn map_json(m: &BTreeMap<String, f64>) -> serde_json::Value {
+    serde_json::Value::Object(m.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect())
+}
+
+/// `summary.json` (`studies.md` §6 fields and more).
+pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_json::Value {
+    let mut objectives = serde_json::Map::new();
+    for &o in &cfg.objectives {
+        let rs: Vec<&StartRecord> = records.iter().filter(|r| r.objective == o).collect();
+        let converged = rs.iter().filter(|r| r.converged()).count();
+        let iteration_limit = rs.iter().filter(|r| r.status == "iteration_limit").count();
+        let mut failures: BTreeMap<String, usize> = BTreeMap::new();
+        for r in rs.iter().filter(|r| !r.converged() && r.status != "iteration_limit") {
+            *failures.entry(r.status.clone()).or_default() += 1;
+        }
+        let mut implausible: BTreeMap<String, usize> = BTreeMap::new();
+        for r in rs.iter().filter(|r| r.converged() && !r.plausibility.plausible) {
+            for reason in &r.plausibility.reasons {
+                let key = reason.split(" (").next().unwrap_or(reason).to_string();
+                *implausible.entry(key).or_default() += 1;
+            }
+        }
+        let best = best(records, o).map(|b| {
+            serde_json::json!({
+                "seed": b.seed, "objective_value": b.objective_value,
+                "metabolic_rate_W_per_kg": map_json(&b.metabolic_rate_w_per_kg),
+                "cost_of_transport_J_per_kg_m": map_json(&b.cost_of_transport_j_per_kg_m),
+                "trajectory_csv": b.trajectory_csv,
+            })
+        });
+        let rate_of = |model: &str| -> Vec<f64> {
+            rs.iter().filter(|r| r.converged()).filter_map(|r| r.metabolic_rate_w_per_kg.get(model).copied()).collect()
+        };
+        objectives.insert(
+            o.as_str().into(),
+            serde_json::json!({
+                "starts_on_disk": rs.len(),
+                "converged": converged, "iteration_limit": iteration_limit,
+                "failed": rs.len() - converged - iteration_limit, "failures": failures,
+                "converged_plausible": rs.iter().filter(|r| r.converged() && r.plausibility.plausible).count(),
+                "converged_implausible_reasons": implausible,
+                "median_time_per_start_s": median(rs.iter().map(|r| r.time_s).collect()),
+                "median_iterations_per_start": median(rs.iter().map(|r| r.stages.iter().map(|s| s.iterations).sum::<usize>() as f64).collect()),
+                "best": best,
+                "converged_metabolic_rate_W_per_kg": { "CONT18": rate_of("CONT18"), "UMB10": rate_of("UMB10") },
+            }),
+        );
+    }
+    serde_json::json!({
+        "study": "gait", "version": VERSION, "starts": cfg.starts, "first_seed": cfg.first_seed,
+        "speed_m_per_s": cfg.problem.speed_m_per_s, "cycle_duration_s": cfg.problem.cycle_duration_s,
+        "nodes_per_half_cycle": cfg.problem.nodes, "scheme": "backward_euler",
+        "stages": cfg.problem.stages, "energy_model": cfg.problem.energy_model,
+        "max_iter_per_stage": cfg.problem.max_iter_per_stage,
+        "max_time_per_stage_s": cfg.problem.max_time_per_stage_s,
+        "tolerances": { "primal": 1e-6, "dual": 1e-6 },
+        "objectives": objectives,
+    })
+}
+
+/// The printed table, one block per objective.
+pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<10} {:>6} {:>9} {:>9} {:>7} {:>10} {:>11} {:>13} {:>12} {:>12}",
+        "objective",
+        "starts",
+        "converged",
+        "iter lim",
+        "failed",
+        "plausible",
+        "median [s]",
+        "best objective",
+        "best CONT18",
+        "best UMB10"
+    );
+    for &o in &cfg.objectives {
+        let rs: Vec<&StartRecord> = records.iter().filter(|r| r.objective == o).collect();
+        let conv = rs.iter().filter(|r| r.converged()).count();
+        let lim = rs.iter().filter(|r| r.status == "iteration_limit").count();
+        let plaus = rs.iter().filter(|r| r.converged() && r.plausibility.plausible).count();
+        let b = best(records, o);
+        let rate =
+            |k: &str| b.and_then(|b| b.metabolic_rate_w_per_kg.get(k)).map_or("—".to_string(), |v| format!("{v:.3}"));
+        let _ = writeln!(
+            s,
+            "{:<10} {:>6} {:>9} {:>9} {:>7} {:>10} {:>11} {:>13} {:>12} {:>12}",
+            o.as_str(),
+            rs.len(),
+            conv,
+            lim,
+            rs.len() - conv - lim,
+            plaus,
+            median(rs.iter().map(|r| r.time_s).collect()).map_or("—".into(), |m| format!("{m:.1}")),
+            b.map_or("—".into(), |b| format!("{:.5e}", b.objective_value)),
+            rate("CONT18"),
+            rate("UMB10"),
+        );
+        let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
+        for r in rs.iter().filter(|r| !r.converged()) {
+            let last = r.stages.last();
+            let why = format!(
+                "{} in stage {} (violation {:.1e})",
+                r.status,
+                r.stages.len(),
+                last.map_or(f64::NAN, |l| l.primal_infeasibility)
+            );
+            let _ = writeln!(s, "    seed {:>3}: {why}", r.seed);
+            *reasons.entry(r.status.clone()).or_default() += 1;
+        }
+        for r in rs.iter().filter(|r| r.converged() && !r.plausibility.plausible) {
+            let _ =
+                writeln!(s, "    seed {:>3}: converged but implausible: {}", r.seed, r.plausibility.reasons.join("; "));
+        }
+    }
+    if cfg.objectives.contains(&GaitObjective::Effort) {
+        let rates: Vec<f64> = records
+            .iter()
+            .filter(|r| r.objective == GaitObjective::Effort && r.converged())
+            .filter_map(|r| r.metabolic_rate_w_per_kg.get("UMB10").copied())
+            .collect();
+        if !rates.is_empty() {
+            let _ = writeln!(
+                s,
+                "metabolic rate of the converged effort solutions (UMB10, W/kg): {}",
+                rates.iter().map(|r| format!("{r:.3}")).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    s.push_str("(metabolic rates in W/kg body mass over the gait cycle; best = lowest objective among converged, plausible starts)\n");
+    s
+}
+
+/// Columns of a data CSV by name, as (fraction, mean, sd) in percent of the cycle.
+fn data_band(text: &str, mean_col: &str, scale: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    let header: Vec<&str> = lines.next()?.split(',').collect();
+    let f = header.iter().position(|h| *h == "fraction")?;
+    let m = header.iter().position(|h| *h == mean_col)?;
+    let sd = header.iter().position(|h| *h == mean_col.replace("_mean_", "_sd_"))?;
+    let (mut x, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
+    for l in lines {
+        let v: Vec<f64> = l.split(',').map(|s| s.trim().parse().unwrap_or(f64::NAN)).collect();
+        x.push(100.0 * v[f]);
+        lo.push(scale * (v[m] - v[sd]));
+        hi.push(scale * (v[m] + v[sd]));
+    }
+    Some((x, lo, hi))
+}
+
+fn read_trajectory(cfg: &GaitStudyConfig, r: &StartRecord) -> Option<transcription::Trajectory> {
+    transcription::Trajectory::read_csv(&cfg.output.join(&r.trajectory_csv)).ok()
+}
+
+/// Stance phases of the right foot (cyclic runs above the threshold) in percent of the cycle.
+fn stance_spans(t: &transcription::Trajectory, threshold_n: f64) -> Vec<(f64, f64)> {
+    let Some(c) = t.column("grf_y_r_N") else { return Vec::new() };
+    let v = t.column_values(c);
+    let n = v.len();
+    let period = t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64;
+    let pct = |k: usize| 100.0 * t.time[k.min(n - 1)] / period;
+    let mut spans = Vec::new();
+    let mut start = None;
+    for k in 0..n {
+        match (v[k] > threshold_n, start) {
+            (true, None) => start = Some(k),
+            (false, Some(s)) => {
+                spans.push((pct(s), pct(k)));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        spans.push((pct(s), 100.0));
+    }
+    spans
+}
+
+/// The paper's Figure 6 for the shown start of each objective, and a stick-figure
+/// animation of each.
+fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]) -> Result<Vec<PathBuf>, String> {
+    let mut files = Vec::new();
+    let shown: Vec<(GaitObjective, &StartRecord, bool, transcription::Trajectory)> = cfg
+        .objectives
+        .iter()
+        .filter_map(|&o| shown(records, o).and_then(|(r, ok)| read_trajectory(cfg, r).map(|t| (o, r, ok, t))))
+        .collect();
+    if shown.is_empty() {
+        return Ok(files);
+    }
+    let bw = params.body.1 * params.gravity;
+    let label = |o: GaitObjective, r: &StartRecord, ok: bool| {
+        format!("{} (seed {}{})", o.as_str(), r.seed, if ok { "" } else { ", NOT converged" })
+    };
+    let pct = |t: &transcription::Trajectory| {
+        let n = t.time.len();
+        let period = t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64;
+        t.time.iter().map(|x| 100.0 * x / period).collect::<Vec<f64>>()
+    };
+    let col = |t: &transcription::Trajectory, name: &str| t.column(name).map(|c| t.column_values(c));
+    let spans = stance_spans(&shown[0].3, cfg.plausibility.stance_threshold_bw * bw);
+    let mut fig = Figure::new("Predicted gait (right leg) against measured data (mean ± SD)", 3);
+    let deg = 180.0 / std::f64::consts::PI;
+    let kinematics = [
+        ("hip angle", "hip_r", "hip_flexion_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
+        ("knee angle", "knee_r", "knee_angle_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
+        ("ankle angle", "ankle_r", "ankle_angle_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
+        ("hip moment", "moment_hip_r_Nm", "hip_flexion_r_moment_mean_Nm", DORSCHKY_WALKING_CSV, 1.0, "moment [N m]"),
+        ("knee moment", "moment_knee_r_Nm", "knee_angle_r_moment_mean_Nm", DORSCHKY_WALKING_CSV, 1.0, "moment [N m]"),
+        (
+            "ankle moment",
+            "moment_ankle_r_Nm",
+            "ankle_angle_r_moment_mean_Nm",
+            DORSCHKY_WALKING_CSV,
+            1.0,
+            "moment [N m]",
+        ),
+        ("horizontal GRF", "grf_x_r_N", "GRF_x_r_GRF_mean_BW", WINTER_WALKING_CSV, 1.0, "force [BW]"),
+        ("vertical GRF", "grf_y_r_N", "GRF_y_r_GRF_mean_BW", WINTER_WALKING_CSV, 1.0, "force [BW]"),
+    ];
+    for (title, sim_col, data_col, data, scale, unit) in kinematics {
+        let mut p = Panel::new(title, "gait cycle [%]", unit);
+        p.spans = spans.clone();
+        if let Some((x, lo, hi)) = data_band(data, data_col, scale) {
+            p = p.band(Band { label: "measured".into(), x, lower: lo, upper: hi });
+        }
+        let sim_scale = if sim_col.starts_with("grf") {
+            1.0 / bw
+        } else if unit.starts_with("angle") {
+            deg
+        } else {
+            1.0
+        };
+        for (k, (o, r, ok, t)) in shown.iter().enumerate() {
+            if let Some(v) = col(t, sim_col) {
+                p = p.line(Series::new(label(*o, r, *ok), pct(t), v.iter().map(|x| x * sim_scale).collect(), k));
+            }
+        }
+        fig = fig.panel(p);
+    }
+    let path = cfg.output.join("gait_kinematics_kinetics.svg");
+    fig.save(&path)?;
+    files.push(path);
+    // muscle forces and activations of the 8 right-leg muscles
+    let mut fig = Figure::new("Right-leg muscle forces and activations", 4);
+    for m in params.muscles.iter().take(8) {
+        for (what, prefix, unit) in [("force", "force_", "force [N]"), ("activation", "a_", "[-]")] {
+            let name = if prefix == "a_" { format!("a_{}", m.hill.name) } else { format!("force_{}_N", m.hill.name) };
+            let mut p = Panel::new(format!("{} {what}", m.hill.name.trim_end_matches("_r")), "gait cycle [%]", unit);
+            p.spans = spans.clone();
+            for (k, (o, r, ok, t)) in shown.iter().enumerate() {
+                if let Some(v) = col(t, &name) {
+                    p = p.line(Series::new(label(*o, r, *ok), pct(t), v, k));
+                }
+            }
+            fig = fig.panel(p);
+        }
+    }
+    let path = cfg.output.join("gait_muscles.svg");
+    fig.save(&path)?;
+    files.push(path);
+    let model = Gait2d::new(params.clone());
+    for (o, r, _, t) in &shown {
+        let path = cfg.output.join(format!("stick_{}.svg", o.as_str()));
+        write_atomic(&path, stick_animation(&model, t, &format!("{} seed {}", o.as_str(), r.seed)).as_bytes())?;
+        files.push(path);
+    }
+    Ok(files)
+}
+
+/// An animated SVG stick figure (SMIL, loops over the cycle; opens in any browser).
+pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &str) -> String {
+    let q_cols: Vec<Option<usize>> =
+        ["trunk_x", "trunk_y", "trunk_angle", "hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
+            .iter()
+            .map(|n| t.column(n))
+            .collect();
+    let frames: Vec<Vec<[f64; 2]>> = t
+        .values
+        .iter()
+        .map(|row| {
+            let q: Vec<f64> = q_cols.iter().map(|c| c.map_or(0.0, |c| row[c])).collect();
+            model.stick_points(&q)
+        })
+        .collect();
+    let n = frames.len().max(1);
+    let period = t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64;
+    let (xmin, xmax) =
+        frames.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p[0]), b.max(p[0])));
+    let (w, h, s): (f64, f64, f64) = (900.0, 420.0, 220.0);
+    let ox = 40.0 - xmin * s;
+    let map = |p: &[f64; 2]| (ox + p[0] * s, h - 40.0 - p[1] * s);
+    let mut out = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{h}\" viewBox=\"0 0 {} {h}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-family=\"sans-serif\" font-size=\"16\">{title}: one gait cycle, {period:.2} s, looping (right leg red, left leg blue)</text>\n<line x1=\"0\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#555\" stroke-width=\"2\"/>\n",
+        w.max(ox + xmax * s + 40.0),
+        w.max(ox + xmax * s + 40.0),
+        h - 40.0,
+        w.max(ox + xmax * s + 40.0),
+        h - 40.0
+    );
+    // points: 0 trunk COM, 1 hip, 2 knee r, 3 ankle r, 4 heel r, 5 toe r, 6 knee l, 7 ankle l,
+    // 8 heel l, 9 toe l, 10 shoulder
+    let chains: [(&[usize], &str); 3] =
+        [(&[10, 1], "#333"), (&[1, 2, 3, 4, 5, 3], "#d62728"), (&[1, 6, 7, 8, 9, 7], "#1f77b4")];
+    for (k, f) in frames.iter().enumerate() {
+        let values: Vec<&str> = (0..n).map(|j| if j == k { "visible" } else { "hidden" }).collect();
+        let _ = write!(out, "<g visibility=\"{}\">", if k == 0 { "visible" } else { "hidden" });
+        for (chain, color) in chains {
+            let pts: Vec<String> = chain.iter().map(|&i| map(&f[i])).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+            let _ = write!(out, "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"4\" stroke-linejoin=\"round\"/>", pts.join(" "));
+        }
+        let _ = writeln!(
+            out,
+            "<animate attributeName=\"visibility\" values=\"{}\" dur=\"{period:.3}s\" calcMode=\"discrete\" repeatCount=\"indefinite\"/></g>",
+            values.join(";")
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
+/// The one-page report: the table and links to every figure and file.
+fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, files: &[PathBuf]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Predictive gait: minimum metabolic rate versus minimum effort\n");
+    let _ = writeln!(
+        s,
+        "gait2d (9 DOF, 16 muscles), {} m/s, cycle {} s, {} backward-Euler nodes per half cycle, mirror symmetry; \
+         {} random starts per objective from seed {}; stages (ε, W_reg): {}. Version {VERSION}.\n",
+        cfg.problem.speed_m_per_s,
+        cfg.problem.cycle_duration_s,
+        cfg.problem.nodes,
+        cfg.starts,
+        cfg.first_seed,
+        cfg.problem
+            .stages
+            .iter()
+            .map(|s| format!("({:e}, {:e})", s.epsilon, s.regularization))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let _ = writeln!(s, "```text\n{table}```\n");
+    let _ = writeln!(s, "## Figures\n");
+    for f in files {
+        if let Some(name) = f.file_name().and_then(|n| n.to_str()) {
+            if name.ends_with(".svg") {
+                let _ = writeln!(s, "![{name}]({name})\n");
+            }
+        }
+    }
+    let _ = writeln!(s, "## Starts\n\n| objective | seed | status | stages | iterations | time [s] | objective | CONT18 [W/kg] | UMB10 [W/kg] | plausible |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    for r in records {
+        let rate = |k: &str| r.metabolic_rate_w_per_kg.get(k).map_or("—".into(), |v| format!("{v:.3}"));
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.1} | {:.5e} | {} | {} | {} |",
+            r.objective.as_str(),
+            r.seed,
+            r.status,
+            r.stages.len(),
+            r.stages.iter().map(|s| s.iterations).sum::<usize>(),
+            r.time_s,
+            r.objective_value,
+            rate("CONT18"),
+            rate("UMB10"),
+            if r.plausibility.plausible { "yes".to_string() } else { r.plausibility.reasons.join("; ") }
+        );
+    }
+    let _ = writeln!(s, "\nPer-start records and full-cycle trajectories: [`starts/`](starts/). Summary: [`summary.json`](summary.json).");
+    s
+}
+
+/// The path of a written file relative to the output folder, for messages.
+pub fn relative<'a>(cfg: &GaitStudyConfig, p: &'a Path) -> &'a Path {
+    p.strip_prefix(&cfg.output).unwrap_or(p)
+}
