@@ -154,12 +154,14 @@ where
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let record_path = |id: &str| dir.join(format!("{id}.json"));
     let mine: Vec<&(String, J)> = jobs.iter().enumerate().filter(|(k, _)| shard.contains(*k)).map(|(_, j)| j).collect();
-    let (todo, resumed): (Vec<&(String, J)>, Vec<&(String, J)>) = mine.iter().partition(|(id, _)| {
-        std::fs::read_to_string(record_path(id)).ok().and_then(|t| serde_json::from_str::<R>(&t).ok()).is_none()
-    });
-    let mut report = BatchReport { in_shard: mine.len(), resumed: resumed.len(), ..Default::default() };
-    if !resumed.is_empty() {
-        eprintln!("{} of {} jobs already done in {} (resuming)", resumed.len(), mine.len(), dir.display());
+    let done = |id: &str| {
+        std::fs::read_to_string(record_path(id)).ok().and_then(|t| serde_json::from_str::<R>(&t).ok()).is_some()
+    };
+    let todo: Vec<&(String, J)> = mine.iter().copied().filter(|(id, _)| !done(id)).collect();
+    let resumed = mine.len() - todo.len();
+    let mut report = BatchReport { in_shard: mine.len(), resumed, ..Default::default() };
+    if resumed > 0 {
+        eprintln!("{resumed} of {} jobs already done in {} (resuming)", mine.len(), dir.display());
     }
     let tty = std::io::stderr().is_terminal();
     let multi =

@@ -234,7 +234,7 @@ impl Default for GaitProblemConfig {
             ],
             max_iter_per_stage: 1000,
             max_time_per_stage_s: 0.0,
-            restore_at_start: true,
+            restore_at_start: false,
             bounds: GaitBounds::default(),
         }
     }

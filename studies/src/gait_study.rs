@@ -432,8 +432,8 @@ fn stance_spans(t: &transcription::Trajectory, threshold_n: f64) -> Vec<(f64, f6
     let pct = |k: usize| 100.0 * t.time[k.min(n - 1)] / period;
     let mut spans = Vec::new();
     let mut start = None;
-    for k in 0..n {
-        match (v[k] > threshold_n, start) {
+    for (k, &f) in v.iter().enumerate() {
+        match (f > threshold_n, start) {
             (true, None) => start = Some(k),
             (false, Some(s)) => {
                 spans.push((pct(s), pct(k)));

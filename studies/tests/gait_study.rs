@@ -1,0 +1,113 @@
+//! The gait study's machinery on a reduced problem: outputs, resume and sharding, the
+//! configuration's errors and the plausibility check.
+
+use models::gait2d::{Gait2d, Gait2dParams};
+use std::path::Path;
+use studies::batch::Shard;
+use studies::gait::{check_plausibility, FullCycle, GaitObjective, PlausibilityLimits};
+use studies::gait_study::{run, GaitStudyConfig};
+
+fn reduced(dir: &str) -> GaitStudyConfig {
+    let mut cfg = GaitStudyConfig { starts: 2, threads: 2, ..Default::default() };
+    cfg.problem.nodes = 6;
+    cfg.problem.max_iter_per_stage = 2;
+    cfg.problem.max_time_per_stage_s = 0.0;
+    cfg.problem.restore_at_start = false;
+    cfg.output = std::env::temp_dir().join(format!("gait_study_{dir}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cfg.output);
+    cfg
+}
+
+/// The summary without the fields that measure time.
+fn summary_without_times(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for o in ["effort", "metabolic"] {
+        v["objectives"][o].as_object_mut().unwrap().remove("median_time_per_start_s");
+    }
+    v
+}
+
+#[test]
+fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
+    let whole = reduced("whole");
+    let out = run(&whole, Shard::default()).unwrap();
+    assert_eq!(out.records.len(), 4);
+    assert!(out.errors.is_empty(), "{:?}", out.errors);
+    for f in ["summary.json", "report.md", "gait_kinematics_kinetics.svg", "gait_muscles.svg", "stick_effort.svg"] {
+        assert!(whole.output.join(f).is_file(), "{f} missing");
+    }
+    for r in &out.records {
+        assert!(whole.output.join(&r.trajectory_csv).is_file());
+        assert!(!r.stages.is_empty() && r.stages[0].iterations <= 2);
+        assert!(r.metabolic_rate_w_per_kg.contains_key("CONT18") && r.metabolic_rate_w_per_kg.contains_key("UMB10"));
+    }
+    let s = summary_without_times(&whole.output);
+    assert_eq!(s["study"], "gait");
+    for key in ["converged", "iteration_limit", "failed", "failures", "best"] {
+        assert!(s["objectives"]["effort"].get(key).is_some(), "summary lacks {key}");
+    }
+    // two shards into one folder, the first one interrupted after its first start
+    let sharded = reduced("sharded");
+    let mut first = sharded.clone();
+    first.starts = 1;
+    let o1 = run(&first, "1/2".parse().unwrap()).unwrap();
+    assert_eq!(o1.records.len(), 1);
+    let o2 = run(&sharded, "1/2".parse().unwrap()).unwrap();
+    assert_eq!(o2.records.len(), 2, "shard 1/2 holds starts 1 and 3 of 4");
+    let o3 = run(&sharded, "2/2".parse().unwrap()).unwrap();
+    assert_eq!(o3.records.len(), 4);
+    assert_eq!(summary_without_times(&whole.output), summary_without_times(&sharded.output));
+    // a rerun of a finished batch solves nothing again
+    let again = run(&sharded, Shard::default()).unwrap();
+    assert_eq!(again.records.len(), 4);
+    let _ = std::fs::remove_dir_all(&whole.output);
+    let _ = std::fs::remove_dir_all(&sharded.output);
+}
+
+#[test]
+fn bad_configuration_is_a_clear_error() {
+    let e = GaitStudyConfig::from_toml("starts = 2\nspeed = 3", "c.toml").unwrap_err();
+    assert!(e.contains("c.toml") && e.contains("speed"), "{e}");
+    let e = GaitStudyConfig::from_toml("[problem]\nnodes = \"many\"", "c.toml").unwrap_err();
+    assert!(e.contains("nodes"), "{e}");
+    let mut cfg = GaitStudyConfig::from_toml("objectives = [\"effort\"]\n[problem]\nnodes = 10", "c.toml").unwrap();
+    assert_eq!(cfg.objectives, vec![GaitObjective::Effort]);
+    cfg.problem.stages[1].epsilon = -1.0;
+    assert!(cfg.validate().unwrap_err().contains("stages[1].epsilon"));
+    cfg.problem.stages[1].epsilon = 1e-2;
+    cfg.problem.bounds.knee_deg = [10.0, -10.0];
+    assert!(cfg.validate().unwrap_err().contains("knee_deg"));
+    assert!(GaitObjective::parse("speed").unwrap_err().contains("effort, metabolic"));
+}
+
+/// Standing still with both feet flat on the ground: one (whole-cycle) stance per foot,
+/// no flight, plausible. The same with a toe moving up fast inside the ground (the
+/// damping term then makes the ground pull): implausible, and the reason says so.
+#[test]
+fn plausibility_check_accepts_standing_and_rejects_a_pulling_ground() {
+    let model = Gait2d::new(Gait2dParams::recommended());
+    let mut x = vec![0.0; 50];
+    // hip height such that the contact points sit 4 mm in the ground
+    let pts = model.stick_points(&x[..9]);
+    x[1] = -pts[4][1] - 0.004;
+    let cycle = |x: &Vec<f64>| FullCycle {
+        time: (0..10).map(|k| 0.1 * k as f64).collect(),
+        points: (0..10).map(|_| (x.clone(), vec![0.0; 50], vec![0.0; 16])).collect(),
+    };
+    let limits = PlausibilityLimits::default();
+    let p = check_plausibility(&model, &cycle(&x), &limits);
+    assert!(p.plausible, "{:?}", p.reasons);
+    assert_eq!((p.stance_phases, p.flight_nodes), ([1, 1], 0));
+    // everything moving up at 3 m/s while in the ground: F_y = k d (1 − b ẏ) < 0
+    let mut up = x.clone();
+    up[10] = 3.0;
+    let p = check_plausibility(&model, &cycle(&up), &limits);
+    assert!(!p.plausible);
+    assert!(p.reasons.iter().any(|r| r.contains("pulls")), "{:?}", p.reasons);
+    // lifted 10 cm: a flight phase at every node
+    let mut air = x.clone();
+    air[1] += 0.1;
+    let p = check_plausibility(&model, &cycle(&air), &limits);
+    assert!(p.reasons.iter().any(|r| r.contains("flight")), "{:?}", p.reasons);
+}
