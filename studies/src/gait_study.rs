@@ -532,9 +532,9 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
     fig.save(&path)?;
     files.push(path);
     let model = Gait2d::new(params.clone());
-    for (o, r, _, t) in &shown {
+    for (o, r, ok, t) in &shown {
         let path = cfg.output.join(format!("stick_{}.svg", o.as_str()));
-        write_atomic(&path, stick_animation(&model, t, &format!("{} seed {}", o.as_str(), r.seed)).as_bytes())?;
+        write_atomic(&path, stick_animation(&model, t, &label(*o, r, *ok)).as_bytes())?;
         files.push(path);
     }
     Ok(files)
