@@ -11,3 +11,4 @@ pub mod gait_study;
 pub mod output;
 pub mod plot;
 pub mod reaching;
+pub mod stats;
