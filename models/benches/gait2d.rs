@@ -57,6 +57,24 @@ fn bench(c: &mut Criterion) {
     g.bench_function(BenchmarkId::new("hessian_psd", "node_structured"), |b| {
         b.iter(|| s.hessian_psd(black_box(&z), black_box(&w), 0.0, &mut h))
     });
+    // the metabolic goal: 16 CONT18 parts, one per muscle, over the same point
+    let energy = models::metabolics::AnyEnergyModel::from_name("CONT18", 1e-2).expect("CONT18");
+    let parts = m.metabolic_parts(&energy);
+    let goal = ad::Composed::new(
+        std::sync::Arc::new(models::element_sum_rows(m.layout(), &parts, 1)),
+        ad::Affine::identity(116),
+        1.0,
+    );
+    let (mut yg, mut jg, mut hg) = ([0.0; 1], vec![0.0; 116], vec![0.0; 116 * 116]);
+    g.bench_function(BenchmarkId::new("f64", "metabolic_goal"), |b| {
+        b.iter(|| models::sum_parts(&parts, black_box(&z[..50]), &z[50..100], &z[100..], &mut yg))
+    });
+    g.bench_function(BenchmarkId::new("jacobian", "metabolic_goal"), |b| {
+        b.iter(|| goal.jacobian(black_box(&z), &mut yg, &mut jg))
+    });
+    g.bench_function(BenchmarkId::new("hessian", "metabolic_goal"), |b| {
+        b.iter(|| goal.hessian(black_box(&z), &[1.0], &mut hg))
+    });
     let mb = MuscleBlock(m.params.muscles[4].hill.clone(), (&m.params.muscles[4].hill).into());
     let zm = [0.4, 0.3, 0.9, -1.2, 0.3];
     let (mut ym, mut jm, mut hm) = ([0.0; 2], [0.0; 10], [0.0; 25]);
@@ -82,7 +100,7 @@ fn main() {
         "block", "f64 [ns]", "jac [ns]", "hess [ns]", "jac/f64", "hess/f64"
     );
     let est = |kind: &str, block: &str| ad::bench_support::criterion_mean_ns(&dir, "gait2d", kind, block);
-    for block in ["node", "muscle"] {
+    for block in ["node", "muscle", "metabolic_goal"] {
         if let (Some(f), Some(j), Some(h)) = (est("f64", block), est("jacobian", block), est("hessian", block)) {
             println!("{block:>8} {f:>12.0} {j:>12.0} {h:>12.0} {:>9.1} {:>9.1}", j / f, h / f);
         }
