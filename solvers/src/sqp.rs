@@ -68,10 +68,10 @@ pub struct SqpSettings {
     pub penalty_floor: f64,
     /// Watchdog on infeasibility: when the constraint violation (max norm) has not fallen
     /// by 10 % over this many iterations while the iterate is infeasible, ν rises tenfold
-    /// (0: off; default 10). The per-step steering rule only asks a step for a fraction of
-    /// the achievable linearised decrease; on the gait problem from random guesses that
-    /// lets the iteration trade feasibility for objective for hundreds of iterations at
-    /// ν = 10 with the violation stuck near 1 (measured).
+    /// (0: off, the default). Measured: on the gait problem from a random guess the
+    /// violation stalls near 1 at ν = 10; the watchdog takes ν to 1e9 within 100
+    /// iterations without moving it, and on the reaching metabolic problems it doubles the
+    /// iterations (50 nodes: 843 instead of ~300). Kept as an option for experiments.
     pub stall_window: usize,
 }
 
@@ -102,7 +102,7 @@ impl Default for SqpSettings {
             restore_at_start: false,
             penalty_decrease: true,
             penalty_floor: 1e-8,
-            stall_window: 10,
+            stall_window: 0,
         }
     }
 }
@@ -188,6 +188,40 @@ pub struct SqpStats {
     pub complementarity: f64,
     /// Final penalty parameter.
     pub penalty: f64,
+}
+
+impl SqpStats {
+    /// Add the counters and timings of another solve (e.g. the next stage of a
+    /// continuation); the final-state fields take `other`'s values.
+    pub fn accumulate(&mut self, other: &SqpStats) {
+        self.iterations += other.iterations;
+        self.accepted_steps += other.accepted_steps;
+        self.qp_solves += other.qp_solves;
+        self.qp_iterations += other.qp_iterations;
+        self.soc_tries += other.soc_tries;
+        self.time_total += other.time_total;
+        self.time_derivatives += other.time_derivatives;
+        self.time_functions += other.time_functions;
+        self.time_convexify += other.time_convexify;
+        self.time_qp_assembly += other.time_qp_assembly;
+        self.time_qp_solve += other.time_qp_solve;
+        self.restorations += other.restorations;
+        self.restoration_iterations += other.restoration_iterations;
+        self.primal_infeasibility = other.primal_infeasibility;
+        self.dual_infeasibility = other.dual_infeasibility;
+        self.complementarity = other.complementarity;
+        self.penalty = other.penalty;
+    }
+    /// Wall time not in any measured phase \[s\].
+    pub fn time_other(&self) -> f64 {
+        (self.time_total
+            - self.time_derivatives
+            - self.time_functions
+            - self.time_convexify
+            - self.time_qp_assembly
+            - self.time_qp_solve)
+            .max(0.0)
+    }
 }
 
 /// Result of a solve: the last accepted point, its multipliers and the status.
@@ -1206,4 +1240,28 @@ fn update_radius(radius: f64, ratio: f64, step: f64, set: &SqpSettings) -> f64 {
 /// A copy of the current point (used when the model predicts no decrease at a tiny radius).
 fn pt_trial(p: &Point) -> Point {
     Point { x: p.x.clone(), f: p.f, c: p.c.clone() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn watchdog_raises_the_penalty_only_on_a_stall() {
+        let set = SqpSettings { stall_window: 3, ..Default::default() };
+        let mut last = 0;
+        // falling violation: no change
+        let falling = [10.0, 5.0, 2.0, 1.0, 0.5];
+        assert_eq!(stalled_penalty(&falling, &mut last, 10.0, &set), 10.0);
+        // flat for a window: ×10, then not again within the next window
+        let mut flat = vec![1.0; 4];
+        assert_eq!(stalled_penalty(&flat, &mut last, 10.0, &set), 100.0);
+        flat.push(1.0);
+        assert_eq!(stalled_penalty(&flat, &mut last, 100.0, &set), 100.0);
+        // feasible: no change; off: no change
+        let mut last = 0;
+        assert_eq!(stalled_penalty(&[1e-9; 5], &mut last, 10.0, &set), 10.0);
+        let off = SqpSettings::default();
+        assert_eq!(stalled_penalty(&[1.0; 20], &mut last, 10.0, &off), 10.0);
+    }
 }

@@ -130,6 +130,8 @@ pub struct ReachingSolution {
     pub iterations: usize,
     /// QP subproblems over all stages.
     pub qp_solves: usize,
+    /// The solver's counters and per-phase timings summed over all stages.
+    pub solver_stats: solvers::SqpStats,
     /// Wall time of the solve \[s\].
     pub solve_time_s: f64,
     /// Objective value of the last stage.
@@ -279,6 +281,7 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
     };
     let mut last: Option<(Transcription<TwoMuscleArm>, solvers::SqpResult, Option<f64>)> = None;
     let (mut iterations, mut qps) = (0, 0);
+    let mut solver_stats = solvers::SqpStats::default();
     let mut records = Vec::new();
     for (s, &(n, eps)) in stages.iter().enumerate() {
         let t = match eps {
@@ -313,6 +316,7 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
         );
         iterations += r.stats.iterations;
         qps += r.stats.qp_solves;
+        solver_stats.accumulate(&r.stats);
         records.push(StageRecord {
             nodes: n,
             epsilon: eps,
@@ -341,6 +345,7 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
         status: r.status.clone(),
         iterations,
         qp_solves: qps,
+        solver_stats,
         solve_time_s: start.elapsed().as_secs_f64(),
         objective_value: r.objective,
         metabolic_rate,

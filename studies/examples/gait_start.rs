@@ -1,0 +1,57 @@
+//! One start of the gait study with the SQP iteration table, then the residual rows that
+//! violate most at its end (by interval and equation name): for looking into a start.
+//!
+//! `cargo run --release -p studies --example gait_start -- [effort|metabolic] [SEED] [STAGES] [MAX_ITER] [NODES]`
+//! SEED 0 starts from the Winter data instead of a random guess.
+
+use models::gait2d::{Gait2d, Gait2dParams};
+use models::Model;
+use solvers::Nlp;
+use studies::gait::{solve_start, GaitData, GaitObjective, GaitProblemConfig, InitialGuess, WINTER_WALKING_CSV};
+use transcription::Transcription;
+
+fn worst_rows(t: &Transcription<Gait2d>, y: &[f64], count: usize) {
+    let mut c = vec![0.0; t.m()];
+    if let Err(e) = t.constraints(y, &mut c) {
+        eprintln!("constraints: {}", e.0);
+        return;
+    }
+    let layout = t.problem().model().layout();
+    let per = layout.residuals.len();
+    let mut idx: Vec<usize> = (0..c.len()).collect();
+    idx.sort_by(|a, b| c[*b].abs().total_cmp(&c[*a].abs()));
+    println!("largest residuals (scaled as in the NLP):");
+    for &i in idx.iter().take(count) {
+        println!("  interval {:>2} {:<28} {:>11.3e}", i / per, layout.residuals[i % per].name, c[i]);
+    }
+}
+
+fn main() -> Result<(), String> {
+    let a: Vec<String> = std::env::args().collect();
+    let objective = GaitObjective::parse(a.get(1).map_or("effort", |s| s))?;
+    let number = |k: usize, default: usize| -> Result<usize, String> {
+        a.get(k).map_or(Ok(default), |s| s.parse().map_err(|_| format!("argument {k}: `{s}` is not a whole number")))
+    };
+    let seed = number(2, 1)? as u64;
+    let mut cfg = GaitProblemConfig::default();
+    cfg.stages.truncate(number(3, 3)?.max(1));
+    cfg.max_iter_per_stage = number(4, 300)?;
+    cfg.nodes = number(5, cfg.nodes)?;
+    let guess = if seed == 0 {
+        InitialGuess::Data(GaitData::parse(WINTER_WALKING_CSV, "winter_normal_walking.csv")?)
+    } else {
+        InitialGuess::Random(seed)
+    };
+    let params = Gait2dParams::recommended();
+    let r = solve_start(&cfg, &params, objective, &guess, &mut |s| {
+        Box::new(solvers::TablePrinter::with_prefix(format!("[stage {}] ", s + 1)))
+    })?;
+    worst_rows(&r.transcription, &r.y, 12);
+    for s in &r.stages {
+        println!(
+            "stage ε {:e} W_reg {:e}: {} after {} iterations, {:.1} s, violation {:.2e}",
+            s.epsilon, s.regularization, s.status, s.iterations, s.time_s, s.primal_infeasibility
+        );
+    }
+    Ok(())
+}
