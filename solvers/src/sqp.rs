@@ -953,7 +953,12 @@ impl<Q: QpSolver> Sqp<Q> {
                 };
                 let mut ld = lin_viol(&sol.z[..n]);
                 // --- penalty steering
-                if ld > 1e-9 * (1.0 + l0) {
+                // The feasibility LP decides two things: whether ν must rise (the step
+                // achieves less than 10 % of the LP's linearised decrease l0 − l∞) and
+                // whether x is an infeasible stationary point (l0 − l∞ ≈ 0). A step that
+                // already removes 10 % of l0 settles both, since l0 − l∞ ≤ l0: the LP
+                // cannot change the outcome and is skipped.
+                if ld > 1e-9 * (1.0 + l0) && l0 - ld < 0.1 * l0 {
                     let feas = solve(&p_zero, &es.linear_cost(None, 1.0), &rhs, &mut stats);
                     if let Ok(fs) = feas {
                         let l_inf = lin_viol(&fs.z[..n]);
