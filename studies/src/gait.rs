@@ -370,7 +370,7 @@ pub struct StageOutcome {
     pub dual_infeasibility: f64,
     /// Wall time \[s\].
     pub time_s: f64,
-    /// Time in derivatives, QP assembly and clarabel \[s\].
+    /// Time in derivatives (gradient, Jacobian, convexified Hessian) \[s\].
     pub time_derivatives_s: f64,
     /// Time building QPs \[s\].
     pub time_qp_assembly_s: f64,
@@ -480,53 +480,85 @@ pub struct GaitData {
 /// The Winter (2009) normal-walking data shipped with the studies.
 pub const WINTER_WALKING_CSV: &str = include_str!("../../data/winter_normal_walking.csv");
 
+/// A CSV table of named numeric columns (the layout of the data files in `data/`:
+/// one header row, `#` comment lines allowed). The one reader of those files.
+pub struct DataTable {
+    file: String,
+    header: Vec<String>,
+    columns: Vec<Vec<f64>>,
+}
+
+impl DataTable {
+    /// Parse the CSV text of `file` (the name is for messages).
+    ///
+    /// # Errors
+    /// An empty file, or a cell that is not a finite number, naming the file, row and column.
+    pub fn parse(text: &str, file: &str) -> Result<Self, String> {
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+        let header: Vec<String> =
+            lines.next().ok_or(format!("{file}: empty"))?.split(',').map(|h| h.trim().to_string()).collect();
+        let mut columns = vec![Vec::new(); header.len()];
+        for (row, line) in lines.enumerate() {
+            let cells: Vec<&str> = line.split(',').collect();
+            for (c, col) in columns.iter_mut().enumerate() {
+                let v = cells.get(c).and_then(|s| s.trim().parse::<f64>().ok()).filter(|x| x.is_finite());
+                col.push(v.ok_or(format!("{file}: row {}: column `{}` is not a number", row + 2, header[c]))?);
+            }
+        }
+        Ok(Self { file: file.into(), header, columns })
+    }
+
+    /// The values of a column.
+    ///
+    /// # Errors
+    /// A missing column, naming the file.
+    pub fn column(&self, name: &str) -> Result<&[f64], String> {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .map(|c| self.columns[c].as_slice())
+            .ok_or(format!("{}: missing column `{name}`", self.file))
+    }
+}
+
 impl GaitData {
     /// Parse the CSV text.
     ///
     /// # Errors
     /// A missing column or a value that is not a number, naming the file and row.
     pub fn parse(text: &str, file: &str) -> Result<Self, String> {
-        let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
-        let header: Vec<&str> = lines.next().ok_or(format!("{file}: empty"))?.split(',').map(str::trim).collect();
-        let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("{file}: missing column `{name}`"));
-        let fc = col("fraction")?;
+        let table = DataTable::parse(text, file)?;
+        let fraction = table.column("fraction")?.to_vec();
         let mut cols = Vec::new();
         for side in ["r", "l"] {
             for j in ["hip_flexion", "knee_angle", "ankle_angle"] {
-                cols.push(col(&format!("{j}_{side}_angle_mean_rad"))?);
+                cols.push(table.column(&format!("{j}_{side}_angle_mean_rad"))?);
             }
         }
-        let (mut fraction, mut angles) = (Vec::new(), Vec::new());
-        for (row, line) in lines.enumerate() {
-            let v: Vec<&str> = line.split(',').collect();
-            let num = |c: usize| -> Result<f64, String> {
-                v.get(c).and_then(|s| s.trim().parse::<f64>().ok()).filter(|x| x.is_finite()).ok_or(format!(
-                    "{file}: row {}: column `{}` is not a number",
-                    row + 2,
-                    header[c]
-                ))
-            };
-            fraction.push(num(fc)?);
-            let mut a = [0.0; 6];
-            for (k, &c) in cols.iter().enumerate() {
-                a[k] = num(c)?;
-            }
-            angles.push(a);
-        }
-        if fraction.len() < 2 || fraction.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(format!("{file}: `fraction` must increase over at least two rows"));
+        let angles = (0..fraction.len()).map(|k| std::array::from_fn(|j| cols[j][k])).collect();
+        if fraction.len() < 2
+            || fraction.windows(2).any(|w| w[1] <= w[0])
+            || fraction[fraction.len() - 1] >= fraction[0] + 1.0
+        {
+            return Err(format!("{file}: `fraction` must increase over at least two rows within one cycle"));
         }
         Ok(Self { fraction, angles })
     }
 
-    /// The six joint angles at cycle fraction `f` (periodic, linear interpolation).
+    /// The six joint angles at cycle fraction `f` (period 1, linear interpolation; past
+    /// the last row the curve closes onto the first row one cycle later).
     pub fn angles_at(&self, f: f64) -> [f64; 6] {
-        let (f0, f1) = (self.fraction[0], *self.fraction.last().expect("two rows"));
-        let span = f1 - f0;
-        let x = f0 + (f - f0).rem_euclid(span.max(1e-12));
-        let k = self.fraction.partition_point(|&v| v <= x).clamp(1, self.fraction.len() - 1);
-        let w = (x - self.fraction[k - 1]) / (self.fraction[k] - self.fraction[k - 1]);
-        std::array::from_fn(|j| (1.0 - w) * self.angles[k - 1][j] + w * self.angles[k][j])
+        let n = self.fraction.len();
+        let f0 = self.fraction[0];
+        let x = f0 + (f - f0).rem_euclid(1.0);
+        let k = self.fraction.partition_point(|&v| v <= x);
+        let (i, j, xi, xj) = if k >= n {
+            (n - 1, 0, self.fraction[n - 1], f0 + 1.0)
+        } else {
+            (k - 1, k, self.fraction[k - 1], self.fraction[k])
+        };
+        let w = (x - xi) / (xj - xi);
+        std::array::from_fn(|c| (1.0 - w) * self.angles[i][c] + w * self.angles[j][c])
     }
 }
 

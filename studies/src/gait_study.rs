@@ -4,7 +4,7 @@
 
 use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
 use crate::gait::{
-    evaluate, solve_start, GaitObjective, GaitProblemConfig, InitialGuess, Plausibility, PlausibilityLimits,
+    evaluate, solve_start, DataTable, GaitObjective, GaitProblemConfig, InitialGuess, Plausibility, PlausibilityLimits,
     StageOutcome, WINTER_WALKING_CSV,
 };
 use crate::output::{ensure_dir, write_json, VERSION};
@@ -15,7 +15,7 @@ use solvers::{IterInfo, Observer};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Measured joint moments for the figures (Dorschky et al. 2019, participant 1).
 pub const DORSCHKY_WALKING_CSV: &str = include_str!("../../data/dorschky2019_P01_walking.csv");
@@ -98,6 +98,9 @@ pub struct StartRecord {
     pub cost_of_transport_j_per_kg_m: BTreeMap<String, f64>,
     /// The plausibility check.
     pub plausibility: Plausibility,
+    /// Energy models that could not be evaluated on this solution, with the reason.
+    #[serde(default)]
+    pub energy_model_errors: BTreeMap<String, String>,
     /// The trajectory file (full cycle), relative to the output folder.
     pub trajectory_csv: String,
 }
@@ -149,8 +152,9 @@ pub fn run_start(
     let stages = cfg.problem.stages.len();
     let mut observer = |stage: usize| -> Box<dyn Observer + '_> { Box::new(StartProgress { progress, stage, stages }) };
     let sol = solve_start(&cfg.problem, params, objective, &InitialGuess::Random(seed), &mut observer)?;
-    let all_ran = sol.stages.len() == stages;
-    let status = if all_ran || !sol.status.is_converged() { sol.status.as_str().to_string() } else { "stopped".into() };
+    // stages stop early only after one that is neither converged nor feasible, so the
+    // last stage's status is converged only if every stage ran and converged
+    let status = sol.status.as_str().to_string();
     let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
     let m = evaluate(&sol.transcription, &sol.y, &cfg.problem, eps, &cfg.plausibility)?;
     let dir = cfg.output.join("starts");
@@ -169,6 +173,7 @@ pub fn run_start(
         metabolic_rate_w_per_kg: m.metabolic_rate.into_iter().collect(),
         cost_of_transport_j_per_kg_m: m.cost_of_transport.into_iter().collect(),
         plausibility: m.plausibility,
+        energy_model_errors: m.energy_errors.into_iter().collect(),
         trajectory_csv: format!("starts/{csv}"),
     })
 }
@@ -402,21 +407,22 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
     s
 }
 
-/// Columns of a data CSV by name, as (fraction, mean, sd) in percent of the cycle.
+/// Mean ± SD of a data column over the cycle in percent (none if the file lacks it).
 fn data_band(text: &str, mean_col: &str, scale: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
-    let header: Vec<&str> = lines.next()?.split(',').collect();
-    let f = header.iter().position(|h| *h == "fraction")?;
-    let m = header.iter().position(|h| *h == mean_col)?;
-    let sd = header.iter().position(|h| *h == mean_col.replace("_mean_", "_sd_"))?;
-    let (mut x, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
-    for l in lines {
-        let v: Vec<f64> = l.split(',').map(|s| s.trim().parse().unwrap_or(f64::NAN)).collect();
-        x.push(100.0 * v[f]);
-        lo.push(scale * (v[m] - v[sd]));
-        hi.push(scale * (v[m] + v[sd]));
-    }
+    let table = DataTable::parse(text, "data").ok()?;
+    let f = table.column("fraction").ok()?;
+    let m = table.column(mean_col).ok()?;
+    let sd = table.column(&mean_col.replace("_mean_", "_sd_")).ok()?;
+    let x = f.iter().map(|v| 100.0 * v).collect();
+    let lo = m.iter().zip(sd).map(|(m, s)| scale * (m - s)).collect();
+    let hi = m.iter().zip(sd).map(|(m, s)| scale * (m + s)).collect();
     Some((x, lo, hi))
+}
+
+/// The cycle duration of a full-cycle trajectory (nodes at k·h, k < n, cover n·h).
+fn cycle_period(t: &transcription::Trajectory) -> f64 {
+    let n = t.time.len();
+    t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64
 }
 
 fn read_trajectory(cfg: &GaitStudyConfig, r: &StartRecord) -> Option<transcription::Trajectory> {
@@ -428,7 +434,7 @@ fn stance_spans(t: &transcription::Trajectory, threshold_n: f64) -> Vec<(f64, f6
     let Some(c) = t.column("grf_y_r_N") else { return Vec::new() };
     let v = t.column_values(c);
     let n = v.len();
-    let period = t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64;
+    let period = cycle_period(t);
     let pct = |k: usize| 100.0 * t.time[k.min(n - 1)] / period;
     let mut spans = Vec::new();
     let mut start = None;
@@ -465,8 +471,7 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
         format!("{} (seed {}{})", o.as_str(), r.seed, if ok { "" } else { ", NOT converged" })
     };
     let pct = |t: &transcription::Trajectory| {
-        let n = t.time.len();
-        let period = t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64;
+        let period = cycle_period(t);
         t.time.iter().map(|x| 100.0 * x / period).collect::<Vec<f64>>()
     };
     let col = |t: &transcription::Trajectory, name: &str| t.column(name).map(|c| t.column_values(c));
@@ -556,7 +561,7 @@ pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &st
         })
         .collect();
     let n = frames.len().max(1);
-    let period = t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64;
+    let period = cycle_period(t);
     let (xmin, xmax) =
         frames.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p[0]), b.max(p[0])));
     let (w, h, s): (f64, f64, f64) = (900.0, 420.0, 220.0);
@@ -641,9 +646,4 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
     }
     let _ = writeln!(s, "\nPer-start records and full-cycle trajectories: [`starts/`](starts/). Summary: [`summary.json`](summary.json).");
     s
-}
-
-/// The path of a written file relative to the output folder, for messages.
-pub fn relative<'a>(cfg: &GaitStudyConfig, p: &'a Path) -> &'a Path {
-    p.strip_prefix(&cfg.output).unwrap_or(p)
 }

@@ -111,3 +111,24 @@ fn plausibility_check_accepts_standing_and_rejects_a_pulling_ground() {
     let p = check_plausibility(&model, &cycle(&air), &limits);
     assert!(p.reasons.iter().any(|r| r.contains("flight")), "{:?}", p.reasons);
 }
+
+/// The data reader behind the data-based guess and the figures' bands.
+#[test]
+fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
+    use studies::gait::{DataTable, GaitData, WINTER_WALKING_CSV};
+    let table = DataTable::parse(WINTER_WALKING_CSV, "winter.csv").unwrap();
+    let hip = table.column("hip_flexion_r_angle_mean_rad").unwrap()[0];
+    let d = GaitData::parse(WINTER_WALKING_CSV, "winter.csv").unwrap();
+    assert!((d.angles_at(0.0)[0] - hip).abs() < 1e-12);
+    // periodic: one cycle later is the same posture
+    let (a, b) = (d.angles_at(0.3), d.angles_at(1.3));
+    assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9));
+    // the file ends at 0.98: between it and 1.0 the curve closes onto the first row
+    let hips = table.column("hip_flexion_r_angle_mean_rad").unwrap();
+    let mid = 0.5 * (hips[hips.len() - 1] + hips[0]);
+    assert!((d.angles_at(0.99)[0] - mid).abs() < 1e-9);
+    let e = table.column("pelvis_tilt").unwrap_err();
+    assert!(e.contains("winter.csv") && e.contains("pelvis_tilt"), "{e}");
+    let e = DataTable::parse("fraction,x\n0,1\n0.5,oops\n", "t.csv").err().unwrap();
+    assert!(e.contains("row 3") && e.contains("`x`"), "{e}");
+}
