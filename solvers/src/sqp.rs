@@ -46,6 +46,10 @@ pub struct SqpSettings {
     pub scaling_max_gradient: f64,
     /// Expand the radius after a step on its boundary with reduction ratio above this (0.5).
     pub radius_expand_ratio: f64,
+    /// Shrink the radius after an accepted step with reduction ratio below this (0.05).
+    /// With 0.25 the gait problem's radius decays to ~1e-4 on accepted steps whose ratio
+    /// is only moderately poor (kinks of the tendon and force–velocity curves).
+    pub radius_shrink_ratio: f64,
     /// Expansion factor (2).
     pub radius_expand_factor: f64,
     /// Shrink factor after a rejected step (0.5). With 0.75 / 0.25 the reaching problem
@@ -73,6 +77,16 @@ pub struct SqpSettings {
     /// iterations without moving it, and on the reaching metabolic problems it doubles the
     /// iterations (50 nodes: 843 instead of ~300). Kept as an option for experiments.
     pub stall_window: usize,
+    /// Non-monotone acceptance (Toint 1997): a step is also accepted when it reduces the
+    /// largest merit value of the last `nonmonotone_memory` accepted iterates by a tenth
+    /// of the predicted reduction plus the allowed increase (0: monotone). Measured on the
+    /// gait problem: a slack tendon's linearisation predicts no force change, so a step
+    /// that takes it taut raises the merit once and is rejected by the monotone test; the
+    /// trust region then shrinks until no tendon crosses (radii ~1e-3 for hundreds of
+    /// iterations). The next linearisation, on the taut side, repairs such a step.
+    /// Default 3: on the reaching benchmark 3 and 5 both halve the QPs; 5 lands HS116 in
+    /// a different KKT point.
+    pub nonmonotone_memory: usize,
 }
 
 impl Default for SqpSettings {
@@ -96,6 +110,7 @@ impl Default for SqpSettings {
             scaling_max_gradient: 100.0,
             radius_expand_ratio: 0.5,
             radius_expand_factor: 2.0,
+            radius_shrink_ratio: 0.05,
             radius_shrink_factor: 0.5,
             max_restorations: 3,
             restoration_max_iter: 100,
@@ -103,6 +118,7 @@ impl Default for SqpSettings {
             penalty_decrease: true,
             penalty_floor: 1e-8,
             stall_window: 0,
+            nonmonotone_memory: 3,
         }
     }
 }
@@ -163,6 +179,8 @@ pub struct SqpStats {
     pub qp_iterations: u64,
     /// Second-order corrections tried.
     pub soc_tries: usize,
+    /// Steps accepted only by the non-monotone test.
+    pub nonmonotone_steps: usize,
     /// Total wall time \[s\].
     pub time_total: f64,
     /// Time in derivative evaluations (gradient, Jacobian, Hessian) \[s\].
@@ -199,6 +217,7 @@ impl SqpStats {
         self.qp_solves += other.qp_solves;
         self.qp_iterations += other.qp_iterations;
         self.soc_tries += other.soc_tries;
+        self.nonmonotone_steps += other.nonmonotone_steps;
         self.time_total += other.time_total;
         self.time_derivatives += other.time_derivatives;
         self.time_functions += other.time_functions;
@@ -819,6 +838,8 @@ impl<Q: QpSolver> Sqp<Q> {
         let (mut it_qps, mut it_qpit, mut it_rej) = (0usize, 0u64, 0usize);
         let mut violation_history: Vec<f64> = Vec::new();
         let mut last_raise = 0usize;
+        // (objective, ℓ1 violation) of the last accepted iterates, for non-monotone acceptance
+        let mut merit_history: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::new();
 
         for iter in 0..=set.max_iter {
             stats.iterations = iter;
@@ -912,6 +933,12 @@ impl<Q: QpSolver> Sqp<Q> {
             (it_qps, it_qpit, it_rej) = (0, 0, 0);
             soc_used = false;
             let (l0, _) = violation(&pt.c, &gl, &gu);
+            if set.nonmonotone_memory > 0 {
+                merit_history.push_back((pt.f, l0));
+                while merit_history.len() > set.nonmonotone_memory {
+                    merit_history.pop_front();
+                }
+            }
 
             // --- inner loop: find an acceptable step, shrinking the trust region
             let accepted = loop {
@@ -1036,6 +1063,20 @@ impl<Q: QpSolver> Sqp<Q> {
                     let tp = trial.expect("ratio is finite only for evaluated points");
                     radius = update_radius(radius, ratio, step, &set);
                     break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
+                }
+                // --- non-monotone acceptance against the worst recent merit value
+                if let Ok(tp) = &trial {
+                    let phi_ref = merit_history.iter().map(|&(f, l)| f + penalty * l).fold(phi0, f64::max);
+                    if phi_ref > phi0 && !negligible {
+                        let phi = tp.f + penalty * violation(&tp.c, &gl, &gu).0;
+                        let ratio_nm = (phi_ref - phi + noise) / (phi_ref - phi0 + pred + noise);
+                        if ratio_nm >= 0.1 {
+                            null_steps = 0;
+                            stats.nonmonotone_steps += 1;
+                            let tp = pt_trial(tp);
+                            break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
+                        }
+                    }
                 }
                 // --- second-order correction (Maratos effect): re-linearise the constraints
                 // at the trial point, keep the model of the objective
@@ -1235,7 +1276,7 @@ fn stalled_penalty(history: &[f64], last_raise: &mut usize, penalty: f64, set: &
 fn update_radius(radius: f64, ratio: f64, step: f64, set: &SqpSettings) -> f64 {
     if ratio > set.radius_expand_ratio && step >= 0.8 * radius {
         (set.radius_expand_factor * radius).min(set.max_radius)
-    } else if ratio < 0.25 {
+    } else if ratio < set.radius_shrink_ratio {
         0.5 * step.max(radius * 0.1)
     } else {
         radius

@@ -47,6 +47,16 @@ fn main() -> Result<(), String> {
         Box::new(solvers::TablePrinter::with_prefix(format!("[stage {}] ", s + 1)))
     })?;
     worst_rows(&r.transcription, &r.y, 12);
+    // where the feet are: a start stuck in a ballistic hop has every contact point in the air
+    let model = r.transcription.problem().model();
+    println!("collocation point: hip height, vertical hip velocity, heel/toe heights right and left [m]");
+    for (k, (x, _, _)) in r.transcription.collocation_points(&r.y).iter().enumerate() {
+        let p = model.stick_points(&x[..9]);
+        println!(
+            "  {k:>2}: {:.3} {:>6.2} | {:>7.4} {:>7.4} | {:>7.4} {:>7.4}",
+            x[1], x[10], p[4][1], p[5][1], p[8][1], p[9][1]
+        );
+    }
     for s in &r.stages {
         println!(
             "stage ε {:e} W_reg {:e}: {} after {} iterations, {:.1} s, violation {:.2e}",
