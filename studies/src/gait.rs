@@ -216,6 +216,11 @@ pub struct GaitProblemConfig {
     pub max_time_per_stage_s: f64,
     /// Run a feasibility restoration (Levenberg–Marquardt) before the first stage.
     pub restore_at_start: bool,
+    /// An earlier stage that stops short of convergence still hands its point to the next
+    /// stage when its constraint violation (max norm) is at most this (1e-2). Measured: from
+    /// the Winter guess stage 1 ends its 200 iterations at violations between 2e-5 and 1e-3
+    /// with the objective still falling; 1e-6 would end the start there.
+    pub stage_continue_violation: f64,
     /// Variable bounds.
     pub bounds: GaitBounds,
 }
@@ -235,6 +240,7 @@ impl Default for GaitProblemConfig {
             max_iter_per_stage: 1000,
             max_time_per_stage_s: 0.0,
             restore_at_start: false,
+            stage_continue_violation: 1e-2,
             bounds: GaitBounds::default(),
         }
     }
@@ -269,6 +275,9 @@ impl GaitProblemConfig {
         AnyEnergyModel::from_name(&self.energy_model, 1e-2).map_err(|e| format!("energy_model: {e}"))?;
         if self.max_iter_per_stage == 0 {
             return Err("max_iter_per_stage must be at least 1".into());
+        }
+        if !(self.stage_continue_violation.is_finite() && self.stage_continue_violation >= 0.0) {
+            return Err(format!("stage_continue_violation must be ≥ 0, got {}", self.stage_continue_violation));
         }
         if !(self.max_time_per_stage_s.is_finite() && self.max_time_per_stage_s >= 0.0) {
             return Err(format!("max_time_per_stage_s must be ≥ 0, got {}", self.max_time_per_stage_s));
@@ -454,8 +463,8 @@ pub fn solve_start<'o>(
             time_qp_assembly_s: r.stats.time_qp_assembly,
             time_qp_solve_s: r.stats.time_qp_solve,
         });
-        // an earlier stage only gives the next one its guess: feasible is enough
-        let usable = r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal;
+        // an earlier stage only gives the next one its guess: nearly feasible is enough
+        let usable = r.status.is_converged() || r.stats.primal_infeasibility <= cfg.stage_continue_violation;
         y = Some(r.x.clone());
         lambda = Some(r.lambda.clone());
         let done = s + 1 == cfg.stages.len() || !usable;
@@ -618,9 +627,21 @@ pub struct FullCycle {
 pub fn full_cycle(t: &Transcription<Gait2d>, y: &[f64], cfg: &GaitProblemConfig) -> FullCycle {
     let n = t.nodes();
     let points = t.collocation_points(y);
-    // node k is the collocation point of the interval ending at it (backward Euler)
-    let half: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..n).map(|k| points[(k + n - 1) % n].clone()).collect();
     let map = mirror_map(t.problem().model(), cfg);
+    // Node k ≥ 1 is the collocation point of the interval ending at it (backward Euler).
+    // The last interval ends at the mirrored node 0, i.e. at T/2: node 0 itself (at t = 0)
+    // is that point mirrored back (ẋ and u too: the gait is symmetric).
+    let (xe, xde, ue) = &points[n - 1];
+    let mut node0 = (vec![0.0; xe.len()], vec![0.0; xde.len()], vec![0.0; ue.len()]);
+    for i in 0..xe.len() {
+        node0.0[map.x_index[i]] = xe[i] - map.x_shift[i];
+        node0.1[map.x_index[i]] = xde[i];
+    }
+    for i in 0..ue.len() {
+        node0.2[map.u_index[i]] = ue[i];
+    }
+    let half: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> =
+        std::iter::once(node0).chain((1..n).map(|k| points[k - 1].clone())).collect();
     let mut all = half.clone();
     for (x, xd, u) in &half {
         let xm: Vec<f64> = (0..x.len()).map(|i| x[map.x_index[i]] + map.x_shift[i]).collect();

@@ -4,8 +4,8 @@
 
 use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
 use crate::gait::{
-    evaluate, solve_start, DataTable, GaitObjective, GaitProblemConfig, InitialGuess, Plausibility, PlausibilityLimits,
-    StageOutcome, WINTER_WALKING_CSV,
+    evaluate, solve_start, DataTable, GaitData, GaitObjective, GaitProblemConfig, InitialGuess, Plausibility,
+    PlausibilityLimits, StageOutcome, WINTER_WALKING_CSV,
 };
 use crate::output::{ensure_dir, write_json, VERSION};
 use crate::plot::{Band, Figure, Panel, Series};
@@ -26,6 +26,10 @@ pub const DORSCHKY_WALKING_CSV: &str = include_str!("../../data/dorschky2019_P01
 pub struct GaitStudyConfig {
     /// Starts per objective (seeds `first_seed`, `first_seed + 1`, …).
     pub starts: usize,
+    /// Where the starts begin: `random` (seeded, uniform within the bounds: the paper's
+    /// study), `winter` (the Winter mean angles; deterministic, so one start per
+    /// objective) or `auto` (winter for a single start, random otherwise).
+    pub initial_guess: GuessKind,
     /// Seed of the first start.
     pub first_seed: u64,
     /// Objectives solved.
@@ -44,6 +48,7 @@ impl Default for GaitStudyConfig {
     fn default() -> Self {
         Self {
             starts: 1,
+            initial_guess: GuessKind::Auto,
             first_seed: 1,
             objectives: vec![GaitObjective::Effort, GaitObjective::Metabolic],
             threads: 0,
@@ -54,7 +59,42 @@ impl Default for GaitStudyConfig {
     }
 }
 
+/// Kind of initial guess of the starts (see [`GaitStudyConfig::initial_guess`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GuessKind {
+    /// Winter data for a single start, random guesses otherwise.
+    Auto,
+    /// Seeded random guesses.
+    Random,
+    /// The Winter mean joint angles.
+    Winter,
+}
+
+impl GuessKind {
+    /// Parse `auto`, `random` or `winter`.
+    ///
+    /// # Errors
+    /// Any other word, named.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "random" => Ok(Self::Random),
+            "winter" => Ok(Self::Winter),
+            _ => Err(format!("initial guess `{s}`: expected auto, random or winter")),
+        }
+    }
+}
+
 impl GaitStudyConfig {
+    /// Whether the starts begin from the Winter data (else from seeded random guesses).
+    pub fn winter_guess(&self) -> bool {
+        match self.initial_guess {
+            GuessKind::Auto => self.starts == 1,
+            GuessKind::Random => false,
+            GuessKind::Winter => true,
+        }
+    }
     /// Parse a TOML config (unknown keys are errors).
     ///
     /// # Errors
@@ -70,6 +110,15 @@ impl GaitStudyConfig {
         if self.starts == 0 {
             return Err("starts must be at least 1".into());
         }
+        if !self.winter_guess() && self.first_seed == WINTER_SEED {
+            return Err("first_seed must be at least 1 (seed 0 names the Winter-data start)".into());
+        }
+        if self.initial_guess == GuessKind::Winter && self.starts > 1 {
+            return Err(format!(
+                "initial_guess = winter is deterministic: starts must be 1, got {} (use random or auto)",
+                self.starts
+            ));
+        }
         if self.objectives.is_empty() {
             return Err("objectives: at least one of effort, metabolic".into());
         }
@@ -82,9 +131,10 @@ impl GaitStudyConfig {
 pub struct StartRecord {
     /// Objective.
     pub objective: GaitObjective,
-    /// Seed of the random initial guess.
+    /// Seed of the random initial guess (0: the Winter-data guess).
     pub seed: u64,
-    /// Status of the last stage run (`converged` only if every stage ran and converged).
+    /// Status of the last stage run: `converged` only if the final stage ran and converged
+    /// (earlier stages only supply its guess and may stop at their iteration limit).
     pub status: String,
     /// Each stage.
     pub stages: Vec<StageOutcome>,
@@ -113,8 +163,15 @@ impl StartRecord {
 }
 
 fn job_id(objective: GaitObjective, seed: u64) -> String {
-    format!("{}_seed{seed:03}", objective.as_str())
+    if seed == WINTER_SEED {
+        format!("{}_winter", objective.as_str())
+    } else {
+        format!("{}_seed{seed:03}", objective.as_str())
+    }
 }
+
+/// The seed recorded for a start from the Winter-data guess.
+pub const WINTER_SEED: u64 = 0;
 
 /// Shows stage and iteration of a running start.
 struct StartProgress<'a> {
@@ -151,9 +208,14 @@ pub fn run_start(
 ) -> Result<StartRecord, String> {
     let stages = cfg.problem.stages.len();
     let mut observer = |stage: usize| -> Box<dyn Observer + '_> { Box::new(StartProgress { progress, stage, stages }) };
-    let sol = solve_start(&cfg.problem, params, objective, &InitialGuess::Random(seed), &mut observer)?;
-    // stages stop early only after one that is neither converged nor feasible, so the
-    // last stage's status is converged only if every stage ran and converged
+    let guess = if seed == WINTER_SEED {
+        InitialGuess::Data(GaitData::parse(WINTER_WALKING_CSV, "winter_normal_walking.csv")?)
+    } else {
+        InitialGuess::Random(seed)
+    };
+    let sol = solve_start(&cfg.problem, params, objective, &guess, &mut observer)?;
+    // stages stop early only after one that is neither converged nor nearly feasible, so
+    // the last stage's status is converged only if the final stage ran and converged
     let status = sol.status.as_str().to_string();
     let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
     let m = evaluate(&sol.transcription, &sol.y, &cfg.problem, eps, &cfg.plausibility)?;
@@ -204,7 +266,14 @@ pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> 
     let jobs: Vec<(String, (GaitObjective, u64))> = cfg
         .objectives
         .iter()
-        .flat_map(|&o| (0..cfg.starts as u64).map(move |k| (o, cfg.first_seed + k)))
+        .flat_map(|&o| {
+            let seeds: Vec<u64> = if cfg.winter_guess() {
+                vec![WINTER_SEED]
+            } else {
+                (0..cfg.starts as u64).map(|k| cfg.first_seed + k).collect()
+            };
+            seeds.into_iter().map(move |s| (o, s))
+        })
         .map(|(o, s)| (job_id(o, s), (o, s)))
         .collect();
     let threads =
@@ -323,6 +392,7 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
     }
     serde_json::json!({
         "study": "gait", "version": VERSION, "starts": cfg.starts, "first_seed": cfg.first_seed,
+        "initial_guess": if cfg.winter_guess() { "winter" } else { "random" },
         "speed_m_per_s": cfg.problem.speed_m_per_s, "cycle_duration_s": cfg.problem.cycle_duration_s,
         "nodes_per_half_cycle": cfg.problem.nodes, "scheme": "backward_euler",
         "stages": cfg.problem.stages, "energy_model": cfg.problem.energy_model,
@@ -603,12 +673,15 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
     let _ = writeln!(
         s,
         "gait2d (9 DOF, 16 muscles), {} m/s, cycle {} s, {} backward-Euler nodes per half cycle, mirror symmetry; \
-         {} random starts per objective from seed {}; stages (ε, W_reg): {}. Version {VERSION}.\n",
+         {}; stages (ε, W_reg): {}. Version {VERSION}.\n",
         cfg.problem.speed_m_per_s,
         cfg.problem.cycle_duration_s,
         cfg.problem.nodes,
-        cfg.starts,
-        cfg.first_seed,
+        if cfg.winter_guess() {
+            "one start per objective from the Winter mean joint angles".to_string()
+        } else {
+            format!("{} random starts per objective from seed {}", cfg.starts, cfg.first_seed)
+        },
         cfg.problem
             .stages
             .iter()

@@ -2,13 +2,14 @@
 //! configuration's errors and the plausibility check.
 
 use models::gait2d::{Gait2d, Gait2dParams};
+use models::Model;
 use std::path::Path;
 use studies::batch::Shard;
 use studies::gait::{check_plausibility, FullCycle, GaitObjective, PlausibilityLimits};
-use studies::gait_study::{run, GaitStudyConfig};
+use studies::gait_study::{run, GaitStudyConfig, GuessKind};
 
 fn reduced(dir: &str) -> GaitStudyConfig {
-    let mut cfg = GaitStudyConfig { starts: 2, threads: 2, ..Default::default() };
+    let mut cfg = GaitStudyConfig { starts: 2, threads: 2, initial_guess: GuessKind::Random, ..Default::default() };
     cfg.problem.nodes = 6;
     cfg.problem.max_iter_per_stage = 2;
     cfg.problem.max_time_per_stage_s = 0.0;
@@ -66,6 +67,24 @@ fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
 }
 
 #[test]
+fn a_single_start_begins_from_the_winter_data() {
+    let mut cfg = reduced("winter");
+    cfg.starts = 1;
+    cfg.initial_guess = GuessKind::Auto;
+    cfg.objectives = vec![GaitObjective::Effort];
+    let out = run(&cfg, Shard::default()).unwrap();
+    assert!(out.errors.is_empty(), "{:?}", out.errors);
+    assert_eq!(out.records.len(), 1);
+    let r = &out.records[0];
+    assert_eq!((r.seed, r.trajectory_csv.as_str()), (0, "starts/effort_winter.csv"));
+    assert!(cfg.output.join("starts/effort_winter.json").is_file());
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cfg.output.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["initial_guess"], "winter");
+    let _ = std::fs::remove_dir_all(&cfg.output);
+}
+
+#[test]
 fn bad_configuration_is_a_clear_error() {
     let e = GaitStudyConfig::from_toml("starts = 2\nspeed = 3", "c.toml").unwrap_err();
     assert!(e.contains("c.toml") && e.contains("speed"), "{e}");
@@ -79,6 +98,18 @@ fn bad_configuration_is_a_clear_error() {
     cfg.problem.bounds.knee_deg = [10.0, -10.0];
     assert!(cfg.validate().unwrap_err().contains("knee_deg"));
     assert!(GaitObjective::parse("speed").unwrap_err().contains("effort, metabolic"));
+    // the Winter guess is one deterministic start; seed 0 is its name
+    let mut cfg = GaitStudyConfig::from_toml("initial_guess = \"winter\"\nstarts = 3", "c.toml").unwrap();
+    assert!(cfg.validate().unwrap_err().contains("initial_guess = winter"));
+    cfg.initial_guess = GuessKind::Auto;
+    assert!(cfg.validate().is_ok() && !cfg.winter_guess(), "auto with 3 starts is random");
+    cfg.starts = 1;
+    assert!(cfg.winter_guess(), "auto with one start is the Winter guess");
+    cfg.initial_guess = GuessKind::Random;
+    cfg.first_seed = 0;
+    assert!(cfg.validate().unwrap_err().contains("first_seed"));
+    assert!(GaitStudyConfig::from_toml("initial_guess = \"data\"", "c.toml").unwrap_err().contains("initial_guess"));
+    assert!(GuessKind::parse("data").unwrap_err().contains("auto, random or winter"));
 }
 
 /// Standing still with both feet flat on the ground: one (whole-cycle) stance per foot,
@@ -131,4 +162,32 @@ fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
     assert!(e.contains("winter.csv") && e.contains("pelvis_tilt"), "{e}");
     let e = DataTable::parse("fraction,x\n0,1\n0.5,oops\n", "t.csv").err().unwrap();
     assert!(e.contains("row 3") && e.contains("`x`"), "{e}");
+}
+
+/// The unfolded cycle starts at node 0 itself and reaches its mirror image at T/2 (the
+/// seam the backward-Euler intervals do not hold as a collocation point).
+#[test]
+fn full_cycle_starts_at_node_zero_and_mirrors_it_at_half_cycle() {
+    let mut cfg = studies::gait::GaitProblemConfig::default();
+    cfg.nodes = 6;
+    let t = studies::gait::build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &cfg.stages[0]).unwrap();
+    let y = t.random_guess(3);
+    let nodes = t.unpack(&y);
+    let cycle = studies::gait::full_cycle(&t, &y, &cfg);
+    let col = |name: &str| nodes.column_values(nodes.column(name).unwrap());
+    let model = t.problem().model();
+    let state = |name: &str| model.layout().states.iter().position(|v| v.name == name).unwrap();
+    let (hip_r, hip_l, trunk_x) = (col("hip_r"), col("hip_l"), col("trunk_x"));
+    let n = cfg.nodes;
+    assert_eq!(cycle.points.len(), 2 * n);
+    for k in 0..n {
+        let x = &cycle.points[k].0;
+        assert!((x[state("hip_r")] - hip_r[k]).abs() < 1e-12, "node {k}: hip_r");
+        assert!((x[state("hip_l")] - hip_l[k]).abs() < 1e-12, "node {k}: hip_l");
+    }
+    let half = &cycle.points[n].0;
+    assert!((half[state("hip_r")] - hip_l[0]).abs() < 1e-12, "T/2: right hip = node 0's left hip");
+    assert!((half[state("hip_l")] - hip_r[0]).abs() < 1e-12);
+    let shift = cfg.speed_m_per_s * cfg.half_cycle();
+    assert!((half[state("trunk_x")] - trunk_x[0] - shift).abs() < 1e-12);
 }

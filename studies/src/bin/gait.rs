@@ -5,7 +5,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use studies::batch::Shard;
 use studies::gait::GaitObjective;
-use studies::gait_study::{run, GaitStudyConfig};
+use studies::gait_study::{run, GaitStudyConfig, GuessKind};
 
 /// Predictive gait with gait2d: random starts per objective, three homotopy stages each.
 /// Every option can also be set in a TOML config (`--config`); the command line overrides it.
@@ -22,6 +22,10 @@ struct Args {
     /// Seed of the first start.
     #[arg(long)]
     first_seed: Option<u64>,
+    /// Initial guess: auto (the Winter data for one start, random guesses for several),
+    /// random, or winter.
+    #[arg(long, value_parser = GuessKind::parse)]
+    guess: Option<GuessKind>,
     /// Objectives, comma-separated: effort, metabolic.
     #[arg(long, value_delimiter = ',', value_parser = GaitObjective::parse)]
     objectives: Option<Vec<GaitObjective>>,
@@ -61,6 +65,9 @@ fn config(a: &Args) -> Result<GaitStudyConfig, String> {
     }
     if let Some(v) = a.first_seed {
         cfg.first_seed = v;
+    }
+    if let Some(v) = a.guess {
+        cfg.initial_guess = v;
     }
     if let Some(v) = &a.objectives {
         cfg.objectives = v.clone();
