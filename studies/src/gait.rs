@@ -637,8 +637,8 @@ pub fn full_cycle(t: &Transcription<Gait2d>, y: &[f64], cfg: &GaitProblemConfig)
         node0.0[map.x_index[i]] = xe[i] - map.x_shift[i];
         node0.1[map.x_index[i]] = xde[i];
     }
-    for i in 0..ue.len() {
-        node0.2[map.u_index[i]] = ue[i];
+    for (i, &u) in ue.iter().enumerate() {
+        node0.2[map.u_index[i]] = u;
     }
     let half: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> =
         std::iter::once(node0).chain((1..n).map(|k| points[k - 1].clone())).collect();

@@ -168,8 +168,7 @@ fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
 /// seam the backward-Euler intervals do not hold as a collocation point).
 #[test]
 fn full_cycle_starts_at_node_zero_and_mirrors_it_at_half_cycle() {
-    let mut cfg = studies::gait::GaitProblemConfig::default();
-    cfg.nodes = 6;
+    let cfg = studies::gait::GaitProblemConfig { nodes: 6, ..Default::default() };
     let t = studies::gait::build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &cfg.stages[0]).unwrap();
     let y = t.random_guess(3);
     let nodes = t.unpack(&y);
