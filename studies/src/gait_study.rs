@@ -538,7 +538,12 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
     }
     let bw = params.body.1 * params.gravity;
     let label = |o: GaitObjective, r: &StartRecord, ok: bool| {
-        format!("{} (seed {}{})", o.as_str(), r.seed, if ok { "" } else { ", NOT converged" })
+        format!(
+            "{} ({}{})",
+            o.as_str(),
+            if r.seed == WINTER_SEED { "Winter guess".to_string() } else { format!("seed {}", r.seed) },
+            if ok { "" } else { ", NOT converged" }
+        )
     };
     let pct = |t: &transcription::Trajectory| {
         let period = cycle_period(t);
