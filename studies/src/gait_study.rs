@@ -173,6 +173,15 @@ fn job_id(objective: GaitObjective, seed: u64) -> String {
 /// The seed recorded for a start from the Winter-data guess.
 pub const WINTER_SEED: u64 = 0;
 
+/// How the table names a start: `seed   7` or `winter  ` (same width).
+fn start_label(seed: u64) -> String {
+    if seed == WINTER_SEED {
+        "winter  ".to_string()
+    } else {
+        format!("seed {seed:>3}")
+    }
+}
+
 /// Shows stage and iteration of a running start.
 struct StartProgress<'a> {
     progress: &'a JobProgress,
@@ -451,12 +460,16 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
                 r.stages.len(),
                 last.map_or(f64::NAN, |l| l.primal_infeasibility)
             );
-            let _ = writeln!(s, "    seed {:>3}: {why}", r.seed);
+            let _ = writeln!(s, "    {}: {why}", start_label(r.seed));
             *reasons.entry(r.status.clone()).or_default() += 1;
         }
         for r in rs.iter().filter(|r| r.converged() && !r.plausibility.plausible) {
-            let _ =
-                writeln!(s, "    seed {:>3}: converged but implausible: {}", r.seed, r.plausibility.reasons.join("; "));
+            let _ = writeln!(
+                s,
+                "    {}: converged but implausible: {}",
+                start_label(r.seed),
+                r.plausibility.reasons.join("; ")
+            );
         }
     }
     if cfg.objectives.contains(&GaitObjective::Effort) {
