@@ -838,7 +838,9 @@ impl<Q: QpSolver> Sqp<Q> {
         let (mut it_qps, mut it_qpit, mut it_rej) = (0usize, 0u64, 0usize);
         let mut violation_history: Vec<f64> = Vec::new();
         let mut last_raise = 0usize;
-        // (objective, ℓ1 violation) of the last accepted iterates, for non-monotone acceptance
+        // (objective, ℓ1 violation) of the last accepted iterates, for non-monotone
+        // acceptance. Kept across a restoration on purpose: clearing it there took the
+        // reaching effort solve (50 nodes) from 279 to 1319 iterations (measured).
         let mut merit_history: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::new();
 
         for iter in 0..=set.max_iter {
@@ -1045,38 +1047,33 @@ impl<Q: QpSolver> Sqp<Q> {
                 // noise (Conn, Gould & Toint 2000, §17.4.2).
                 let noise = 1e-13 * (1.0 + phi0.abs());
                 let ratio_of = |phi: f64| (phi0 - phi + noise) / (pred + noise);
-                let ratio = match &trial {
-                    Ok(tp) => ratio_of(tp.f + penalty * violation(&tp.c, &gl, &gu).0),
-                    Err(_) => f64::NEG_INFINITY,
-                };
+                // merit value of the trial point (None: it could not be evaluated)
+                let phi_trial = trial.as_ref().ok().map(|tp| tp.f + penalty * violation(&tp.c, &gl, &gu).0);
+                let ratio = phi_trial.map_or(f64::NEG_INFINITY, ratio_of);
                 // A step whose predicted decrease is at roundoff level is taken when it does
                 // not increase the merit function beyond roundoff (it refines the multipliers).
-                let roundoff_ok = negligible
-                    && trial.as_ref().is_ok_and(|tp| {
-                        tp.f + penalty * violation(&tp.c, &gl, &gu).0 <= phi0 + 1e-12 * (1.0 + phi0.abs())
-                    });
+                let roundoff_ok = negligible && phi_trial.is_some_and(|phi| phi <= phi0 + 1e-12 * (1.0 + phi0.abs()));
                 if negligible && !roundoff_ok && null_steps >= 1 {
                     break Err(SqpStatus::StepFailed);
                 }
-                if ratio >= 1e-8 || roundoff_ok {
-                    null_steps = usize::from(negligible);
-                    let tp = trial.expect("ratio is finite only for evaluated points");
-                    radius = update_radius(radius, ratio, step, &set);
-                    break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
-                }
-                // --- non-monotone acceptance against the worst recent merit value
-                if let Ok(tp) = &trial {
-                    let phi_ref = merit_history.iter().map(|&(f, l)| f + penalty * l).fold(phi0, f64::max);
-                    if phi_ref > phi0 && !negligible {
-                        let phi = tp.f + penalty * violation(&tp.c, &gl, &gu).0;
-                        let ratio_nm = (phi_ref - phi + noise) / (phi_ref - phi0 + pred + noise);
-                        if ratio_nm >= 0.1 {
-                            null_steps = 0;
-                            stats.nonmonotone_steps += 1;
-                            let tp = pt_trial(tp);
-                            break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
-                        }
+                // --- the monotone test, else the non-monotone one against the worst merit
+                // value of the last iterates (the current one among them)
+                let nonmonotone = !negligible
+                    && phi_trial.is_some_and(|phi| {
+                        let phi_ref = merit_history.iter().map(|&(f, l)| f + penalty * l).fold(phi0, f64::max);
+                        phi_ref > phi0 && (phi_ref - phi + noise) / (phi_ref - phi0 + pred + noise) >= 0.1
+                    });
+                if ratio >= 1e-8 || roundoff_ok || nonmonotone {
+                    if ratio >= 1e-8 || roundoff_ok {
+                        null_steps = usize::from(negligible);
+                        radius = update_radius(radius, ratio, step, &set);
+                    } else {
+                        // the radius stays: the step is taken, but the model was poor
+                        null_steps = 0;
+                        stats.nonmonotone_steps += 1;
                     }
+                    let tp = trial.expect("a ratio or merit test passed only for evaluated points");
+                    break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
                 }
                 // --- second-order correction (Maratos effect): re-linearise the constraints
                 // at the trial point, keep the model of the objective

@@ -95,6 +95,14 @@ impl GaitStudyConfig {
             GuessKind::Winter => true,
         }
     }
+    /// The seeds of the starts of each objective ([`WINTER_SEED`] for the Winter guess).
+    pub fn seeds(&self) -> Vec<u64> {
+        if self.winter_guess() {
+            vec![WINTER_SEED]
+        } else {
+            (0..self.starts as u64).map(|k| self.first_seed + k).collect()
+        }
+    }
     /// Parse a TOML config (unknown keys are errors).
     ///
     /// # Errors
@@ -173,12 +181,12 @@ fn job_id(objective: GaitObjective, seed: u64) -> String {
 /// The seed recorded for a start from the Winter-data guess.
 pub const WINTER_SEED: u64 = 0;
 
-/// How the table names a start: `seed   7` or `winter  ` (same width).
+/// How the table and the figures name a start: `seed 7` or `winter`.
 fn start_label(seed: u64) -> String {
     if seed == WINTER_SEED {
-        "winter  ".to_string()
+        "winter".to_string()
     } else {
-        format!("seed {seed:>3}")
+        format!("seed {seed}")
     }
 }
 
@@ -275,14 +283,7 @@ pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> 
     let jobs: Vec<(String, (GaitObjective, u64))> = cfg
         .objectives
         .iter()
-        .flat_map(|&o| {
-            let seeds: Vec<u64> = if cfg.winter_guess() {
-                vec![WINTER_SEED]
-            } else {
-                (0..cfg.starts as u64).map(|k| cfg.first_seed + k).collect()
-            };
-            seeds.into_iter().map(move |s| (o, s))
-        })
+        .flat_map(|&o| cfg.seeds().into_iter().map(move |s| (o, s)))
         .map(|(o, s)| (job_id(o, s), (o, s)))
         .collect();
     let threads =
@@ -460,13 +461,13 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
                 r.stages.len(),
                 last.map_or(f64::NAN, |l| l.primal_infeasibility)
             );
-            let _ = writeln!(s, "    {}: {why}", start_label(r.seed));
+            let _ = writeln!(s, "    {:<8}: {why}", start_label(r.seed));
             *reasons.entry(r.status.clone()).or_default() += 1;
         }
         for r in rs.iter().filter(|r| r.converged() && !r.plausibility.plausible) {
             let _ = writeln!(
                 s,
-                "    {}: converged but implausible: {}",
+                "    {:<8}: converged but implausible: {}",
                 start_label(r.seed),
                 r.plausibility.reasons.join("; ")
             );
@@ -551,12 +552,7 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
     }
     let bw = params.body.1 * params.gravity;
     let label = |o: GaitObjective, r: &StartRecord, ok: bool| {
-        format!(
-            "{} ({}{})",
-            o.as_str(),
-            if r.seed == WINTER_SEED { "Winter guess".to_string() } else { format!("seed {}", r.seed) },
-            if ok { "" } else { ", NOT converged" }
-        )
+        format!("{} ({}{})", o.as_str(), start_label(r.seed), if ok { "" } else { ", NOT converged" })
     };
     let pct = |t: &transcription::Trajectory| {
         let period = cycle_period(t);
