@@ -136,6 +136,8 @@ pub struct Composed {
     sum: Arc<ElementSum>,
     map: Affine,
     scale: f64,
+    /// The PSD pattern as a dense mask, built on the first PSD Hessian.
+    mask: std::sync::OnceLock<Vec<bool>>,
 }
 
 impl Composed {
@@ -146,7 +148,7 @@ impl Composed {
     /// If the map's output size differs from the sum's point size.
     pub fn new(sum: Arc<ElementSum>, map: Affine, scale: f64) -> Self {
         assert_eq!(map.rows.len(), sum.n_in, "affine map gives {} entries, the sum reads {}", map.rows.len(), sum.n_in);
-        Self { sum, map, scale }
+        Self { sum, map, scale, mask: std::sync::OnceLock::new() }
     }
 
     /// Local Jacobian pattern (n_out × z).
@@ -163,25 +165,36 @@ impl Composed {
     }
 
     /// Upper-triangular Hessian pattern over z: the exact one, or (`psd`) the one of the
-    /// element-wise clipped Hessian, dense over each element's active inputs.
+    /// PSD Hessian of [`Evaluator::hessian_psd`], which is the exact one plus the diagonal
+    /// of every variable a nonlinear element reads.
     pub fn hessian_pattern(&self, psd: bool) -> Pattern {
         let mut entries = Vec::new();
         for e in &self.sum.elements {
-            let local: Vec<(usize, usize)> = if psd {
-                let act = e.hess_pattern.involved();
-                act.iter().flat_map(|&a| act.iter().map(move |&b| (a, b))).collect()
-            } else {
-                e.hess_pattern.entries().flat_map(|(a, b)| [(a, b), (b, a)]).collect()
-            };
-            for (a, b) in local {
+            for (a, b) in e.hess_pattern.entries().flat_map(|(a, b)| [(a, b), (b, a)]) {
                 for &(ja, _) in &self.map.rows[e.inputs[a]] {
                     for &(jb, _) in &self.map.rows[e.inputs[b]] {
                         entries.push((ja.min(jb), ja.max(jb)));
                     }
                 }
             }
+            if psd {
+                for a in e.hess_pattern.involved() {
+                    entries.extend(self.map.rows[e.inputs[a]].iter().map(|&(j, _)| (j, j)));
+                }
+            }
         }
         Pattern::from_entries(self.map.n_in, self.map.n_in, entries)
+    }
+
+    /// Dense n_z × n_z mask of the PSD Hessian's pattern (both triangles).
+    fn psd_mask(&self) -> Vec<bool> {
+        let nz = self.map.n_in;
+        let mut mask = vec![false; nz * nz];
+        for (a, b) in self.hessian_pattern(true).entries() {
+            mask[a * nz + b] = true;
+            mask[b * nz + a] = true;
+        }
+        mask
     }
 
     fn hessian_impl(&self, z: &[f64], w: &[f64], margin: Option<f64>, hess: &mut [f64]) {
@@ -219,6 +232,26 @@ impl Composed {
                         for &(jb, cb) in &self.map.rows[e.inputs[b]] {
                             hess[ja * nz + jb] += v * ca * cb;
                         }
+                    }
+                }
+            }
+        }
+        if margin.is_some() {
+            // Clipping fills each element's block, and composing a filled block through
+            // the map couples variables the exact Hessian never couples (gait2d: the
+            // accelerations (v_b − v_a)/h couple the velocities of both nodes). Such an
+            // entry c at (i, j) is moved onto the diagonal: the change is
+            // |c|·(e_i − sgn(c) e_j)(e_i − sgn(c) e_j)ᵀ ⪰ 0, so the sum stays PSD, gains
+            // curvature only along e_i ∓ e_j, and keeps the exact pattern.
+            let mask = self.mask.get_or_init(|| self.psd_mask());
+            for i in 0..nz {
+                for j in i + 1..nz {
+                    let c = hess[i * nz + j];
+                    if c != 0.0 && !mask[i * nz + j] {
+                        hess[i * nz + i] += c.abs();
+                        hess[j * nz + j] += c.abs();
+                        hess[i * nz + j] = 0.0;
+                        hess[j * nz + i] = 0.0;
                     }
                 }
             }
@@ -282,5 +315,57 @@ impl Evaluator for Composed {
     }
     fn hessian_psd(&self, z: &[f64], w: &[f64], margin: f64, hess: &mut [f64]) {
         self.hessian_impl(z, w, Some(margin), hess)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Scalar;
+
+    /// y = q·v̇ + q²: with v̇ = (v_b − v_a)/h its Hessian couples q with both velocities but
+    /// never the two velocities with each other.
+    struct Coupled;
+    impl VectorFn for Coupled {
+        fn n_in(&self) -> usize {
+            2
+        }
+        fn n_out(&self) -> usize {
+            1
+        }
+        fn eval<D: Scalar>(&self, x: &[D], y: &mut [D]) {
+            y[0] = x[0] * x[1] + x[0] * x[0];
+        }
+    }
+
+    fn interval() -> Composed {
+        let probes = vec![vec![0.3, -0.2], vec![-0.7, 0.5]];
+        let sum = ElementSum::new(2, 1, vec![Element::new(Coupled, vec![0, 1], vec![0], &probes)]);
+        // z = [q, v_a, v_b], p = [q, (v_b − v_a)/h], h = 0.1
+        let map = Affine { n_in: 3, rows: vec![vec![(0, 1.0)], vec![(1, -10.0), (2, 10.0)]], offset: vec![0.0; 2] };
+        Composed::new(Arc::new(sum), map, 1.0)
+    }
+
+    #[test]
+    fn psd_hessian_keeps_the_exact_pattern_and_is_psd() {
+        let c = interval();
+        let exact = c.hessian_pattern(false);
+        assert!(!exact.contains(1, 2), "the exact Hessian never couples v_a with v_b");
+        let psd = c.hessian_pattern(true);
+        for (i, j) in psd.entries() {
+            assert!(i == j || exact.contains(i, j), "({i}, {j}) is outside the exact pattern");
+        }
+        let z = [0.4, 1.0, -2.0];
+        let mut h = vec![0.0; 9];
+        c.hessian_psd(&z, &[1.0], 0.0, &mut h);
+        assert_eq!(h[3 + 2], 0.0);
+        assert_eq!(h[2 * 3 + 1], 0.0);
+        let eig = nalgebra::SymmetricEigen::new(nalgebra::DMatrix::from_row_slice(3, 3, &h)).eigenvalues;
+        assert!(eig.min() >= -1e-12, "eigenvalues {eig}");
+        // the exact Hessian is indefinite (q·v̇ is a saddle), so the PSD one differs from it
+        let mut he = vec![0.0; 9];
+        c.hessian(&z, &[1.0], &mut he);
+        let eig_e = nalgebra::SymmetricEigen::new(nalgebra::DMatrix::from_row_slice(3, 3, &he)).eigenvalues;
+        assert!(eig_e.min() < -1.0, "eigenvalues {eig_e}");
     }
 }

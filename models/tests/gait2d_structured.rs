@@ -125,9 +125,13 @@ fn structured_derivatives_match_finite_differences_and_patterns() {
             y.iter().zip(&w).map(|(a, b)| a * b).sum::<f64>()
         };
         check::check_hessian_pattern(wsum, &exact, &z, 1e-3 * hs).unwrap();
-        // the PSD pattern contains the exact one
+        // the PSD pattern is the exact one plus diagonal entries
+        let psd = s.hessian_pattern(true);
         for (i, j) in exact.entries() {
-            assert!(s.hessian_pattern(true).contains(i, j), "({i}, {j})");
+            assert!(psd.contains(i, j), "({i}, {j})");
+        }
+        for (i, j) in psd.entries() {
+            assert!(i == j || exact.contains(i, j), "({i}, {j}) is in the PSD pattern only");
         }
     }
 }

@@ -34,6 +34,13 @@ pub struct SqpSettings {
     pub eig_margin: f64,
     /// Try a second-order correction when a step is rejected (true).
     pub second_order_correction: bool,
+    /// Most corrections per rejected step, each from the previous corrected point while
+    /// each at least halves the violation (1). Measured: near feasibility on the gait
+    /// problem (ν = 10, steps ~1e-3) one correction takes the ℓ1 violation of a rejected
+    /// step from 6.9e-3 to 1.1e-4 and its ratio from −85 to −0.35, and a second one makes
+    /// it acceptable; but over whole solves 2 corrections gave no faster gait stage and
+    /// 12–60 % more iterations on the reaching metabolic problems, so the default is 1.
+    pub max_second_order_corrections: usize,
     /// Wall-time limit in seconds (none).
     pub max_time_s: Option<f64>,
     /// Trust-region scale of each variable (default max(1, |x0_j|)).
@@ -104,6 +111,7 @@ impl Default for SqpSettings {
             max_block: 200,
             eig_margin: 1e-8,
             second_order_correction: true,
+            max_second_order_corrections: 1,
             max_time_s: None,
             variable_scale: None,
             gradient_scaling: true,
@@ -1076,28 +1084,48 @@ impl<Q: QpSolver> Sqp<Q> {
                     break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
                 }
                 // --- second-order correction (Maratos effect): re-linearise the constraints
-                // at the trial point, keep the model of the objective
+                // at the trial point, keep the model of the objective; repeated from the
+                // corrected point (up to `max_second_order_corrections`) while each
+                // correction at least halves the violation.
                 if let (true, Ok(tp)) = (set.second_order_correction, &trial) {
-                    let mut c_soc = tp.c.clone();
-                    let mut jd = vec![0.0; m];
-                    jac.mul_add(&d, &mut jd);
-                    for i in 0..m {
-                        c_soc[i] -= jd[i];
-                    }
-                    let rhs_soc = es.rhs(&c_soc, &gl, &gu, &lo, &hi);
-                    stats.soc_tries += 1;
-                    if let Ok(s2) = solve(&p_full, &es.linear_cost(Some(&grad), penalty), &rhs_soc, &mut stats) {
-                        let x2: Vec<f64> = (0..n).map(|j| (pt.x[j] + s2.z[j]).clamp(xl[j], xu[j])).collect();
-                        if let Ok(tp2) = eval_point(nlp, x2) {
-                            let r2 = ratio_of(tp2.f + penalty * violation(&tp2.c, &gl, &gu).0);
-                            if r2 >= 1e-8 {
-                                soc_used = true;
-                                null_steps = 0;
-                                let step2 = (0..n).map(|j| s2.z[j].abs() / scale[j]).fold(0.0, f64::max);
-                                radius = update_radius(radius, r2, step.max(step2), &set);
-                                break Ok((tp2, es.multipliers(&s2.y, m), step2, r2));
-                            }
+                    let mut base_c = tp.c.clone();
+                    let mut base_s = d.clone();
+                    let mut base_l1 = violation(&tp.c, &gl, &gu).0;
+                    let mut corrected = None;
+                    for _ in 0..set.max_second_order_corrections {
+                        let mut c_soc = base_c.clone();
+                        let mut js = vec![0.0; m];
+                        jac.mul_add(&base_s, &mut js);
+                        for i in 0..m {
+                            c_soc[i] -= js[i];
                         }
+                        let rhs_soc = es.rhs(&c_soc, &gl, &gu, &lo, &hi);
+                        stats.soc_tries += 1;
+                        let Ok(s2) = solve(&p_full, &es.linear_cost(Some(&grad), penalty), &rhs_soc, &mut stats) else {
+                            break;
+                        };
+                        let s2d: Vec<f64> = (0..n).map(|j| (pt.x[j] + s2.z[j]).clamp(xl[j], xu[j]) - pt.x[j]).collect();
+                        let x2: Vec<f64> = (0..n).map(|j| pt.x[j] + s2d[j]).collect();
+                        let Ok(tp2) = eval_point(nlp, x2) else {
+                            break;
+                        };
+                        let l1_2 = violation(&tp2.c, &gl, &gu).0;
+                        let r2 = ratio_of(tp2.f + penalty * l1_2);
+                        if r2 >= 1e-8 {
+                            let step2 = (0..n).map(|j| s2d[j].abs() / scale[j]).fold(0.0, f64::max);
+                            corrected = Some((tp2, es.multipliers(&s2.y, m), step2, r2));
+                            break;
+                        }
+                        if l1_2 > 0.5 * base_l1 {
+                            break;
+                        }
+                        (base_c, base_s, base_l1) = (tp2.c, s2d, l1_2);
+                    }
+                    if let Some((tp2, lam2, step2, r2)) = corrected {
+                        soc_used = true;
+                        null_steps = 0;
+                        radius = update_radius(radius, r2, step.max(step2), &set);
+                        break Ok((tp2, lam2, step2, r2));
                     }
                 }
                 it_rej += 1;

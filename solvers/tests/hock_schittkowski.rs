@@ -454,3 +454,24 @@ fn warm_start_from_a_solution_finishes_at_once() {
     );
     assert!((warm.objective - cold.objective).abs() < 1e-9);
 }
+
+/// Repeated second-order corrections (an option, off by default) solve the whole bank,
+/// and the second correction is actually tried on some problem.
+#[test]
+fn bank_with_two_second_order_corrections() {
+    let (mut tries_one, mut tries_two) = (0, 0);
+    for p in PROBLEMS {
+        let (_, _, _, _, fstar, _) = spec(p);
+        let (nlp, x0) = nlp_for(p);
+        let one = Sqp::new(SqpSettings { max_iter: 1000, ..Default::default() }).solve(&nlp, &x0, &mut NoObserver);
+        let settings = SqpSettings { max_iter: 1000, max_second_order_corrections: 2, ..Default::default() };
+        let two = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
+        let err = (two.objective - fstar).abs() / fstar.abs().max(1.0);
+        assert!(two.status.is_converged() && err <= 1e-6, "HS{p}: {:?}, rel. error {err:.1e}", two.status);
+        if one.stats.iterations == two.stats.iterations {
+            tries_one += one.stats.soc_tries;
+            tries_two += two.stats.soc_tries;
+        }
+    }
+    assert!(tries_two > tries_one, "no second correction was tried ({tries_one} vs {tries_two} tries)");
+}

@@ -90,7 +90,7 @@ fn time(reps: usize, mut f: impl FnMut()) -> f64 {
     )
 }
 
-fn report<M: Model>(label: &str, t: &Transcription<M>, reps: usize) {
+fn report<M: Model>(label: &str, t: &Transcription<M>, reps: usize) -> f64 {
     let y = t.random_guess(1);
     let lambda: Vec<f64> = (0..t.m()).map(|i| ((i * 7) % 11) as f64 / 11.0 - 0.5).collect();
     let (mut g, mut c) = (vec![0.0; t.n()], vec![0.0; t.m()]);
@@ -99,7 +99,12 @@ fn report<M: Model>(label: &str, t: &Transcription<M>, reps: usize) {
     let tc = time(reps, || t.constraints(&y, &mut c).unwrap());
     let tj = time(reps, || t.jacobian_values(&y, &mut jv).unwrap());
     let th = time(reps, || t.hessian_values(&y, 1.0, &lambda, &mut hv).unwrap());
+    let h_exact = hv.clone();
     let tp = time(reps, || t.convex_hessian_values(&y, 1.0, &lambda, 1e-8, &mut hv).unwrap().unwrap());
+    // how much the convexification changes the Hessian (same pattern for both)
+    let frob = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let diff: Vec<f64> = h_exact.iter().zip(&hv).map(|(a, b)| a - b).collect();
+    let changed = frob(&diff) / frob(&h_exact);
     t.gradient(&y, &mut g).unwrap();
     // one QP: min ½dᵀHd + gᵀd, J d = 0, the variable bounds as a box on d
     let (n, m) = (t.n(), t.m());
@@ -141,6 +146,7 @@ fn report<M: Model>(label: &str, t: &Transcription<M>, reps: usize) {
         tq * 1e3,
         ipit
     );
+    changed
 }
 
 fn main() {
@@ -150,13 +156,16 @@ fn main() {
         "gait2d as", "jac nnz", "hess nnz", "constr", "jacobian", "hessian", "PSD hess", "QP (PSD H)", "IP it"
     );
     let t0 = Instant::now();
-    let s = problem(Gait2d::new(Gait2dParams::recommended()), true, true);
+    let mut s = problem(Gait2d::new(Gait2dParams::recommended()), true, true);
     let ts = t0.elapsed().as_secs_f64();
-    report("elements", &s, 21);
+    let changed = report("elements", &s, 21);
+    s.set_parallel(false);
+    report("serial", &s, 21);
+    s.set_parallel(true);
     let t0 = Instant::now();
     let d = problem(Dense(Gait2d::new(Gait2dParams::recommended())), false, true);
     let td = t0.elapsed().as_secs_f64();
-    report("dense node", &d, 3);
+    let changed_dense = report("dense node", &d, 3);
     let exact = problem(Gait2d::new(Gait2dParams::recommended()), true, false);
     println!("transcription (pattern detection): elements {ts:.2} s, dense {td:.2} s");
     println!(
@@ -165,4 +174,15 @@ fn main() {
         s.hessian_pattern().nnz(),
         d.hessian_pattern().nnz()
     );
+    println!(
+        "convexification at the random point, ‖H − H₊‖_F / ‖H‖_F: element-wise {changed:.3}, per dense interval block {changed_dense:.3}"
+    );
+    println!(
+        "(\"elements\" evaluates the intervals on rayon's pool, {} threads; \"serial\" one after another)",
+        rayon_threads()
+    );
+}
+
+fn rayon_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }

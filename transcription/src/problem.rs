@@ -353,6 +353,8 @@ pub struct Transcription<M: Model> {
     intervals: Vec<Interval>,
     jac: Pattern,
     hess: Pattern,
+    /// Evaluate the intervals' Jacobians and Hessians on rayon's thread pool.
+    parallel: bool,
 }
 
 fn finite_box(lo: f64, hi: f64) -> (f64, f64) {
@@ -615,8 +617,27 @@ impl<M: Model> Transcription<M> {
             intervals,
             jac,
             hess,
+            parallel: true,
             problem: p,
         })
+    }
+
+    /// Evaluate the intervals' Jacobian and Hessian blocks in parallel on rayon's thread
+    /// pool (the default) or one after another. The results are the same bit for bit:
+    /// the blocks are always added into the global arrays in interval order.
+    pub fn set_parallel(&mut self, parallel: bool) -> &mut Self {
+        self.parallel = parallel;
+        self
+    }
+
+    /// `f` for every interval, in interval order, on rayon's pool when parallel.
+    fn per_interval<T: Send>(&self, f: impl Fn(&Interval) -> T + Sync + Send) -> Vec<T> {
+        if self.parallel {
+            use rayon::prelude::*;
+            self.intervals.par_iter().map(f).collect()
+        } else {
+            self.intervals.iter().map(f).collect()
+        }
     }
 
     fn kind(&self, iv: &Interval) -> &KindBlocks {
@@ -848,33 +869,30 @@ impl<M: Model> Transcription<M> {
         v: &mut [f64],
     ) -> Result<(), EvalError> {
         v.fill(0.0);
-        let mut local = Vec::new();
-        let mut tmp = Vec::new();
         let psd = margin.is_some();
-        let mut add_block =
-            |vars: &[usize], blocks: &mut LocalHessianSum<'_>, pattern: &Pattern, map: &ScatterMap, v: &mut [f64]| {
-                let nl = vars.len();
-                local.clear();
-                local.resize(nl * nl, 0.0);
-                tmp.resize(nl * nl, 0.0);
-                let z = self.local(vars, y);
-                blocks(&z, &mut local, &mut tmp);
-                for i in 0..nl {
-                    for j in 0..nl {
-                        local[i * nl + j] *= self.scale[vars[i]] * self.scale[vars[j]];
+        // the scaled local Hessian of one block: `blocks` adds its terms into `local`
+        let block = |vars: &[usize], blocks: &LocalHessianSum<'_>, pattern: &Pattern| {
+            let nl = vars.len();
+            let mut local = vec![0.0; nl * nl];
+            let mut tmp = vec![0.0; nl * nl];
+            let z = self.local(vars, y);
+            blocks(&z, &mut local, &mut tmp);
+            for i in 0..nl {
+                for j in 0..nl {
+                    local[i * nl + j] *= self.scale[vars[i]] * self.scale[vars[j]];
+                }
+            }
+            // each block's Hessian is PSD already (clipped element by element or as a
+            // whole); a margin on the diagonal, in scaled variables, makes it definite
+            if let Some(margin) = margin {
+                for (i, j) in pattern.entries() {
+                    if i == j {
+                        local[i * nl + i] += margin;
                     }
                 }
-                // each block's Hessian is PSD already (clipped element by element or as a
-                // whole); a margin on the diagonal, in scaled variables, makes it definite
-                if let Some(margin) = margin {
-                    for (i, j) in pattern.entries() {
-                        if i == j {
-                            local[i * nl + i] += margin;
-                        }
-                    }
-                }
-                map.add(&local, 1.0, v);
-            };
+            }
+            local
+        };
         let hess_of = |ev: &Arc<dyn Evaluator>, z: &[f64], w: &[f64], out: &mut [f64]| {
             if psd {
                 ev.hessian_psd(z, w, 0.0, out)
@@ -882,9 +900,9 @@ impl<M: Model> Transcription<M> {
                 ev.hessian(z, w, out)
             }
         };
-        for iv in &self.intervals {
+        let locals = self.per_interval(|iv| {
             let kb = self.kind(iv);
-            let mut sum = |z: &[f64], local: &mut Vec<f64>, tmp: &mut Vec<f64>| {
+            let sum = |z: &[f64], local: &mut [f64], tmp: &mut [f64]| {
                 for (c, ev) in kb.constraints.iter().enumerate() {
                     let w: Vec<f64> =
                         (0..ev.n_out()).map(|r| lambda[iv.rows0[c] + r] / self.block_row_scale[c][r]).collect();
@@ -896,23 +914,27 @@ impl<M: Model> Transcription<M> {
                     local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
                 }
             };
-            add_block(&iv.vars, &mut sum, &kb.hess_pattern, &iv.hess_map, v);
+            block(&iv.vars, &sum, &kb.hess_pattern)
+        });
+        for (iv, local) in self.intervals.iter().zip(&locals) {
+            iv.hess_map.add(local, 1.0, v);
         }
         if let Some(ep) = &self.endpoints {
-            let mut sum = |z: &[f64], local: &mut Vec<f64>, tmp: &mut Vec<f64>| {
+            let sum = |z: &[f64], local: &mut [f64], tmp: &mut [f64]| {
                 for (b, e) in ep.blocks.iter().zip(&self.problem.endpoints) {
                     hess_of(b, z, &[sigma * e.weight], tmp);
                     local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
                 }
             };
-            add_block(&ep.vars, &mut sum, &ep.hess_pattern, &ep.hess_map, v);
+            let local = block(&ep.vars, &sum, &ep.hess_pattern);
+            ep.hess_map.add(&local, 1.0, v);
         }
         solvers::nlp::finite("hessian", v)
     }
 }
 
 /// Adds a block's weighted local Hessians into `local` (dense n×n) using `tmp` as scratch.
-type LocalHessianSum<'a> = dyn FnMut(&[f64], &mut Vec<f64>, &mut Vec<f64>) + 'a;
+type LocalHessianSum<'a> = dyn Fn(&[f64], &mut [f64], &mut [f64]) + 'a;
 
 impl<M: Model> Nlp for Transcription<M> {
     fn n(&self) -> usize {
@@ -974,13 +996,21 @@ impl<M: Model> Nlp for Transcription<M> {
     }
     fn jacobian_values(&self, y: &[f64], v: &mut [f64]) -> Result<(), EvalError> {
         v.fill(0.0);
-        for iv in &self.intervals {
+        let blocks = self.per_interval(|iv| {
             let z = self.local(&iv.vars, y);
-            for (k, ev) in self.kind(iv).constraints.iter().enumerate() {
-                let mut local = vec![0.0; ev.n_out() * z.len()];
-                let mut res = vec![0.0; ev.n_out()];
-                ev.jacobian(&z, &mut res, &mut local);
-                let (map, factor) = &iv.jac_maps[k];
+            let constraints = &self.kind(iv).constraints;
+            constraints
+                .iter()
+                .map(|ev| {
+                    let mut local = vec![0.0; ev.n_out() * z.len()];
+                    let mut res = vec![0.0; ev.n_out()];
+                    ev.jacobian(&z, &mut res, &mut local);
+                    local
+                })
+                .collect::<Vec<_>>()
+        });
+        for (iv, locals) in self.intervals.iter().zip(&blocks) {
+            for (local, (map, factor)) in locals.iter().zip(&iv.jac_maps) {
                 for ((&l, &g), &f) in map.local.iter().zip(&map.global).zip(factor) {
                     v[g] += local[l] * f;
                 }

@@ -106,10 +106,26 @@ fn check_all(scheme: Scheme, periodic: bool, convex: bool, free_duration: bool) 
     if free_duration {
         p.set_duration_bounds(0.5, 2.0);
     }
-    let t = p.transcribe().unwrap();
+    let mut t = p.transcribe().unwrap();
     let (n, m) = (t.n(), t.m());
     let o = FdOptions::default();
     for seed in 0..3 {
+        // serial and parallel evaluation agree bit for bit
+        {
+            let y = t.random_guess(seed);
+            let lambda: Vec<f64> = (0..m).map(|i| (i % 3) as f64 - 1.0).collect();
+            let eval = |t: &transcription::Transcription<Pendulum>| {
+                let mut jv = vec![0.0; t.jacobian_pattern().nnz()];
+                let mut hv = vec![0.0; t.hessian_pattern().nnz()];
+                t.jacobian_values(&y, &mut jv).unwrap();
+                t.hessian_values(&y, 0.9, &lambda, &mut hv).unwrap();
+                (jv, hv)
+            };
+            t.set_parallel(false);
+            let serial = eval(&t);
+            t.set_parallel(true);
+            assert_eq!(serial, eval(&t), "serial and parallel derivatives differ");
+        }
         let y = t.random_guess(seed);
         let lambda: Vec<f64> = (0..m).map(|i| ((i * 7 + seed as usize) % 5) as f64 - 2.0).collect();
         // Jacobian (dense comparison)
