@@ -15,12 +15,22 @@
 //! is exact and made positive semidefinite block by block ([`convexify`]), so the QP keeps
 //! its sparsity. A second-order correction counters the Maratos effect.
 //!
+//! A trial step is accepted when it reduces the merit function enough (the ratio test),
+//! or the worst merit value of the last few iterates (non-monotone, Toint 1997), or when a
+//! filter of (violation, objective) pairs accepts it (Wächter & Biegler 2006, with the
+//! violation allowed to grow at most tenfold per step). The filter matters near
+//! feasibility, where ν ≫ ‖λ‖∞ makes the merit function count second-order constraint
+//! errors far more than the objective decrease that the step achieves.
+//!
 //! # References
 //! * R. Fletcher, *Practical Methods of Optimization*, 2nd ed., Wiley 1987, ch. 14.
 //! * R. H. Byrd, J. Nocedal, R. A. Waltz, "Steering exact penalty methods for nonlinear
 //!   programming", Optimization Methods & Software 23 (2008).
 //! * A. Wächter, L. T. Biegler, "On the implementation of an interior-point filter
-//!   line-search algorithm", Math. Programming 106 (2006) — the scaled KKT error used here.
+//!   line-search algorithm", Math. Programming 106 (2006) — the scaled KKT error and the
+//!   filter used here.
+//! * Ph. L. Toint, "Non-monotone trust-region algorithms for nonlinear optimization subject
+//!   to convex constraints", Math. Programming 77 (1997).
 #![warn(missing_docs)]
 // Index loops mirror the mathematics of sparse and dense linear algebra here.
 #![allow(clippy::needless_range_loop)]
