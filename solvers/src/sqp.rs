@@ -1103,8 +1103,14 @@ impl<Q: QpSolver> Sqp<Q> {
                         if kind == StepKind::Feasibility {
                             filter.add(pt.f, l0);
                         }
-                        radius =
-                            update_radius(radius, if kind == StepKind::Objective { f_ratio } else { 0.1 }, step, &set);
+                        // The radius follows the objective's ratio after objective-type steps
+                        // and stays after feasibility-type ones. Measured: letting it follow
+                        // the objective's ratio after both took the reaching solves from
+                        // 166–481 to 120–343 iterations, but the gait demo's effort stage 1
+                        // then ended at a violation of 3e-2 instead of 2.5e-4 (larger radii,
+                        // larger constraint errors), too high to hand on to stage 2.
+                        let r = if kind == StepKind::Objective { f_ratio } else { 0.1 };
+                        radius = update_radius(radius, r, step, &set);
                     } else if ratio >= 1e-8 || roundoff_ok {
                         null_steps = usize::from(negligible);
                         radius = update_radius(radius, ratio, step, &set);

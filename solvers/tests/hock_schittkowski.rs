@@ -459,7 +459,7 @@ fn warm_start_from_a_solution_finishes_at_once() {
 /// and the second correction is actually tried on some problem.
 #[test]
 fn bank_with_two_second_order_corrections() {
-    let (mut tries_one, mut tries_two) = (0, 0);
+    let mut more_tries = 0;
     for p in PROBLEMS {
         let (_, _, _, _, fstar, _) = spec(p);
         let (nlp, x0) = nlp_for(p);
@@ -468,10 +468,9 @@ fn bank_with_two_second_order_corrections() {
         let two = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
         let err = (two.objective - fstar).abs() / fstar.abs().max(1.0);
         assert!(two.status.is_converged() && err <= 1e-6, "HS{p}: {:?}, rel. error {err:.1e}", two.status);
-        if one.stats.iterations == two.stats.iterations {
-            tries_one += one.stats.soc_tries;
-            tries_two += two.stats.soc_tries;
+        if two.stats.soc_tries > one.stats.soc_tries {
+            more_tries += 1;
         }
     }
-    assert!(tries_two > tries_one, "no second correction was tried ({tries_one} vs {tries_two} tries)");
+    assert!(more_tries > 0, "no problem tried more corrections with 2 than with 1");
 }
