@@ -39,7 +39,7 @@ pub struct SqpSettings {
     /// problem (ν = 10, steps ~1e-3) one correction takes the ℓ1 violation of a rejected
     /// step from 6.9e-3 to 1.1e-4 and its ratio from −85 to −0.35, and a second one makes
     /// it acceptable; but over whole solves 2 corrections gave no faster gait stage and
-    /// 12–60 % more iterations on the reaching metabolic problems, so the default is 1.
+    /// 25–42 % more iterations on the reaching metabolic problems, so the default is 1.
     pub max_second_order_corrections: usize,
     /// Wall-time limit in seconds (none).
     pub max_time_s: Option<f64>,
