@@ -1069,8 +1069,9 @@ impl<Q: QpSolver> Sqp<Q> {
                 // noise (Conn, Gould & Toint 2000, §17.4.2).
                 let noise = 1e-13 * (1.0 + phi0.abs());
                 let ratio_of = |phi: f64| (phi0 - phi + noise) / (pred + noise);
-                // merit value of the trial point (None: it could not be evaluated)
-                let phi_trial = trial.as_ref().ok().map(|tp| tp.f + penalty * violation(&tp.c, &gl, &gu).0);
+                // ℓ1 violation and merit value of the trial point (None: not evaluated)
+                let l1_trial = trial.as_ref().ok().map(|tp| violation(&tp.c, &gl, &gu).0);
+                let phi_trial = trial.as_ref().ok().zip(l1_trial).map(|(tp, l1)| tp.f + penalty * l1);
                 let ratio = phi_trial.map_or(f64::NEG_INFINITY, ratio_of);
                 // A step whose predicted decrease is at roundoff level is taken when it does
                 // not increase the merit function beyond roundoff (it refines the multipliers).
@@ -1090,7 +1091,8 @@ impl<Q: QpSolver> Sqp<Q> {
                     trial
                         .as_ref()
                         .ok()
-                        .and_then(|tp| filter.accepts(pt.f, l0, tp.f, violation(&tp.c, &gl, &gu).0, -model_obj))
+                        .zip(l1_trial)
+                        .and_then(|(tp, l1)| filter.accepts(pt.f, l0, tp.f, l1, -model_obj))
                 } else {
                     None
                 };
@@ -1126,10 +1128,10 @@ impl<Q: QpSolver> Sqp<Q> {
                 // at the trial point, keep the model of the objective; repeated from the
                 // corrected point (up to `max_second_order_corrections`) while each
                 // correction at least halves the violation.
-                if let (true, Ok(tp)) = (set.second_order_correction, &trial) {
+                if let (true, Ok(tp), Some(l1)) = (set.second_order_correction, &trial, l1_trial) {
                     let mut base_c = tp.c.clone();
                     let mut base_s = d.clone();
-                    let mut base_l1 = violation(&tp.c, &gl, &gu).0;
+                    let mut base_l1 = l1;
                     let mut corrected = None;
                     for _ in 0..set.max_second_order_corrections {
                         let mut c_soc = base_c.clone();
