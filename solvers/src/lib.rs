@@ -22,6 +22,13 @@
 //! feasibility, where ν ≫ ‖λ‖∞ makes the merit function count second-order constraint
 //! errors far more than the objective decrease that the step achieves.
 //!
+//! Before the QP, an iteration may try a *Newton step*: the equality-constrained KKT
+//! system of the current active set with the exact Hessian, factorised once by faer's
+//! sparse LDLᵀ ([`kkt`]), the Hessian shifted only until the matrix has the inertia of a
+//! minimum (as in IPOPT), accepted by an Armijo line search on the same merit function.
+//! It is taken only if it confirms its active set (a few rounds of correction allowed);
+//! otherwise the QP step is taken and the next attempt waits.
+//!
 //! # References
 //! * R. Fletcher, *Practical Methods of Optimization*, 2nd ed., Wiley 1987, ch. 14.
 //! * R. H. Byrd, J. Nocedal, R. A. Waltz, "Steering exact penalty methods for nonlinear
@@ -37,6 +44,8 @@
 
 pub mod convexify;
 pub mod dense;
+pub mod kkt;
+mod newton;
 pub mod nlp;
 pub mod qp;
 mod restoration;

@@ -1,6 +1,7 @@
 //! The trust-region Sℓ1QP solver (see the crate docs for the method and references).
 
 use crate::convexify::Convexifier;
+use crate::newton::{self, ActiveSet, NewtonSystem};
 use crate::nlp::{finite, EvalError, Nlp};
 use crate::qp::{ClarabelQp, Csc, Qp, QpError, QpSolution, QpSolver};
 use ad::Pattern;
@@ -103,6 +104,15 @@ pub struct SqpSettings {
     /// filter the effort solves need 166–168 instead of 279–285 iterations and the
     /// 200-node metabolic solve 5.5 s instead of 16.7 s (in a lower minimum, 0.859 W/kg).
     pub filter: bool,
+    /// Try a Newton step with the exact Hessian, one sparse LDLᵀ factorisation
+    /// (`crate::newton`), before the trust-region QP, at points with a violation at most
+    /// `newton_max_violation`; after a failed attempt the next one waits 1, 2, 4, … 64
+    /// iterations (true). Measured (Hock–Schittkowski bank): HS106 12 instead of 320
+    /// iterations, HS116 22 instead of 41.
+    pub newton_steps: bool,
+    /// Newton steps are tried only at points with a constraint violation (max norm, scaled
+    /// problem) at most this (1e-2): farther out the active set is rarely settled.
+    pub newton_max_violation: f64,
 }
 
 impl Default for SqpSettings {
@@ -137,6 +147,8 @@ impl Default for SqpSettings {
             stall_window: 0,
             nonmonotone_memory: 3,
             filter: true,
+            newton_steps: true,
+            newton_max_violation: f64::INFINITY,
         }
     }
 }
@@ -201,6 +213,13 @@ pub struct SqpStats {
     pub nonmonotone_steps: usize,
     /// Steps taken because the filter accepted them (the merit tests did not).
     pub filter_steps: usize,
+    /// Accepted Newton steps (no QP in those iterations).
+    pub newton_steps: usize,
+    /// Newton steps tried and given up for the QP step (active set not settled, line
+    /// search failed).
+    pub newton_fallbacks: usize,
+    /// Sparse LDLᵀ factorisations of Newton systems (inertia corrections included).
+    pub factorisations: usize,
     /// Total wall time \[s\].
     pub time_total: f64,
     /// Time in derivative evaluations (gradient, Jacobian, Hessian) \[s\].
@@ -213,6 +232,8 @@ pub struct SqpStats {
     pub time_qp_assembly: f64,
     /// Time inside clarabel \[s\].
     pub time_qp_solve: f64,
+    /// Time building, factorising (faer) and solving Newton systems \[s\].
+    pub time_kkt: f64,
     /// Feasibility restorations run.
     pub restorations: usize,
     /// Levenberg–Marquardt iterations in restorations.
@@ -239,6 +260,10 @@ impl SqpStats {
         self.soc_tries += other.soc_tries;
         self.nonmonotone_steps += other.nonmonotone_steps;
         self.filter_steps += other.filter_steps;
+        self.newton_steps += other.newton_steps;
+        self.newton_fallbacks += other.newton_fallbacks;
+        self.factorisations += other.factorisations;
+        self.time_kkt += other.time_kkt;
         self.time_total += other.time_total;
         self.time_derivatives += other.time_derivatives;
         self.time_functions += other.time_functions;
@@ -259,7 +284,8 @@ impl SqpStats {
             - self.time_functions
             - self.time_convexify
             - self.time_qp_assembly
-            - self.time_qp_solve)
+            - self.time_qp_solve
+            - self.time_kkt)
             .max(0.0)
     }
 }
@@ -308,6 +334,9 @@ pub struct IterInfo {
     pub rejected: usize,
     /// Whether the accepted step was a second-order correction.
     pub soc: bool,
+    /// Whether the accepted step was a Newton step (no QP; `ratio` is then its
+    /// line-search step length).
+    pub newton: bool,
     /// Wall time since the start \[s\].
     pub time: f64,
 }
@@ -367,7 +396,7 @@ impl Observer for TablePrinter {
         }
         self.rows += 1;
         eprintln!(
-            "{}{:>5} {:>14.7e} {:>9.2e} {:>9.2e} {:>8.1e} {:>8.1e} {:>8.1e} {:>7.3} {:>4} {:>5} {:>3}{} {:>8.3}",
+            "{}{:>5} {:>14.7e} {:>9.2e} {:>9.2e} {:>8.1e} {:>8.1e} {:>8.1e} {:>7.3} {:>4} {:>5} {:>3}{}{} {:>8.3}",
             self.prefix,
             i.iter,
             i.objective,
@@ -381,19 +410,22 @@ impl Observer for TablePrinter {
             i.qp_iterations,
             i.rejected,
             if i.soc { "s" } else { " " },
+            if i.newton { "n" } else { " " },
             i.time
         );
         ControlFlow::Continue(())
     }
     fn on_finish(&mut self, r: &SqpResult) {
         eprintln!(
-            "{}SQP {}: objective {:.10e}, {} iterations, {} QPs ({} IP iterations), {:.3} s",
+            "{}SQP {}: objective {:.10e}, {} iterations, {} QPs ({} IP iterations), {} Newton steps ({} factorisations), {:.3} s",
             self.prefix,
             r.status.as_str(),
             r.objective,
             r.stats.iterations,
             r.stats.qp_solves,
             r.stats.qp_iterations,
+            r.stats.newton_steps,
+            r.stats.factorisations,
             r.stats.time_total
         );
     }
@@ -435,6 +467,11 @@ struct ElasticStructure {
 }
 
 const NONE: usize = usize::MAX;
+
+/// A variable within this (relative to its scale) of a bound, or an inequality row
+/// within this of a side, counts as active for the Newton steps: the interior-point QP
+/// leaves strongly active bounds ~1e-9–1e-7 inside.
+const ACTIVE_TOL: f64 = 1e-6;
 
 impl ElasticStructure {
     fn new(n: usize, g_lower: &[f64], g_upper: &[f64], jac: &Pattern) -> Self {
@@ -621,7 +658,7 @@ impl ElasticStructure {
 }
 
 /// ℓ1 violation of g_L ≤ c ≤ g_U, and its max norm.
-fn violation(c: &[f64], gl: &[f64], gu: &[f64]) -> (f64, f64) {
+pub(crate) fn violation(c: &[f64], gl: &[f64], gu: &[f64]) -> (f64, f64) {
     let (mut l1, mut inf) = (0.0f64, 0.0f64);
     for i in 0..c.len() {
         let v = (gl[i] - c[i]).max(c[i] - gu[i]).max(0.0);
@@ -776,6 +813,16 @@ impl<Q: QpSolver> Sqp<Q> {
         r
     }
 
+    /// Exactness needs only ν > ‖λ‖∞; a much larger ν makes the elastic QP badly
+    /// conditioned near the solution, so it comes down once the point is feasible.
+    fn lower_penalty(&self, penalty: &mut f64, pt: &Point, lambda: &[f64], gl: &[f64], gu: &[f64]) {
+        let set = &self.settings;
+        if set.penalty_decrease && violation(&pt.c, gl, gu).1 <= set.tol_primal {
+            let lmax = lambda.iter().fold(0.0f64, |a, l| a.max(l.abs()));
+            *penalty = penalty.min((2.0 * lmax).max(set.penalty_floor));
+        }
+    }
+
     fn solve_unscaled<P: Nlp>(
         &mut self,
         nlp: &P,
@@ -864,6 +911,15 @@ impl<Q: QpSolver> Sqp<Q> {
         // reaching effort solve (50 nodes) from 279 to 1319 iterations (measured).
         let mut merit_history: std::collections::VecDeque<(f64, f64)> = std::collections::VecDeque::new();
         let mut filter = Filter::new(violation(&pt.c, &gl, &gu).0);
+        // Newton-step state: the active set of the current iterate (the first guess of a
+        // Newton step's set), the last system, the last Hessian shift, and a back-off
+        // after failed attempts.
+        let active_of = |p: &Point| ActiveSet::at(&p.x, &xl, &xu, &scale, &p.c, &gl, &gu, ACTIVE_TOL);
+        let mut active_now = active_of(&pt);
+        let mut newton_cache: Option<NewtonSystem> = None;
+        let mut delta_w_last = 0.0;
+        let mut newton_used = false;
+        let (mut newton_backoff, mut newton_resume) = (0usize, 0usize);
 
         for iter in 0..=set.max_iter {
             stats.iterations = iter;
@@ -901,6 +957,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 qp_iterations: it_qpit,
                 rejected: it_rej,
                 soc: soc_used,
+                newton: newton_used,
                 time: start.elapsed().as_secs_f64(),
             };
             if obs.on_iter(&info).is_break() {
@@ -918,6 +975,70 @@ impl<Q: QpSolver> Sqp<Q> {
             if set.max_time_s.is_some_and(|t| start.elapsed().as_secs_f64() > t) {
                 status = SqpStatus::TimeLimit;
                 break;
+            }
+            // --- a Newton step while the active set stays
+            newton_used = false;
+            if set.newton_steps && inf_pr <= set.newton_max_violation && iter >= newton_resume {
+                let t0 = Instant::now();
+                let hess = nlp.hessian_values(&pt.x, 1.0, &lambda, &mut hvals).and_then(|_| finite("hessian", &hvals));
+                stats.time_derivatives += t0.elapsed().as_secs_f64();
+                if hess.is_ok() {
+                    let it = newton::Iterate { x: &pt.x, f: pt.f, c: &pt.c, grad: &grad, jac: &jac, hvals: &hvals };
+                    let bounds =
+                        newton::Bounds { xl: &xl, xu: &xu, gl: &gl, gu: &gu, scale: &scale, hpat: &hpat, jpat: &jpat };
+                    let mut counters = newton::Counters::default();
+                    let mut eval = |x: Vec<f64>| eval_point(nlp, x).ok().map(|p| (p.f, p.c));
+                    let r = newton::newton_iteration(
+                        &mut newton_cache,
+                        active_now.clone(),
+                        &it,
+                        &bounds,
+                        penalty,
+                        set.penalty_max,
+                        &mut delta_w_last,
+                        &mut eval,
+                        &mut counters,
+                    );
+                    stats.factorisations += counters.factorisations;
+                    stats.time_kkt += counters.time_kkt;
+                    stats.time_functions += counters.time_functions;
+                    match r {
+                        Ok(acc) => {
+                            if set.nonmonotone_memory > 0 {
+                                merit_history.push_back((pt.f, violation(&pt.c, &gl, &gu).0));
+                                while merit_history.len() > set.nonmonotone_memory {
+                                    merit_history.pop_front();
+                                }
+                            }
+                            penalty = acc.penalty;
+                            pt = Point { x: acc.x, f: acc.f, c: acc.c };
+                            lambda = acc.lambda;
+                            self.lower_penalty(&mut penalty, &pt, &lambda, &gl, &gu);
+                            (last_step, last_ratio) = (acc.step, acc.alpha);
+                            // a later QP step starts from a radius the Newton steps have shown to work
+                            radius = radius.max(2.0 * acc.step).min(set.max_radius);
+                            (it_qps, it_qpit, it_rej) = (0, 0, 0);
+                            soc_used = acc.soc;
+                            newton_used = true;
+                            newton_backoff = 0;
+                            null_steps = 0;
+                            stats.accepted_steps += 1;
+                            stats.newton_steps += 1;
+                            active_now = active_of(&pt);
+                            continue;
+                        }
+                        Err(why) => {
+                            if std::env::var_os("SQP_DEBUG").is_some() {
+                                eprintln!("Newton step at iteration {iter} given up: {why}");
+                            }
+                            stats.newton_fallbacks += 1;
+                            // back off: an attempt costs a few factorisations, and far from a
+                            // solution the active set changes from one iteration to the next
+                            newton_backoff = (2 * newton_backoff).clamp(1, 64);
+                            newton_resume = iter + newton_backoff;
+                        }
+                    }
+                }
             }
             // Hessian of the Lagrangian, made PSD: by the problem's own element-wise
             // clipping where it offers one, else by the solver's per-component clipping.
@@ -1176,12 +1297,8 @@ impl<Q: QpSolver> Sqp<Q> {
                 Ok((tp, lam, step, ratio)) => {
                     pt = tp;
                     lambda = lam;
-                    // Exactness needs only ν > ‖λ‖∞; a much larger ν makes the elastic QP
-                    // badly conditioned near the solution, so let it come down once feasible.
-                    if set.penalty_decrease && violation(&pt.c, &gl, &gu).1 <= set.tol_primal {
-                        let lmax = lambda.iter().fold(0.0f64, |a, l| a.max(l.abs()));
-                        penalty = penalty.min((2.0 * lmax).max(set.penalty_floor));
-                    }
+                    self.lower_penalty(&mut penalty, &pt, &lambda, &gl, &gu);
+                    active_now = active_of(&pt);
                     last_step = step;
                     last_ratio = ratio;
                     stats.accepted_steps += 1;
@@ -1202,6 +1319,7 @@ impl<Q: QpSolver> Sqp<Q> {
                                     radius = set.initial_radius;
                                     (last_step, last_ratio) = (0.0, f64::NAN);
                                     null_steps = 0;
+                                    active_now = active_of(&pt);
                                     continue;
                                 }
                             }

@@ -2,9 +2,10 @@
 //! 100 and 200 nodes, from the specified guess, solved as the study solves them) and the
 //! first stage of the 30-node gait effort problem from seeded random guesses; per solve the
 //! iterations, QPs, interior-point iterations and the time split into derivatives, trial
-//! functions, QP assembly, clarabel and the rest.
+//! functions, QP assembly, clarabel, faer (the Newton steps' factorisations) and the rest.
 //!
-//! `cargo run --release -p studies --example solver_benchmark [-- --gait-seeds 3 --gait-iter 100]`
+//! `cargo run --release -p studies --example solver_benchmark [-- --gait-seeds 3 --gait-iter 100 --no-newton]`
+//! (`--no-newton`: without the SQP's Newton steps, for a same-run comparison)
 //! (a benchmark, not a test: nothing here asserts a time).
 
 use models::gait2d::Gait2dParams;
@@ -14,15 +15,18 @@ use studies::reaching::{solve, ReachingConfig};
 
 fn row(name: &str, status: &str, s: &SqpStats, extra: &str) {
     println!(
-        "{name:<26} {status:<16} {:>6} {:>6} {:>7} {:>9.2} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>8.2} {:>8.1}  {extra}",
+        "{name:<26} {status:<16} {:>6} {:>6} {:>7} {:>6} {:>6} {:>9.2} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>8.2} {:>8.2} {:>8.1}  {extra}",
         s.iterations,
         s.qp_solves,
         s.qp_iterations,
+        s.newton_steps,
+        s.factorisations,
         s.time_total,
         s.time_derivatives + s.time_convexify,
         s.time_functions,
         s.time_qp_assembly,
         s.time_qp_solve,
+        s.time_kkt,
         s.time_other(),
         1e3 * s.time_total / s.iterations.max(1) as f64,
     );
@@ -38,22 +42,26 @@ fn main() {
             .unwrap_or(default)
     };
     let (gait_seeds, gait_iter) = (arg("--gait-seeds", 3), arg("--gait-iter", 100));
+    let newton = !args.iter().any(|a| a == "--no-newton");
     println!(
-        "{:<26} {:<16} {:>6} {:>6} {:>7} {:>9} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8}  result",
+        "{:<26} {:<16} {:>6} {:>6} {:>7} {:>6} {:>6} {:>9} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8}  result",
         "solve",
         "status",
         "iter",
         "QPs",
         "IP it",
+        "Newton",
+        "LDLᵀ",
         "total[s]",
         "deriv",
         "funcs",
         "assembly",
         "clarabel",
+        "faer",
         "other",
         "ms/iter"
     );
-    let cfg = ReachingConfig::default();
+    let cfg = ReachingConfig { newton_steps: newton, ..ReachingConfig::default() };
     for nodes in [50, 100, 200] {
         for objective in ["effort", "metabolic"] {
             let name = format!("reaching {objective} {nodes}");
@@ -78,10 +86,12 @@ fn main() {
                 continue;
             }
         };
-        let settings = SqpSettings { max_iter: gait_iter, ..Default::default() };
+        let settings = SqpSettings { max_iter: gait_iter, newton_steps: newton, ..Default::default() };
         let r = Sqp::new(settings).solve(&t, &t.random_guess(seed), &mut NoObserver);
         let extra = format!("violation {:.2e}, objective {:.4e}", r.stats.primal_infeasibility, r.objective);
         row(&name, r.status.as_str(), &r.stats, &extra);
     }
-    println!("(deriv = gradient, Jacobian and convexified Hessian; funcs = trial-point evaluations; no direct factorisations outside clarabel yet)");
+    println!(
+        "(deriv = gradient, Jacobian and Hessians; funcs = trial-point evaluations; Newton = steps without a QP; LDLᵀ = faer factorisations of Newton systems, their time under faer)"
+    );
 }

@@ -67,6 +67,8 @@ pub struct ReachingConfig {
     pub output: PathBuf,
     /// Print the SQP iteration table.
     pub verbose: bool,
+    /// Let the SQP try Newton steps (`SqpSettings::newton_steps`; off only to compare).
+    pub newton_steps: bool,
 }
 
 impl Default for ReachingConfig {
@@ -81,6 +83,7 @@ impl Default for ReachingConfig {
             coarse_nodes: 20,
             output: PathBuf::from("results/reaching"),
             verbose: false,
+            newton_steps: true,
         }
     }
 }
@@ -268,7 +271,7 @@ impl Observer for Progress {
 
 /// Solve one objective through its stages (ε schedule for the metabolic problem).
 pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) -> Result<ReachingSolution, String> {
-    let settings = SqpSettings { max_iter: cfg.max_iter, ..Default::default() };
+    let settings = SqpSettings { max_iter: cfg.max_iter, newton_steps: cfg.newton_steps, ..Default::default() };
     let start = Instant::now();
     let eps_stages: Vec<Option<f64>> =
         if objective == "effort" { vec![None] } else { cfg.eps_schedule.iter().map(|&e| Some(e)).collect() };

@@ -1,0 +1,630 @@
+//! Newton steps for a fixed active set: one sparse LDLᵀ factorisation per SQP iteration
+//! instead of a trust-region QP (~20 interior-point iterations, each a factorisation).
+//!
+//! Once the QP steps stop changing which bounds are active, the SQP step is the Newton
+//! step of the equality-constrained problem in the free variables, with the exact Hessian
+//! of the Lagrangian (IPOPT's primal-dual system without the barrier):
+//!
+//! ```text
+//! [ W_FF + δ_w I   J_EFᵀ  ] [ d_F ]     [ −∇f_F − W_FA d_A      ]
+//! [ J_EF          −δ_c I  ] [ λ_E ]  =  [ −(c_E − t_E) − J_EA d_A ]
+//! ```
+//!
+//! F are the free variables, A the variables held on a bound (d_A moves them onto it), E
+//! the equality rows and the inequality rows active at one side t. δ_w is raised until the
+//! matrix has the inertia of a minimum ([`crate::kkt`]), so the exact curvature is kept
+//! wherever it is already convex on the constraints' null space; the convexified Hessian
+//! of the QP steps has lost most of it (‖H − H₊‖_F/‖H‖_F ≈ 0.9 on the gait NLP) and is why
+//! those steps converge only linearly.
+//!
+//! The step is used only if it confirms its active set: free variables stay inside their
+//! bounds, held variables and active rows have multipliers of the right sign, dropped
+//! rows stay satisfied. Otherwise the set is corrected (a few rounds) or the SQP falls
+//! back to its QP step. Acceptance is an Armijo backtracking on the same ℓ1 merit
+//! function as the QP steps, with one second-order correction at the full step.
+
+use crate::kkt::{KktError, KktMatrix};
+use crate::qp::Csc;
+use ad::Pattern;
+
+const NONE: usize = usize::MAX;
+
+/// Which bounds and rows a Newton step holds.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct ActiveSet {
+    /// Per variable: 0 free, −1 held at its lower bound, +1 at its upper bound.
+    pub var: Vec<i8>,
+    /// Per constraint row: 2 equality, −1 / +1 inequality active at its lower / upper
+    /// side, 0 dropped (inactive or free).
+    pub row: Vec<i8>,
+}
+
+impl ActiveSet {
+    /// The bounds and inequality sides that x and c(x) are within `tol` (relative to the
+    /// variable scale, resp. absolute on the scaled rows) of.
+    #[allow(clippy::too_many_arguments)]
+    pub fn at(x: &[f64], xl: &[f64], xu: &[f64], scale: &[f64], c: &[f64], gl: &[f64], gu: &[f64], tol: f64) -> Self {
+        let var = (0..x.len())
+            .map(|j| {
+                let t = tol * scale[j];
+                if xl[j] == xu[j] || x[j] - xl[j] <= t {
+                    -1
+                } else if xu[j] - x[j] <= t {
+                    1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let row = (0..c.len())
+            .map(|i| {
+                if gl[i] == gu[i] {
+                    2
+                } else if c[i] - gl[i] <= tol {
+                    -1
+                } else if gu[i] - c[i] <= tol {
+                    1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        Self { var, row }
+    }
+}
+
+/// The KKT system of one active set: structure, AMD order and symbolic factor are built
+/// once and reused while the set stays.
+pub(crate) struct NewtonSystem {
+    pub active: ActiveSet,
+    kkt: KktMatrix,
+    /// KKT row of each free variable / each held row (NONE otherwise).
+    col_of_var: Vec<usize>,
+    row_of_con: Vec<usize>,
+    /// KKT slot of each Hessian / Jacobian value (NONE where a held variable is involved).
+    h_slot: Vec<usize>,
+    j_slot: Vec<usize>,
+    n_free: usize,
+    delta_c: f64,
+}
+
+impl NewtonSystem {
+    pub fn new(active: ActiveSet, hpat: &Pattern, jpat: &Pattern) -> Result<Self, KktError> {
+        let n = active.var.len();
+        let m = active.row.len();
+        let mut col_of_var = vec![NONE; n];
+        let mut k = 0;
+        for j in 0..n {
+            if active.var[j] == 0 {
+                col_of_var[j] = k;
+                k += 1;
+            }
+        }
+        let n_free = k;
+        let mut row_of_con = vec![NONE; m];
+        for i in 0..m {
+            if active.row[i] != 0 {
+                row_of_con[i] = k;
+                k += 1;
+            }
+        }
+        let dim = k;
+        let mut entries = Vec::with_capacity(hpat.nnz() + jpat.nnz());
+        let mut h_owner = Vec::with_capacity(hpat.nnz());
+        for (r, c) in hpat.entries() {
+            let (a, b) = (col_of_var[r], col_of_var[c]);
+            if a != NONE && b != NONE {
+                h_owner.push(entries.len());
+                entries.push((a.min(b), a.max(b)));
+            } else {
+                h_owner.push(NONE);
+            }
+        }
+        let mut j_owner = Vec::with_capacity(jpat.nnz());
+        for (i, j) in jpat.entries() {
+            let (a, b) = (col_of_var[j], row_of_con[i]);
+            if a != NONE && b != NONE {
+                j_owner.push(entries.len());
+                entries.push((a, b));
+            } else {
+                j_owner.push(NONE);
+            }
+        }
+        let (kkt, slots) = KktMatrix::new(dim, n_free, &entries)?;
+        let map = |owner: Vec<usize>| owner.into_iter().map(|e| if e == NONE { NONE } else { slots[e] }).collect();
+        Ok(Self {
+            active,
+            kkt,
+            col_of_var,
+            row_of_con,
+            h_slot: map(h_owner),
+            j_slot: map(j_owner),
+            n_free,
+            delta_c: 1e-8,
+        })
+    }
+
+    /// Fills the matrix with W + δ_w I and J and factorises it, raising δ_w (IPOPT's
+    /// rule: start from a third of the last successful shift, grow ×8, or ×100 the first
+    /// time) until the inertia is right. `delta_w_last` is updated.
+    pub fn factorise(
+        &mut self,
+        hvals: &[f64],
+        jvals: &[f64],
+        delta_w_last: &mut f64,
+    ) -> Result<(f64, usize), KktError> {
+        let dim = self.kkt.dim();
+        let mut factorisations = 0;
+        let mut delta_w = 0.0;
+        loop {
+            let v = self.kkt.values_mut();
+            v.fill(0.0);
+            for (k, &s) in self.h_slot.iter().enumerate() {
+                if s != NONE {
+                    v[s] += hvals[k];
+                }
+            }
+            for (k, &s) in self.j_slot.iter().enumerate() {
+                if s != NONE {
+                    v[s] += jvals[k];
+                }
+            }
+            for j in 0..self.n_free {
+                self.kkt.add_to_diagonal(j, delta_w);
+            }
+            for r in self.n_free..dim {
+                self.kkt.add_to_diagonal(r, -self.delta_c);
+            }
+            factorisations += 1;
+            let wrong = self.kkt.factorise(1e-20)?;
+            if wrong == 0 {
+                if delta_w > 0.0 {
+                    *delta_w_last = delta_w;
+                }
+                return Ok((delta_w, factorisations));
+            }
+            delta_w = if delta_w == 0.0 {
+                if *delta_w_last == 0.0 {
+                    1e-4
+                } else {
+                    (*delta_w_last / 3.0).max(1e-20)
+                }
+            } else if *delta_w_last == 0.0 {
+                delta_w * 100.0
+            } else {
+                delta_w * 8.0
+            };
+            if delta_w > 1e20 {
+                return Err(KktError(format!(
+                    "no Hessian shift up to 1e20 gives the inertia of a minimum ({wrong} wrong pivots)"
+                )));
+            }
+        }
+    }
+
+    /// Solves for the step and multipliers with the factor of [`NewtonSystem::factorise`].
+    /// `resid[i]` is c_i − t_i for a held row (the linearised rows are driven to
+    /// t); `x` with the bounds gives the moves d_A of held variables onto their bounds.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve(
+        &mut self,
+        hpat: &Pattern,
+        hvals: &[f64],
+        jac: &Csc,
+        grad: &[f64],
+        resid: &[f64],
+        x: &[f64],
+        xl: &[f64],
+        xu: &[f64],
+    ) -> Result<Vec<f64>, KktError> {
+        let n = self.col_of_var.len();
+        let dim = self.kkt.dim();
+        let mut d_held = vec![0.0; n];
+        for j in 0..n {
+            d_held[j] = match self.active.var[j] {
+                -1 => xl[j] - x[j],
+                1 => xu[j] - x[j],
+                _ => 0.0,
+            };
+        }
+        let mut b = vec![0.0; dim];
+        for j in 0..n {
+            if self.col_of_var[j] != NONE {
+                b[self.col_of_var[j]] = -grad[j];
+            }
+        }
+        for (i, &r) in self.row_of_con.iter().enumerate() {
+            if r != NONE {
+                b[r] = -resid[i];
+            }
+        }
+        // move the held variables' contribution to the right-hand side
+        for (k, (r, c)) in hpat.entries().enumerate() {
+            let (fr, fc) = (self.col_of_var[r], self.col_of_var[c]);
+            if fr != NONE && fc == NONE {
+                b[fr] -= hvals[k] * d_held[c];
+            } else if fc != NONE && fr == NONE {
+                b[fc] -= hvals[k] * d_held[r];
+            }
+        }
+        for j in 0..n {
+            if self.col_of_var[j] != NONE || d_held[j] == 0.0 {
+                continue;
+            }
+            for k in jac.colptr[j]..jac.colptr[j + 1] {
+                let r = self.row_of_con[jac.rowidx[k]];
+                if r != NONE {
+                    b[r] -= jac.values[k] * d_held[j];
+                }
+            }
+        }
+        // solve, then refine against the matrix without the dual regularisation
+        let mut sol = b.clone();
+        self.kkt.solve(&mut sol)?;
+        for _ in 0..5 {
+            let mut kx = vec![0.0; dim];
+            self.kkt.mul_add(&sol, &mut kx);
+            let mut r: Vec<f64> = (0..dim).map(|i| b[i] - kx[i]).collect();
+            for i in self.n_free..dim {
+                r[i] -= self.delta_c * sol[i];
+            }
+            let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if rmax <= 1e-14 * (1.0 + b.iter().fold(0.0f64, |a, v| a.max(v.abs()))) {
+                break;
+            }
+            self.kkt.solve(&mut r)?;
+            for i in 0..dim {
+                sol[i] += r[i];
+            }
+        }
+        Ok(sol)
+    }
+
+    /// Splits a solution into the full step and the multipliers of all rows.
+    pub fn unpack(&self, sol: &[f64], x: &[f64], xl: &[f64], xu: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let n = self.col_of_var.len();
+        let d = (0..n)
+            .map(|j| match self.active.var[j] {
+                -1 => xl[j] - x[j],
+                1 => xu[j] - x[j],
+                _ => sol[self.col_of_var[j]],
+            })
+            .collect();
+        let lambda = self.row_of_con.iter().map(|&r| if r == NONE { 0.0 } else { sol[r] }).collect();
+        (d, lambda)
+    }
+}
+
+/// What contradicts an active set after a Newton step, as a corrected set (None: the
+/// step confirms it).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn corrected_active_set(
+    active: &ActiveSet,
+    x: &[f64],
+    d: &[f64],
+    xl: &[f64],
+    xu: &[f64],
+    reduced_grad: &[f64],
+    c_lin: &[f64],
+    lambda: &[f64],
+    gl: &[f64],
+    gu: &[f64],
+    mult_tol: f64,
+) -> Option<ActiveSet> {
+    let mut next = active.clone();
+    let mut changed = false;
+    for j in 0..x.len() {
+        match active.var[j] {
+            0 => {
+                if x[j] + d[j] < xl[j] {
+                    next.var[j] = -1;
+                    changed = true;
+                } else if x[j] + d[j] > xu[j] {
+                    next.var[j] = 1;
+                    changed = true;
+                }
+            }
+            // ∇f + W d + Jᵀλ is the bound multiplier z (z ≥ 0 at a lower bound: the
+            // objective would fall by moving inwards otherwise)
+            -1 if xl[j] < xu[j] && reduced_grad[j] < -mult_tol => {
+                next.var[j] = 0;
+                changed = true;
+            }
+            1 if xl[j] < xu[j] && reduced_grad[j] > mult_tol => {
+                next.var[j] = 0;
+                changed = true;
+            }
+            _ => {}
+        }
+    }
+    for i in 0..c_lin.len() {
+        match active.row[i] {
+            0 => {
+                if c_lin[i] < gl[i] {
+                    next.row[i] = -1;
+                    changed = true;
+                } else if c_lin[i] > gu[i] {
+                    next.row[i] = 1;
+                    changed = true;
+                }
+            }
+            // λ > 0 pushes against the upper side, λ < 0 against the lower one
+            -1 if lambda[i] > mult_tol => {
+                next.row[i] = 0;
+                changed = true;
+            }
+            1 if lambda[i] < -mult_tol => {
+                next.row[i] = 0;
+                changed = true;
+            }
+            _ => {}
+        }
+    }
+    changed.then_some(next)
+}
+
+/// y = H x for a symmetric H stored as its upper triangle on `pat`.
+pub(crate) fn sym_upper_mul(pat: &Pattern, vals: &[f64], x: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; x.len()];
+    for (k, (r, c)) in pat.entries().enumerate() {
+        y[r] += vals[k] * x[c];
+        if r != c {
+            y[c] += vals[k] * x[r];
+        }
+    }
+    y
+}
+
+/// The current iterate, as the Newton iteration sees it.
+pub(crate) struct Iterate<'a> {
+    pub x: &'a [f64],
+    pub f: f64,
+    pub c: &'a [f64],
+    pub grad: &'a [f64],
+    pub jac: &'a Csc,
+    /// Exact Hessian of the Lagrangian at (x, λ), on `hpat`.
+    pub hvals: &'a [f64],
+}
+
+/// The problem's fixed data.
+pub(crate) struct Bounds<'a> {
+    pub xl: &'a [f64],
+    pub xu: &'a [f64],
+    pub gl: &'a [f64],
+    pub gu: &'a [f64],
+    pub scale: &'a [f64],
+    pub hpat: &'a Pattern,
+    pub jpat: &'a Pattern,
+}
+
+/// An accepted Newton step.
+pub(crate) struct Accepted {
+    pub x: Vec<f64>,
+    pub f: f64,
+    pub c: Vec<f64>,
+    pub lambda: Vec<f64>,
+    /// Scaled max-norm of the step taken.
+    pub step: f64,
+    /// Line-search step length (1: the full step; a second-order correction reports 1).
+    pub alpha: f64,
+    pub penalty: f64,
+    pub soc: bool,
+}
+
+/// Counters the SQP statistics take over.
+#[derive(Default)]
+pub(crate) struct Counters {
+    pub factorisations: usize,
+    pub time_kkt: f64,
+    pub time_functions: f64,
+}
+
+/// Rounds of active-set correction before falling back to the QP step.
+const MAX_ACTIVE_SET_ROUNDS: usize = 4;
+
+/// One Newton iteration from `it` with the active set `active`: the step (correcting the
+/// active set a few rounds if the step contradicts it) and an Armijo line search on
+/// φ = f + ν·ℓ1(c). `Err` says why the QP step must be taken instead.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn newton_iteration(
+    cache: &mut Option<NewtonSystem>,
+    mut active: ActiveSet,
+    it: &Iterate<'_>,
+    b: &Bounds<'_>,
+    penalty: f64,
+    penalty_max: f64,
+    delta_w_last: &mut f64,
+    eval: &mut dyn FnMut(Vec<f64>) -> Option<(f64, Vec<f64>)>,
+    counters: &mut Counters,
+) -> Result<Accepted, String> {
+    use std::time::Instant;
+    let (n, m) = (it.x.len(), it.c.len());
+    let target = |i: usize, row: i8| if row == 1 { b.gu[i] } else { b.gl[i] };
+    let gmax = it.grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let mult_tol = 1e-8 * (1.0 + gmax);
+    let mut rounds = 0;
+    let (sys, d, lambda) = loop {
+        if cache.as_ref().is_none_or(|s| s.active != active) {
+            *cache = Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat).map_err(|e| e.0)?);
+        }
+        let sys = cache.as_mut().expect("just built");
+        let t0 = Instant::now();
+        let fact = sys.factorise(it.hvals, &it.jac.values, delta_w_last);
+        let resid: Vec<f64> =
+            (0..m).map(|i| if active.row[i] != 0 { it.c[i] - target(i, active.row[i]) } else { 0.0 }).collect();
+        let sol = fact.and_then(|(_, k)| {
+            counters.factorisations += k;
+            sys.solve(b.hpat, it.hvals, it.jac, it.grad, &resid, it.x, b.xl, b.xu)
+        });
+        counters.time_kkt += t0.elapsed().as_secs_f64();
+        let sol = sol.map_err(|e| e.0)?;
+        let (d, lambda) = sys.unpack(&sol, it.x, b.xl, b.xu);
+        if d.iter().chain(&lambda).any(|v| !v.is_finite()) {
+            return Err("non-finite Newton step".into());
+        }
+        let mut rg = sym_upper_mul(b.hpat, it.hvals, &d);
+        for j in 0..n {
+            rg[j] += it.grad[j];
+        }
+        it.jac.tmul_add(&lambda, &mut rg);
+        let mut c_lin = it.c.to_vec();
+        it.jac.mul_add(&d, &mut c_lin);
+        match corrected_active_set(&active, it.x, &d, b.xl, b.xu, &rg, &c_lin, &lambda, b.gl, b.gu, mult_tol) {
+            None => break (sys, d, lambda),
+            Some(next) => {
+                rounds += 1;
+                if rounds >= MAX_ACTIVE_SET_ROUNDS {
+                    return Err(format!("active set not settled after {rounds} rounds"));
+                }
+                active = next;
+            }
+        }
+    };
+    let _ = sys;
+    // --- merit function and its directional derivative
+    let (l0, _) = crate::sqp::violation(it.c, b.gl, b.gu);
+    let gd: f64 = it.grad.iter().zip(&d).map(|(g, d)| g * d).sum();
+    let wd = sym_upper_mul(b.hpat, it.hvals, &d);
+    let dwd: f64 = wd.iter().zip(&d).map(|(a, b)| a * b).sum();
+    let mut nu = penalty;
+    if l0 > 0.0 {
+        // pred = −(∇fᵀd + ½dᵀWd) + ν·l0 ≥ ½ν·l0, as for the QP steps
+        let need = (gd + 0.5 * dwd.max(0.0)) / (0.5 * l0);
+        if need > nu {
+            nu = need.min(penalty_max);
+        }
+    }
+    let dphi = gd - nu * l0;
+    if dphi >= 0.0 && l0 > 0.0 {
+        return Err("the Newton step is not a descent direction of the merit function".into());
+    }
+    let phi0 = it.f + nu * l0;
+    let noise = 1e-13 * (1.0 + phi0.abs());
+    let step_of = |d: &[f64]| (0..n).map(|j| d[j].abs() / b.scale[j]).fold(0.0, f64::max);
+    let mut try_point = |xs: Vec<f64>, counters: &mut Counters| {
+        let t0 = Instant::now();
+        let r = eval(xs.clone());
+        counters.time_functions += t0.elapsed().as_secs_f64();
+        r.map(|(f, c)| {
+            let phi = f + nu * crate::sqp::violation(&c, b.gl, b.gu).0;
+            (xs, f, c, phi)
+        })
+    };
+    let clamp = |j: usize, v: f64| v.clamp(b.xl[j], b.xu[j]);
+    let mut alpha = 1.0;
+    for trial in 0..6 {
+        let xs: Vec<f64> = (0..n).map(|j| clamp(j, it.x[j] + alpha * d[j])).collect();
+        if let Some((xs, f, c, phi)) = try_point(xs, counters) {
+            if phi <= phi0 + 1e-4 * alpha * dphi.min(0.0) + noise {
+                let step = step_of(&(0..n).map(|j| xs[j] - it.x[j]).collect::<Vec<_>>());
+                return Ok(Accepted { x: xs, f, c, lambda, step, alpha, penalty: nu, soc: false });
+            }
+            if trial == 0 {
+                // second-order correction: the same matrix, the constraints re-linearised
+                // at the trial point (J d_soc = t − c(x + d) + J d)
+                let mut jd = vec![0.0; m];
+                it.jac.mul_add(&d, &mut jd);
+                let resid: Vec<f64> = (0..m)
+                    .map(|i| if active.row[i] != 0 { c[i] - jd[i] - target(i, active.row[i]) } else { 0.0 })
+                    .collect();
+                let sys = cache.as_mut().expect("built above");
+                let t0 = Instant::now();
+                let sol = sys.solve(b.hpat, it.hvals, it.jac, it.grad, &resid, it.x, b.xl, b.xu);
+                counters.time_kkt += t0.elapsed().as_secs_f64();
+                if let Ok(sol) = sol {
+                    let (d2, lambda2) = sys.unpack(&sol, it.x, b.xl, b.xu);
+                    let inside = (0..n).all(|j| it.x[j] + d2[j] >= b.xl[j] && it.x[j] + d2[j] <= b.xu[j]);
+                    if inside && d2.iter().all(|v| v.is_finite()) {
+                        let xs2: Vec<f64> = (0..n).map(|j| clamp(j, it.x[j] + d2[j])).collect();
+                        if let Some((xs2, f2, c2, phi2)) = try_point(xs2, counters) {
+                            if phi2 <= phi0 + 1e-4 * dphi.min(0.0) + noise {
+                                let step = step_of(&(0..n).map(|j| xs2[j] - it.x[j]).collect::<Vec<_>>());
+                                return Ok(Accepted {
+                                    x: xs2,
+                                    f: f2,
+                                    c: c2,
+                                    lambda: lambda2,
+                                    step,
+                                    alpha: 1.0,
+                                    penalty: nu,
+                                    soc: true,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        alpha *= 0.5;
+    }
+    Err("the line search rejected the Newton step".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// min ½(x0² + x1²) − x0 s.t. x0 + x1 = 1, x1 ≥ 0.8 (active): the Newton step from
+    /// any point lands on the solution (0.2, 0.8) with λ = 0.8.
+    #[test]
+    fn newton_step_of_a_quadratic_program_is_its_solution() {
+        let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
+        let hvals = [1.0, 1.0];
+        let jpat = Pattern::from_entries(1, 2, [(0, 0), (0, 1)]);
+        let jac = Csc { nrows: 1, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 0], values: vec![1.0, 1.0] };
+        let (xl, xu) = ([-10.0, 0.8], [10.0, 10.0]);
+        let x = [0.5, 0.8 + 1e-9];
+        let active = ActiveSet::at(&x, &xl, &xu, &[1.0, 1.0], &[x[0] + x[1]], &[1.0], &[1.0], 1e-6);
+        assert_eq!(active.var, vec![0, -1]);
+        let mut sys = NewtonSystem::new(active, &hpat, &jpat).unwrap();
+        let mut last = 0.0;
+        let (delta_w, _) = sys.factorise(&hvals, &jac.values, &mut last).unwrap();
+        assert_eq!(delta_w, 0.0);
+        let grad = [x[0] - 1.0, x[1]];
+        let resid = [x[0] + x[1] - 1.0];
+        let sol = sys.solve(&hpat, &hvals, &jac, &grad, &resid, &x, &xl, &xu).unwrap();
+        let (d, lambda) = sys.unpack(&sol, &x, &xl, &xu);
+        assert!((x[0] + d[0] - 0.2).abs() < 1e-9 && (x[1] + d[1] - 0.8).abs() < 1e-12, "{d:?}");
+        // stationarity in x0: (x0 − 1) + λ = 0 at x0 = 0.2
+        assert!((lambda[0] - 0.8).abs() < 1e-9, "{lambda:?}");
+        // the bound multiplier of x1: x1 + λ = 1.6 > 0, so the bound is rightly held
+        let mut rg: Vec<f64> = (0..2).map(|j| grad[j] + sym_upper_mul(&hpat, &hvals, &d)[j]).collect();
+        jac.tmul_add(&lambda, &mut rg);
+        let c_lin = [1.0];
+        assert!(
+            corrected_active_set(&sys.active, &x, &d, &xl, &xu, &rg, &c_lin, &lambda, &[1.0], &[1.0], 1e-9).is_none()
+        );
+    }
+
+    #[test]
+    fn a_bound_with_a_wrong_sign_multiplier_is_released_and_a_crossed_one_is_held() {
+        let active = ActiveSet { var: vec![-1, 0], row: vec![] };
+        let next = corrected_active_set(
+            &active,
+            &[0.0, 0.5],
+            &[0.0, -1.0],
+            &[0.0, 0.0],
+            &[1.0, 1.0],
+            &[-2.0, 0.0],
+            &[],
+            &[],
+            &[],
+            &[],
+            1e-9,
+        )
+        .unwrap();
+        assert_eq!(next.var, vec![0, -1]);
+    }
+
+    #[test]
+    fn a_negative_curvature_on_the_null_space_is_shifted_away() {
+        // W = diag(1, −2), J = [1, 0]: the free direction x1 has negative curvature
+        let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
+        let jpat = Pattern::from_entries(1, 2, [(0, 0)]);
+        let active = ActiveSet { var: vec![0, 0], row: vec![2] };
+        let mut sys = NewtonSystem::new(active, &hpat, &jpat).unwrap();
+        let mut last = 0.0;
+        let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last).unwrap();
+        assert!(delta_w > 2.0 && f > 1 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");
+    }
+}
