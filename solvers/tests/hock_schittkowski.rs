@@ -474,3 +474,30 @@ fn bank_with_two_second_order_corrections() {
     }
     assert!(more_tries > 0, "no problem tried more corrections with 2 than with 1");
 }
+
+/// The bank without Newton steps still converges everywhere, and with them (the default)
+/// Newton steps are taken and, on the problems where the QP steps converge slowly for lack
+/// of curvature (HS78: x₁x₂x₃x₄x₅ on three equalities, an indefinite Hessian), they need
+/// fewer iterations in total.
+#[test]
+fn newton_steps_are_taken_and_cut_iterations() {
+    let (mut with_total, mut without_total, mut newton_steps) = (0, 0, 0);
+    for p in PROBLEMS {
+        let (_, _, _, _, fstar, _) = spec(p);
+        let (nlp, x0) = nlp_for(p);
+        let on = Sqp::new(SqpSettings { max_iter: 1000, ..Default::default() }).solve(&nlp, &x0, &mut NoObserver);
+        let settings = SqpSettings { max_iter: 1000, newton_steps: false, ..Default::default() };
+        let off = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
+        let err = (off.objective - fstar).abs() / fstar.abs().max(1.0);
+        assert!(off.status.is_converged() && err <= 1e-6, "HS{p} without Newton steps: {:?}", off.status);
+        with_total += on.stats.iterations;
+        without_total += off.stats.iterations;
+        newton_steps += on.stats.newton_steps;
+        if p == 78 {
+            assert!(on.stats.newton_steps > 0 && on.stats.factorisations > 0, "{:?}", on.stats);
+            assert!(on.stats.iterations < off.stats.iterations, "{} vs {}", on.stats.iterations, off.stats.iterations);
+        }
+    }
+    assert!(newton_steps > PROBLEMS.len(), "only {newton_steps} Newton steps in the bank");
+    assert!(with_total < without_total, "{with_total} iterations with Newton steps, {without_total} without");
+}
