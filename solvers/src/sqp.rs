@@ -637,6 +637,52 @@ impl ElasticStructure {
         }
     }
 
+    /// The active set a QP solution shows: bounds (not trust-region sides) and
+    /// inequality sides with a positive multiplier. `prev` gives the equality and free
+    /// rows' kinds.
+    #[allow(clippy::too_many_arguments)]
+    fn active_set(
+        &self,
+        y: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+        xl: &[f64],
+        xu: &[f64],
+        x: &[f64],
+        prev: &ActiveSet,
+    ) -> ActiveSet {
+        let n = self.n;
+        let ymax = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let tol = 1e-6 * (1.0 + ymax);
+        let var = (0..n)
+            .map(|j| {
+                if xl[j] == xu[j] {
+                    -1
+                } else if y[self.bound_row + j] > tol && hi[j] == xu[j] - x[j] {
+                    1
+                } else if y[self.bound_row + n + j] > tol && lo[j] == xl[j] - x[j] {
+                    -1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let row = (0..prev.row.len())
+            .map(|i| {
+                if self.eq_row[i] != NONE {
+                    2
+                } else if self.lo_row[i] != NONE && y[self.lo_row[i]] > tol {
+                    -1
+                } else if self.up_row[i] != NONE && y[self.up_row[i]] > tol {
+                    1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        ActiveSet { var, row }
+    }
+
     /// Constraint multipliers from the QP duals.
     fn multipliers(&self, y: &[f64], m: usize) -> Vec<f64> {
         (0..m)
@@ -1178,7 +1224,13 @@ impl<Q: QpSolver> Sqp<Q> {
                         break Err(SqpStatus::StepFailed);
                     }
                     null_steps += 1;
-                    break Ok((pt_trial(&pt), es.multipliers(&sol.y, m), 0.0, 0.0));
+                    break Ok((
+                        pt_trial(&pt),
+                        es.multipliers(&sol.y, m),
+                        0.0,
+                        0.0,
+                        es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x, &active_now),
+                    ));
                 }
                 // --- trial point
                 let tf = Instant::now();
@@ -1243,7 +1295,8 @@ impl<Q: QpSolver> Sqp<Q> {
                         stats.nonmonotone_steps += 1;
                     }
                     let tp = trial.expect("a ratio or merit test passed only for evaluated points");
-                    break Ok((tp, es.multipliers(&sol.y, m), step, ratio));
+                    let act = es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x, &active_now);
+                    break Ok((tp, es.multipliers(&sol.y, m), step, ratio, act));
                 }
                 // --- second-order correction (Maratos effect): re-linearise the constraints
                 // at the trial point, keep the model of the objective; repeated from the
@@ -1275,7 +1328,8 @@ impl<Q: QpSolver> Sqp<Q> {
                         let r2 = ratio_of(tp2.f + penalty * l1_2);
                         if r2 >= 1e-8 {
                             let step2 = (0..n).map(|j| s2d[j].abs() / scale[j]).fold(0.0, f64::max);
-                            corrected = Some((tp2, es.multipliers(&s2.y, m), step2, r2));
+                            let act = es.active_set(&s2.y, &lo, &hi, &xl, &xu, &pt.x, &active_now);
+                            corrected = Some((tp2, es.multipliers(&s2.y, m), step2, r2, act));
                             break;
                         }
                         if l1_2 > 0.5 * base_l1 {
@@ -1283,22 +1337,23 @@ impl<Q: QpSolver> Sqp<Q> {
                         }
                         (base_c, base_s, base_l1) = (tp2.c, s2d, l1_2);
                     }
-                    if let Some((tp2, lam2, step2, r2)) = corrected {
+                    if let Some((tp2, lam2, step2, r2, act)) = corrected {
                         soc_used = true;
                         null_steps = 0;
                         radius = update_radius(radius, r2, step.max(step2), &set);
-                        break Ok((tp2, lam2, step2, r2));
+                        break Ok((tp2, lam2, step2, r2, act));
                     }
                 }
                 it_rej += 1;
                 radius = set.radius_shrink_factor * step.min(radius);
             };
             match accepted {
-                Ok((tp, lam, step, ratio)) => {
+                Ok((tp, lam, step, ratio, act)) => {
                     pt = tp;
                     lambda = lam;
                     self.lower_penalty(&mut penalty, &pt, &lambda, &gl, &gu);
-                    active_now = active_of(&pt);
+                    // the QP's multipliers say which bounds hold the step
+                    active_now = act;
                     last_step = step;
                     last_ratio = ratio;
                     stats.accepted_steps += 1;
