@@ -28,7 +28,9 @@ impl VectorFn for SlackTendon {
 
 fn solve(stiffness: f64, memory: usize, x0: [f64; 2]) -> solvers::SqpResult {
     let nlp = DenseNlp::new(SlackTendon { stiffness }, vec![-10.0, -10.0], vec![10.0, 10.0], vec![0.0], vec![0.0]);
-    let settings = SqpSettings { nonmonotone_memory: memory, ..Default::default() };
+    // the trust-region QP steps' acceptance is under test: Newton steps (which cross the
+    // kink by their own line search) off
+    let settings = SqpSettings { nonmonotone_memory: memory, newton_steps: false, ..Default::default() };
     Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver)
 }
 
@@ -54,6 +56,19 @@ fn nonmonotone_steps_cross_the_kink_and_reach_the_same_solution() {
         );
     }
     assert!(nonmonotone_steps > 0, "the test never exercised the non-monotone test");
+}
+
+#[test]
+fn newton_steps_reach_the_same_solution_across_the_kink() {
+    for (stiffness, x0) in [(100.0, [-1.0, 0.5]), (1000.0, [-2.0, 3.0]), (1e4, [-0.5, 2.0])] {
+        let qp = solve(stiffness, 3, x0);
+        let nlp = DenseNlp::new(SlackTendon { stiffness }, vec![-10.0, -10.0], vec![10.0, 10.0], vec![0.0], vec![0.0]);
+        let newton = Sqp::new(SqpSettings::default()).solve(&nlp, &x0, &mut NoObserver);
+        assert!(newton.status.is_converged(), "k = {stiffness}: {:?}", newton.status);
+        for j in 0..2 {
+            assert!((qp.x[j] - newton.x[j]).abs() < 1e-6, "k = {stiffness}: {:?} vs {:?}", qp.x, newton.x);
+        }
+    }
 }
 
 #[test]
