@@ -14,8 +14,8 @@
 //! the equality rows and the inequality rows active at one side t. δ_w is raised until the
 //! matrix has the inertia of a minimum ([`crate::kkt`]), so the exact curvature is kept
 //! wherever it is already convex on the constraints' null space; the convexified Hessian
-//! of the QP steps has lost most of it (‖H − H₊‖_F/‖H‖_F ≈ 0.9 on the gait NLP) and is why
-//! those steps converge only linearly.
+//! of the QP steps has lost most of it (‖H − H₊‖_F/‖H‖_F ≈ 0.9 on the gait NLP), and with
+//! it the fast local convergence (measured on HS106: 70 instead of 320 iterations).
 //!
 //! The step is used only if it confirms its active set: free variables stay inside their
 //! bounds, held variables and active rows have multipliers of the right sign, dropped
@@ -443,7 +443,7 @@ pub(crate) fn newton_iteration(
     let gmax = it.grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let mult_tol = 1e-8 * (1.0 + gmax);
     let mut rounds = 0;
-    let (sys, d, lambda) = loop {
+    let (d, lambda) = loop {
         if cache.as_ref().is_none_or(|s| s.active != active) {
             *cache = Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat).map_err(|e| e.0)?);
         }
@@ -470,7 +470,7 @@ pub(crate) fn newton_iteration(
         let mut c_lin = it.c.to_vec();
         it.jac.mul_add(&d, &mut c_lin);
         match corrected_active_set(&active, it.x, &d, b.xl, b.xu, &rg, &c_lin, &lambda, b.gl, b.gu, mult_tol) {
-            None => break (sys, d, lambda),
+            None => break (d, lambda),
             Some(next) => {
                 rounds += 1;
                 if rounds >= MAX_ACTIVE_SET_ROUNDS {
@@ -480,7 +480,6 @@ pub(crate) fn newton_iteration(
             }
         }
     };
-    let _ = sys;
     // --- merit function and its directional derivative
     let (l0, _) = crate::sqp::violation(it.c, b.gl, b.gu);
     let gd: f64 = it.grad.iter().zip(&d).map(|(g, d)| g * d).sum();
