@@ -154,27 +154,28 @@ impl NewtonSystem {
         delta_w_last: &mut f64,
     ) -> Result<(f64, usize), KktError> {
         let dim = self.kkt.dim();
+        let v = self.kkt.values_mut();
+        v.fill(0.0);
+        for (k, &s) in self.h_slot.iter().enumerate() {
+            if s != NONE {
+                v[s] += hvals[k];
+            }
+        }
+        for (k, &s) in self.j_slot.iter().enumerate() {
+            if s != NONE {
+                v[s] += jvals[k];
+            }
+        }
+        for r in self.n_free..dim {
+            self.kkt.add_to_diagonal(r, -self.delta_c);
+        }
         let mut factorisations = 0;
-        let mut delta_w = 0.0;
+        let (mut delta_w, mut applied) = (0.0, 0.0);
         loop {
-            let v = self.kkt.values_mut();
-            v.fill(0.0);
-            for (k, &s) in self.h_slot.iter().enumerate() {
-                if s != NONE {
-                    v[s] += hvals[k];
-                }
-            }
-            for (k, &s) in self.j_slot.iter().enumerate() {
-                if s != NONE {
-                    v[s] += jvals[k];
-                }
-            }
             for j in 0..self.n_free {
-                self.kkt.add_to_diagonal(j, delta_w);
+                self.kkt.add_to_diagonal(j, delta_w - applied);
             }
-            for r in self.n_free..dim {
-                self.kkt.add_to_diagonal(r, -self.delta_c);
-            }
+            applied = delta_w;
             factorisations += 1;
             let wrong = self.kkt.factorise(1e-20)?;
             if wrong == 0 {
@@ -443,7 +444,7 @@ pub(crate) fn newton_iteration(
     let gmax = it.grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let mult_tol = 1e-8 * (1.0 + gmax);
     let mut rounds = 0;
-    let (d, lambda) = loop {
+    let (d, lambda, wd) = loop {
         if cache.as_ref().is_none_or(|s| s.active != active) {
             *cache = Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat).map_err(|e| e.0)?);
         }
@@ -462,15 +463,13 @@ pub(crate) fn newton_iteration(
         if d.iter().chain(&lambda).any(|v| !v.is_finite()) {
             return Err("non-finite Newton step".into());
         }
-        let mut rg = sym_upper_mul(b.hpat, it.hvals, &d);
-        for j in 0..n {
-            rg[j] += it.grad[j];
-        }
+        let wd = sym_upper_mul(b.hpat, it.hvals, &d);
+        let mut rg: Vec<f64> = (0..n).map(|j| wd[j] + it.grad[j]).collect();
         it.jac.tmul_add(&lambda, &mut rg);
         let mut c_lin = it.c.to_vec();
         it.jac.mul_add(&d, &mut c_lin);
         match corrected_active_set(&active, it.x, &d, b.xl, b.xu, &rg, &c_lin, &lambda, b.gl, b.gu, mult_tol) {
-            None => break (d, lambda),
+            None => break (d, lambda, wd),
             Some(next) => {
                 rounds += 1;
                 if rounds >= MAX_ACTIVE_SET_ROUNDS {
@@ -483,7 +482,6 @@ pub(crate) fn newton_iteration(
     // --- merit function and its directional derivative
     let (l0, _) = crate::sqp::violation(it.c, b.gl, b.gu);
     let gd: f64 = it.grad.iter().zip(&d).map(|(g, d)| g * d).sum();
-    let wd = sym_upper_mul(b.hpat, it.hvals, &d);
     let dwd: f64 = wd.iter().zip(&d).map(|(a, b)| a * b).sum();
     let mut nu = penalty;
     if l0 > 0.0 {

@@ -638,19 +638,8 @@ impl ElasticStructure {
     }
 
     /// The active set a QP solution shows: bounds (not trust-region sides) and
-    /// inequality sides with a positive multiplier. `prev` gives the equality and free
-    /// rows' kinds.
-    #[allow(clippy::too_many_arguments)]
-    fn active_set(
-        &self,
-        y: &[f64],
-        lo: &[f64],
-        hi: &[f64],
-        xl: &[f64],
-        xu: &[f64],
-        x: &[f64],
-        prev: &ActiveSet,
-    ) -> ActiveSet {
+    /// inequality sides with a positive multiplier.
+    fn active_set(&self, y: &[f64], lo: &[f64], hi: &[f64], xl: &[f64], xu: &[f64], x: &[f64]) -> ActiveSet {
         let n = self.n;
         let ymax = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let tol = 1e-6 * (1.0 + ymax);
@@ -667,7 +656,7 @@ impl ElasticStructure {
                 }
             })
             .collect();
-        let row = (0..prev.row.len())
+        let row = (0..self.eq_row.len())
             .map(|i| {
                 if self.eq_row[i] != NONE {
                     2
@@ -981,7 +970,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 status = SqpStatus::EvaluationError(format!("derivatives at iteration {iter}: {}", e.0));
                 break;
             }
-            let (_, inf_pr) = violation(&pt.c, &gl, &gu);
+            let (l0, inf_pr) = violation(&pt.c, &gl, &gu);
             violation_history.push(inf_pr);
             penalty = stalled_penalty(&violation_history, &mut last_raise, penalty, &set);
             let (inf_du, compl, z) = kkt_errors(n, &grad, &jac, &lambda, &pt.x, &pt.c, &xl, &xu, &gl, &gu);
@@ -1022,13 +1011,22 @@ impl<Q: QpSolver> Sqp<Q> {
                 status = SqpStatus::TimeLimit;
                 break;
             }
-            // --- a Newton step while the active set stays
+            if set.nonmonotone_memory > 0 {
+                merit_history.push_back((pt.f, l0));
+                while merit_history.len() > set.nonmonotone_memory {
+                    merit_history.pop_front();
+                }
+            }
+            // --- a Newton step with the current active set
             newton_used = false;
+            // whether `hvals` holds the exact Hessian at (x, λ) (the QP path then reuses it)
+            let mut exact_hessian_ready = false;
             if set.newton_steps && inf_pr <= set.newton_max_violation && iter >= newton_resume {
                 let t0 = Instant::now();
                 let hess = nlp.hessian_values(&pt.x, 1.0, &lambda, &mut hvals).and_then(|_| finite("hessian", &hvals));
                 stats.time_derivatives += t0.elapsed().as_secs_f64();
-                if hess.is_ok() {
+                exact_hessian_ready = hess.is_ok();
+                if exact_hessian_ready {
                     let it = newton::Iterate { x: &pt.x, f: pt.f, c: &pt.c, grad: &grad, jac: &jac, hvals: &hvals };
                     let bounds =
                         newton::Bounds { xl: &xl, xu: &xu, gl: &gl, gu: &gu, scale: &scale, hpat: &hpat, jpat: &jpat };
@@ -1050,12 +1048,6 @@ impl<Q: QpSolver> Sqp<Q> {
                     stats.time_functions += counters.time_functions;
                     match r {
                         Ok(acc) => {
-                            if set.nonmonotone_memory > 0 {
-                                merit_history.push_back((pt.f, violation(&pt.c, &gl, &gu).0));
-                                while merit_history.len() > set.nonmonotone_memory {
-                                    merit_history.pop_front();
-                                }
-                            }
                             penalty = acc.penalty;
                             pt = Point { x: acc.x, f: acc.f, c: acc.c };
                             lambda = acc.lambda;
@@ -1105,9 +1097,11 @@ impl<Q: QpSolver> Sqp<Q> {
                     break;
                 }
                 None => {
-                    if let Err(e) =
+                    if let Err(e) = if exact_hessian_ready {
+                        Ok(())
+                    } else {
                         nlp.hessian_values(&pt.x, 1.0, &lambda, &mut hvals).and_then(|_| finite("hessian", &hvals))
-                    {
+                    } {
                         status = SqpStatus::EvaluationError(format!("Hessian at iteration {iter}: {}", e.0));
                         break;
                     }
@@ -1123,13 +1117,6 @@ impl<Q: QpSolver> Sqp<Q> {
             let p_zero = es.quad(&h, 0.0);
             (it_qps, it_qpit, it_rej) = (0, 0, 0);
             soc_used = false;
-            let (l0, _) = violation(&pt.c, &gl, &gu);
-            if set.nonmonotone_memory > 0 {
-                merit_history.push_back((pt.f, l0));
-                while merit_history.len() > set.nonmonotone_memory {
-                    merit_history.pop_front();
-                }
-            }
 
             // --- inner loop: find an acceptable step, shrinking the trust region
             let accepted = loop {
@@ -1229,7 +1216,7 @@ impl<Q: QpSolver> Sqp<Q> {
                         es.multipliers(&sol.y, m),
                         0.0,
                         0.0,
-                        es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x, &active_now),
+                        es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x),
                     ));
                 }
                 // --- trial point
@@ -1295,7 +1282,7 @@ impl<Q: QpSolver> Sqp<Q> {
                         stats.nonmonotone_steps += 1;
                     }
                     let tp = trial.expect("a ratio or merit test passed only for evaluated points");
-                    let act = es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x, &active_now);
+                    let act = es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x);
                     break Ok((tp, es.multipliers(&sol.y, m), step, ratio, act));
                 }
                 // --- second-order correction (Maratos effect): re-linearise the constraints
@@ -1328,7 +1315,7 @@ impl<Q: QpSolver> Sqp<Q> {
                         let r2 = ratio_of(tp2.f + penalty * l1_2);
                         if r2 >= 1e-8 {
                             let step2 = (0..n).map(|j| s2d[j].abs() / scale[j]).fold(0.0, f64::max);
-                            let act = es.active_set(&s2.y, &lo, &hi, &xl, &xu, &pt.x, &active_now);
+                            let act = es.active_set(&s2.y, &lo, &hi, &xl, &xu, &pt.x);
                             corrected = Some((tp2, es.multipliers(&s2.y, m), step2, r2, act));
                             break;
                         }
