@@ -27,7 +27,18 @@
 //! sparse LDLᵀ ([`kkt`]), the Hessian shifted only until the matrix has the inertia of a
 //! minimum (as in IPOPT), accepted by an Armijo line search on the same merit function.
 //! It is taken only if it confirms its active set (a few rounds of correction allowed);
-//! otherwise the QP step is taken and the next attempt waits.
+//! otherwise the QP step is taken and the next attempt waits. Its line search projects
+//! each trial point back onto the active rows with the same factor.
+//!
+//! A QP step whose trial point is rejected because its violation grew is first projected
+//! back onto the constraints (Gauss–Newton steps on the Jacobian at the iterate, one
+//! sparse factorisation): on strongly curved constraints (muscle contraction dynamics)
+//! the violation grows with the square of the step while the objective falls linearly.
+//!
+//! A solve stops as *converged* at the tolerances, or as *acceptable* when a run of
+//! iterates meets looser tolerances and the objective no longer changes (IPOPT's
+//! "solved to acceptable level"): some transcriptions slide along a flat valley for
+//! hundreds of iterations with the dual infeasibility just above the tolerance.
 //!
 //! # References
 //! * R. Fletcher, *Practical Methods of Optimization*, 2nd ed., Wiley 1987, ch. 14.

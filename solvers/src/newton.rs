@@ -259,8 +259,28 @@ impl NewtonSystem {
                 }
             }
         }
-        // solve, then refine against the matrix without the dual regularisation
-        let mut sol = b.clone();
+        self.solve_system(&b)
+    }
+
+    /// The correction p that puts the held rows back on their targets to first order
+    /// (J p = −resid on them) with the least ½pᵀWp, free variables only: the
+    /// projection of a line-search trial point back onto the linearised manifold.
+    pub fn correction(&mut self, resid: &[f64]) -> Result<Vec<f64>, KktError> {
+        let mut b = vec![0.0; self.kkt.dim()];
+        for (i, &r) in self.row_of_con.iter().enumerate() {
+            if r != NONE {
+                b[r] = -resid[i];
+            }
+        }
+        let sol = self.solve_system(&b)?;
+        Ok(self.col_of_var.iter().map(|&c| if c == NONE { 0.0 } else { sol[c] }).collect())
+    }
+
+    /// K⁻¹b with the current factor, refined against the matrix without the dual
+    /// regularisation.
+    fn solve_system(&mut self, b: &[f64]) -> Result<Vec<f64>, KktError> {
+        let dim = self.kkt.dim();
+        let mut sol = b.to_vec();
         self.kkt.solve(&mut sol)?;
         for _ in 0..5 {
             let mut kx = vec![0.0; dim];
@@ -422,6 +442,10 @@ pub(crate) struct Counters {
 
 /// Rounds of active-set correction before falling back to the QP step.
 const MAX_ACTIVE_SET_ROUNDS: usize = 4;
+/// Step lengths tried by the line search (1, ½, … 1/32).
+const LINE_SEARCH_TRIALS: usize = 6;
+/// Projections onto the held rows per line-search trial.
+const MAX_PROJECTIONS: usize = 3;
 
 /// One Newton iteration from `it` with the active set `active`: the step (correcting the
 /// active set a few rounds if the step contradicts it) and an Armijo line search on
@@ -471,6 +495,19 @@ pub(crate) fn newton_iteration(
         match corrected_active_set(&active, it.x, &d, b.xl, b.xu, &rg, &c_lin, &lambda, b.gl, b.gu, mult_tol) {
             None => break (d, lambda, wd),
             Some(next) => {
+                if std::env::var_os("SQP_DEBUG").is_some() {
+                    let mut held = Vec::new();
+                    let mut released = Vec::new();
+                    for j in 0..n {
+                        if active.var[j] == 0 && next.var[j] != 0 {
+                            held.push(format!("{}@{}", j % 66, j / 66));
+                        } else if active.var[j] != 0 && next.var[j] == 0 {
+                            released.push(format!("{}@{}({:.1e})", j % 66, j / 66, rg[j]));
+                        }
+                    }
+                    let rows = (0..m).filter(|&i| active.row[i] != next.row[i]).count();
+                    eprintln!("  round {rounds}: hold {:?} release {:?} rows {rows}", held, released);
+                }
                 rounds += 1;
                 if rounds >= MAX_ACTIVE_SET_ROUNDS {
                     return Err(format!("active set not settled after {rounds} rounds"));
@@ -508,53 +545,157 @@ pub(crate) fn newton_iteration(
         })
     };
     let clamp = |j: usize, v: f64| v.clamp(b.xl[j], b.xu[j]);
+    let debug = std::env::var_os("SQP_DEBUG").is_some();
     let mut alpha = 1.0;
-    for trial in 0..6 {
+    for _ in 0..LINE_SEARCH_TRIALS {
+        let armijo = phi0 + 1e-4 * alpha * dphi.min(0.0) + noise;
         let xs: Vec<f64> = (0..n).map(|j| clamp(j, it.x[j] + alpha * d[j])).collect();
-        if let Some((xs, f, c, phi)) = try_point(xs, counters) {
-            if phi <= phi0 + 1e-4 * alpha * dphi.min(0.0) + noise {
+        let mut point = try_point(xs, counters);
+        // Projections back onto the held rows (second-order corrections with the same
+        // factor): on a strongly curved constraint the violation of a trial point grows
+        // with the square of the step (measured on the gait stage 1 near its solution:
+        // curvature ~1e4 in scaled variables, so a Newton step of 7e-4 leaves the rows
+        // violated by 3e-3 while the objective falls by 7e-8), and a projection removes
+        // that to third order while keeping the step's progress in the objective.
+        for projection in 0..=MAX_PROJECTIONS {
+            let Some((xs, f, c, phi)) = point else { break };
+            let l1 = crate::sqp::violation(&c, b.gl, b.gu).0;
+            if debug {
+                eprintln!(
+                    "  Newton trial α {alpha:.3e} projection {projection}: Δf {:.3e} l0 {l0:.3e} l1 {l1:.3e} ν {nu:.3e} dφ {dphi:.3e} step {:.3e}",
+                    f - it.f,
+                    step_of(&(0..n).map(|j| xs[j] - it.x[j]).collect::<Vec<_>>())
+                );
+            }
+            if phi <= armijo {
                 let step = step_of(&(0..n).map(|j| xs[j] - it.x[j]).collect::<Vec<_>>());
-                return Ok(Accepted { x: xs, f, c, lambda, step, alpha, penalty: nu, soc: false });
+                return Ok(Accepted { x: xs, f, c, lambda, step, alpha, penalty: nu, soc: projection > 0 });
             }
-            if trial == 0 {
-                // second-order correction: the same matrix, the constraints re-linearised
-                // at the trial point (J d_soc = t − c(x + d) + J d)
-                let mut jd = vec![0.0; m];
-                it.jac.mul_add(&d, &mut jd);
-                let resid: Vec<f64> = (0..m)
-                    .map(|i| if active.row[i] != 0 { c[i] - jd[i] - target(i, active.row[i]) } else { 0.0 })
-                    .collect();
-                let sys = cache.as_mut().expect("built above");
-                let t0 = Instant::now();
-                let sol = sys.solve(b.hpat, it.hvals, it.jac, it.grad, &resid, it.x, b.xl, b.xu);
-                counters.time_kkt += t0.elapsed().as_secs_f64();
-                if let Ok(sol) = sol {
-                    let (d2, lambda2) = sys.unpack(&sol, it.x, b.xl, b.xu);
-                    let inside = (0..n).all(|j| it.x[j] + d2[j] >= b.xl[j] && it.x[j] + d2[j] <= b.xu[j]);
-                    if inside && d2.iter().all(|v| v.is_finite()) {
-                        let xs2: Vec<f64> = (0..n).map(|j| clamp(j, it.x[j] + d2[j])).collect();
-                        if let Some((xs2, f2, c2, phi2)) = try_point(xs2, counters) {
-                            if phi2 <= phi0 + 1e-4 * dphi.min(0.0) + noise {
-                                let step = step_of(&(0..n).map(|j| xs2[j] - it.x[j]).collect::<Vec<_>>());
-                                return Ok(Accepted {
-                                    x: xs2,
-                                    f: f2,
-                                    c: c2,
-                                    lambda: lambda2,
-                                    step,
-                                    alpha: 1.0,
-                                    penalty: nu,
-                                    soc: true,
-                                });
-                            }
-                        }
-                    }
-                }
+            if projection == MAX_PROJECTIONS || l1 <= l0 {
+                break;
             }
+            let resid: Vec<f64> =
+                (0..m).map(|i| if active.row[i] != 0 { c[i] - target(i, active.row[i]) } else { 0.0 }).collect();
+            let sys = cache.as_mut().expect("built above");
+            let t0 = Instant::now();
+            let p = sys.correction(&resid);
+            counters.time_kkt += t0.elapsed().as_secs_f64();
+            let Ok(p) = p else { break };
+            if p.iter().any(|v| !v.is_finite()) {
+                break;
+            }
+            let xp: Vec<f64> = (0..n).map(|j| clamp(j, xs[j] + p[j])).collect();
+            point = try_point(xp, counters).filter(|(_, _, c2, _)| crate::sqp::violation(c2, b.gl, b.gu).0 < 0.5 * l1);
         }
         alpha *= 0.5;
     }
     Err("the line search rejected the Newton step".into())
+}
+
+/// A projection of a trial point back onto the constraints: the least-squares system of
+/// the Jacobian at the current iterate (in the variable scales), factorised once.
+pub(crate) struct Projector {
+    diag: Pattern,
+    diag_vals: Vec<f64>,
+    cache: Option<NewtonSystem>,
+}
+
+impl Projector {
+    pub fn new(scale: &[f64]) -> Self {
+        let n = scale.len();
+        Self {
+            diag: Pattern::from_entries(n, n, (0..n).map(|j| (j, j))),
+            diag_vals: scale.iter().map(|s| 1.0 / (s * s)).collect(),
+            cache: None,
+        }
+    }
+
+    /// Up to `max_steps` Gauss–Newton (chord) steps p with J(x) p = −(c − t) on the
+    /// equality rows and the violated inequality sides, least ‖p‖ in the variable scales,
+    /// the variables on a bound held. Each step must halve the ℓ1 violation; returns the
+    /// last point that did (None if the first did not).
+    #[allow(clippy::too_many_arguments)]
+    pub fn project(
+        &mut self,
+        x: Vec<f64>,
+        c: Vec<f64>,
+        jac: &Csc,
+        jpat: &Pattern,
+        b: (&[f64], &[f64], &[f64], &[f64]),
+        max_steps: usize,
+        eval: &mut dyn FnMut(Vec<f64>) -> Option<(f64, Vec<f64>)>,
+        counters: &mut Counters,
+    ) -> Option<(Vec<f64>, f64, Vec<f64>)> {
+        use std::time::Instant;
+        let (xl, xu, gl, gu) = b;
+        let (n, m) = (x.len(), c.len());
+        let var: Vec<i8> = (0..n)
+            .map(|j| {
+                if x[j] <= xl[j] {
+                    -1
+                } else if x[j] >= xu[j] {
+                    1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let row: Vec<i8> = (0..m)
+            .map(|i| {
+                if gl[i] == gu[i] {
+                    2
+                } else if c[i] < gl[i] {
+                    -1
+                } else if c[i] > gu[i] {
+                    1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let active = ActiveSet { var, row };
+        let t0 = Instant::now();
+        if self.cache.as_ref().is_none_or(|s| s.active != active) {
+            self.cache = NewtonSystem::new(active.clone(), &self.diag, jpat).ok();
+        }
+        let sys = self.cache.as_mut()?;
+        let mut shift = 0.0;
+        let fact = sys.factorise(&self.diag_vals, &jac.values, &mut shift);
+        counters.time_kkt += t0.elapsed().as_secs_f64();
+        counters.factorisations += fact.as_ref().map_or(1, |(_, k)| *k);
+        fact.ok()?;
+        let (mut x, mut c) = (x, c);
+        let mut l1 = crate::sqp::violation(&c, gl, gu).0;
+        let mut best: Option<(Vec<f64>, f64, Vec<f64>)> = None;
+        for _ in 0..max_steps {
+            let resid: Vec<f64> = (0..m)
+                .map(|i| match active.row[i] {
+                    2 | -1 => c[i] - gl[i],
+                    1 => c[i] - gu[i],
+                    _ => 0.0,
+                })
+                .collect();
+            let t0 = Instant::now();
+            let p = sys.correction(&resid);
+            counters.time_kkt += t0.elapsed().as_secs_f64();
+            let Ok(p) = p else { break };
+            if p.iter().any(|v| !v.is_finite()) {
+                break;
+            }
+            let xp: Vec<f64> = (0..n).map(|j| (x[j] + p[j]).clamp(xl[j], xu[j])).collect();
+            let t0 = Instant::now();
+            let r = eval(xp.clone());
+            counters.time_functions += t0.elapsed().as_secs_f64();
+            let Some((f, cp)) = r else { break };
+            let l1p = crate::sqp::violation(&cp, gl, gu).0;
+            if l1p > 0.5 * l1 {
+                break;
+            }
+            (x, c, l1) = (xp, cp, l1p);
+            best = Some((x.clone(), f, c.clone()));
+        }
+        best
+    }
 }
 
 #[cfg(test)]

@@ -113,6 +113,29 @@ pub struct SqpSettings {
     /// Newton steps are tried only at points with a constraint violation (max norm, scaled
     /// problem) at most this (1e-2): farther out the active set is rarely settled.
     pub newton_max_violation: f64,
+    /// Stop with [`SqpStatus::Acceptable`] after this many consecutive iterations that
+    /// meet the acceptable tolerances (15; 0: never), as IPOPT's "solved to acceptable
+    /// level". Measured on the gait stage 1 from the Winter guess: after ~450 iterations
+    /// the iterate slides along a flat valley of a strongly curved constraint (fibre
+    /// lengths of tibialis anterior and gastrocnemius at the periodic wrap-around), the
+    /// objective changing by 1e-9 per iteration with the dual infeasibility at 2–4e-5
+    /// for hundreds of iterations.
+    pub acceptable_iter: usize,
+    /// When a QP step is rejected because the violation grew, first project the trial
+    /// point back onto the constraints with up to 3 Gauss–Newton steps on the Jacobian at
+    /// the iterate (one sparse factorisation, `crate::newton::Projector`) and test the
+    /// projected point (true): a cheap second-order correction for strongly curved
+    /// constraints.
+    pub projection: bool,
+    /// Projections are tried only from iterates with a violation (max norm, scaled
+    /// problem) at most this (1e-2). Measured on the Hock–Schittkowski bank: without the
+    /// limit HS116 lands in another local minimum (97.591 instead of 97.5875) after a
+    /// projection from a violation of 1e-2.
+    pub projection_max_violation: f64,
+    /// Scaled dual infeasibility and complementarity of an acceptable iterate (1e-4).
+    pub acceptable_tol_dual: f64,
+    /// Largest relative change of the objective over the acceptable iterations (1e-8).
+    pub acceptable_obj_change: f64,
 }
 
 impl Default for SqpSettings {
@@ -149,6 +172,11 @@ impl Default for SqpSettings {
             filter: true,
             newton_steps: true,
             newton_max_violation: f64::INFINITY,
+            acceptable_iter: 15,
+            projection: true,
+            projection_max_violation: 1e-2,
+            acceptable_tol_dual: 1e-4,
+            acceptable_obj_change: 1e-8,
         }
     }
 }
@@ -158,6 +186,10 @@ impl Default for SqpSettings {
 pub enum SqpStatus {
     /// A KKT point within the tolerances.
     Converged,
+    /// Feasible within the tolerance, with dual infeasibility and complementarity within
+    /// the acceptable tolerances and the objective unchanged for
+    /// [`SqpSettings::acceptable_iter`] iterations (IPOPT's "solved to acceptable level").
+    Acceptable,
     /// The iteration limit was reached.
     IterationLimit,
     /// The time limit was reached.
@@ -181,6 +213,7 @@ impl SqpStatus {
     pub fn as_str(&self) -> &'static str {
         match self {
             Self::Converged => "converged",
+            Self::Acceptable => "acceptable",
             Self::IterationLimit => "iteration_limit",
             Self::TimeLimit => "time_limit",
             Self::Infeasible => "infeasible",
@@ -190,9 +223,13 @@ impl SqpStatus {
             Self::Interrupted => "interrupted",
         }
     }
-    /// Whether the solve converged.
+    /// Whether the solve converged to the tolerances.
     pub fn is_converged(&self) -> bool {
         *self == Self::Converged
+    }
+    /// Whether the solve converged to the tolerances or to the acceptable level.
+    pub fn is_solved(&self) -> bool {
+        matches!(self, Self::Converged | Self::Acceptable)
     }
 }
 
@@ -213,6 +250,8 @@ pub struct SqpStats {
     pub nonmonotone_steps: usize,
     /// Steps taken because the filter accepted them (the merit tests did not).
     pub filter_steps: usize,
+    /// QP steps accepted after a projection onto the constraints.
+    pub projections: usize,
     /// Accepted Newton steps (no QP in those iterations).
     pub newton_steps: usize,
     /// Newton steps tried and given up for the QP step (active set not settled, line
@@ -271,6 +310,7 @@ impl SqpStats {
         self.time_qp_assembly += other.time_qp_assembly;
         self.time_qp_solve += other.time_qp_solve;
         self.restorations += other.restorations;
+        self.projections += other.projections;
         self.restoration_iterations += other.restoration_iterations;
         self.primal_infeasibility = other.primal_infeasibility;
         self.dual_infeasibility = other.dual_infeasibility;
@@ -769,6 +809,16 @@ fn kkt_errors(
             compl = compl.max(lambda[i].abs());
         }
     }
+    if std::env::var_os("SQP_DEBUG").is_some() {
+        let mut idx: Vec<usize> = (0..n).collect();
+        idx.sort_by(|a, b| (r[*b] - z[*b]).abs().total_cmp(&(r[*a] - z[*a]).abs()));
+        let top: Vec<String> = idx
+            .iter()
+            .take(5)
+            .map(|&j| format!("{j}:{:.2e}(x {:.3e} [{:.2e},{:.2e}])", r[j] - z[j], x[j], xl[j], xu[j]))
+            .collect();
+        eprintln!("  dual residual top: {}", top.join(" "));
+    }
     let s_max = 100.0;
     let norm1 = lambda.iter().map(|v| v.abs()).sum::<f64>() + z.iter().map(|v| v.abs()).sum::<f64>();
     let s_d = (norm1 / ((n + lambda.len()).max(1) as f64)).max(s_max) / s_max;
@@ -940,6 +990,8 @@ impl<Q: QpSolver> Sqp<Q> {
         let mut restorations = 0usize;
         let (mut it_qps, mut it_qpit, mut it_rej) = (0usize, 0u64, 0usize);
         let mut violation_history: Vec<f64> = Vec::new();
+        // objective values of the current run of acceptable iterates
+        let mut acceptable_run: Vec<f64> = Vec::new();
         let mut last_raise = 0usize;
         // (objective, ℓ1 violation) of the last accepted iterates, for non-monotone
         // acceptance. Kept across a restoration on purpose: clearing it there took the
@@ -952,6 +1004,7 @@ impl<Q: QpSolver> Sqp<Q> {
         let active_of = |p: &Point| ActiveSet::at(&p.x, &xl, &xu, &scale, &p.c, &gl, &gu, ACTIVE_TOL);
         let mut active_now = active_of(&pt);
         let mut newton_cache: Option<NewtonSystem> = None;
+        let mut projector = newton::Projector::new(&scale);
         let mut delta_w_last = 0.0;
         let mut newton_used = false;
         let (mut newton_backoff, mut newton_resume) = (0usize, 0usize);
@@ -1003,6 +1056,19 @@ impl<Q: QpSolver> Sqp<Q> {
                 status = SqpStatus::Converged;
                 break;
             }
+            if inf_pr <= set.tol_primal && inf_du <= set.acceptable_tol_dual && compl <= set.acceptable_tol_dual {
+                acceptable_run.push(pt.f);
+            } else {
+                acceptable_run.clear();
+            }
+            if set.acceptable_iter > 0 && acceptable_run.len() > set.acceptable_iter {
+                let window = &acceptable_run[acceptable_run.len() - set.acceptable_iter - 1..];
+                let change = window.iter().map(|f| (f - pt.f).abs()).fold(0.0, f64::max);
+                if change <= set.acceptable_obj_change * (1.0 + pt.f.abs()) {
+                    status = SqpStatus::Acceptable;
+                    break;
+                }
+            }
             if iter == set.max_iter {
                 status = SqpStatus::IterationLimit;
                 break;
@@ -1050,7 +1116,13 @@ impl<Q: QpSolver> Sqp<Q> {
                         Ok(acc) => {
                             penalty = acc.penalty;
                             pt = Point { x: acc.x, f: acc.f, c: acc.c };
-                            lambda = acc.lambda;
+                            // the multipliers move as far as the primal step (IPOPT's
+                            // alpha_for_y = primal): the full step's λ belongs to a point
+                            // the line search did not reach (measured: dual infeasibility
+                            // 1e-3 instead of 1e-4 after a step of α = 1/8)
+                            for (l, ln) in lambda.iter_mut().zip(&acc.lambda) {
+                                *l += acc.alpha * (ln - *l);
+                            }
                             self.lower_penalty(&mut penalty, &pt, &lambda, &gl, &gu);
                             (last_step, last_ratio) = (acc.step, acc.alpha);
                             // a later QP step starts from a radius the Newton steps have shown to work
@@ -1233,11 +1305,128 @@ impl<Q: QpSolver> Sqp<Q> {
                 let l1_trial = trial.as_ref().ok().map(|tp| violation(&tp.c, &gl, &gu).0);
                 let phi_trial = trial.as_ref().ok().zip(l1_trial).map(|(tp, l1)| tp.f + penalty * l1);
                 let ratio = phi_trial.map_or(f64::NEG_INFINITY, ratio_of);
+                if std::env::var_os("SQP_DEBUG").is_some() {
+                    if let (Ok(tp), Some(l1)) = (&trial, l1_trial) {
+                        eprintln!(
+                            "QP step {iter}: pred_f {:.3e} pred_c {:.3e} (l0 {:.3e} ld {:.3e}) ared_f {:.3e} ared_c {:.3e} (l1 {:.3e}) step {:.2e}",
+                            -model_obj,
+                            penalty * (l0 - ld),
+                            l0,
+                            ld,
+                            pt.f - tp.f,
+                            penalty * (l0 - l1),
+                            l1,
+                            step
+                        );
+                    }
+                }
                 // A step whose predicted decrease is at roundoff level is taken when it does
                 // not increase the merit function beyond roundoff (it refines the multipliers).
                 let roundoff_ok = negligible && phi_trial.is_some_and(|phi| phi <= phi0 + 1e-12 * (1.0 + phi0.abs()));
                 if negligible && !roundoff_ok && null_steps >= 1 {
                     break Err(SqpStatus::StepFailed);
+                }
+                // --- second-order correction (Maratos effect): re-linearise the constraints
+                // at the trial point, keep the model of the objective; repeated from the
+                // corrected point (up to `max_second_order_corrections`) while each
+                // correction at least halves the violation.
+                let mut second_order_correction = |stats: &mut SqpStats| {
+                    let (Ok(tp), Some(l1)) = (&trial, l1_trial) else {
+                        return None;
+                    };
+                    let mut base_c = tp.c.clone();
+                    let mut base_s = d.clone();
+                    let mut base_l1 = l1;
+                    for _ in 0..set.max_second_order_corrections {
+                        let mut c_soc = base_c.clone();
+                        let mut js = vec![0.0; m];
+                        jac.mul_add(&base_s, &mut js);
+                        for i in 0..m {
+                            c_soc[i] -= js[i];
+                        }
+                        let rhs_soc = es.rhs(&c_soc, &gl, &gu, &lo, &hi);
+                        stats.soc_tries += 1;
+                        let Ok(s2) = solve(&p_full, &es.linear_cost(Some(&grad), penalty), &rhs_soc, stats) else {
+                            return None;
+                        };
+                        let s2d: Vec<f64> = (0..n).map(|j| (pt.x[j] + s2.z[j]).clamp(xl[j], xu[j]) - pt.x[j]).collect();
+                        let x2: Vec<f64> = (0..n).map(|j| pt.x[j] + s2d[j]).collect();
+                        let Ok(tp2) = eval_point(nlp, x2) else {
+                            return None;
+                        };
+                        let l1_2 = violation(&tp2.c, &gl, &gu).0;
+                        let r2 = ratio_of(tp2.f + penalty * l1_2);
+                        if r2 >= 1e-8 {
+                            let step2 = (0..n).map(|j| s2d[j].abs() / scale[j]).fold(0.0, f64::max);
+                            let act = es.active_set(&s2.y, &lo, &hi, &xl, &xu, &pt.x);
+                            return Some((tp2, es.multipliers(&s2.y, m), step2, r2, act));
+                        }
+                        if l1_2 > 0.5 * base_l1 {
+                            return None;
+                        }
+                        (base_c, base_s, base_l1) = (tp2.c, s2d, l1_2);
+                    }
+                    None
+                };
+                let mut soc_tried = false;
+                let plain_ok = ratio >= 1e-8 || roundoff_ok;
+                if set.projection
+                    && violation(&pt.c, &gl, &gu).1 <= set.projection_max_violation
+                    && !plain_ok
+                    && !negligible
+                    && l1_trial.is_some_and(|l1| l1 > l0)
+                {
+                    if let Ok(tp) = &trial {
+                        let mut counters = newton::Counters::default();
+                        let mut eval = |x: Vec<f64>| eval_point(nlp, x).ok().map(|p| (p.f, p.c));
+                        let projected = projector.project(
+                            tp.x.clone(),
+                            tp.c.clone(),
+                            &jac,
+                            &jpat,
+                            (&xl, &xu, &gl, &gu),
+                            3,
+                            &mut eval,
+                            &mut counters,
+                        );
+                        stats.factorisations += counters.factorisations;
+                        stats.time_kkt += counters.time_kkt;
+                        stats.time_functions += counters.time_functions;
+                        if let Some((xp, fp, cp)) = projected {
+                            let rp = ratio_of(fp + penalty * violation(&cp, &gl, &gu).0);
+                            if rp >= 1e-8 {
+                                stats.projections += 1;
+                                null_steps = 0;
+                                radius = update_radius(radius, rp, step, &set);
+                                let act = es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x);
+                                break Ok((Point { x: xp, f: fp, c: cp }, es.multipliers(&sol.y, m), step, rp, act));
+                            }
+                        }
+                    }
+                }
+                // At a feasible point, a step rejected because its violation grew
+                // (second-order constraint error) is corrected before the non-monotone and
+                // filter tests may take it as it is: near a solution on a strongly curved
+                // constraint, taking such steps cycles between two points at radii of
+                // ~5e-6 (measured on the gait stage 1 from the Winter guess: dual
+                // infeasibility stuck at 2e-5). Farther out the non-monotone and filter
+                // tests come first: correcting there too took the same stage from
+                // objective 0.56 to 0.83 at iteration 98 (1.8 instead of 1.1 QPs per
+                // iteration).
+                let near_feasible = violation(&pt.c, &gl, &gu).1 <= set.tol_primal;
+                if set.second_order_correction
+                    && near_feasible
+                    && !plain_ok
+                    && !negligible
+                    && l1_trial.is_some_and(|l1| l1 > l0)
+                {
+                    soc_tried = true;
+                    if let Some((tp2, lam2, step2, r2, act)) = second_order_correction(&mut stats) {
+                        soc_used = true;
+                        null_steps = 0;
+                        radius = update_radius(radius, r2, step.max(step2), &set);
+                        break Ok((tp2, lam2, step2, r2, act));
+                    }
                 }
                 // --- the monotone test, else the non-monotone one against the worst merit
                 // value of the last iterates (the current one among them)
@@ -1247,7 +1436,7 @@ impl<Q: QpSolver> Sqp<Q> {
                         phi_ref > phi0 && (phi_ref - phi + noise) / (phi_ref - phi0 + pred + noise) >= 0.1
                     });
                 // --- the filter test (Wächter & Biegler 2006), when the merit tests fail
-                let filter_kind = if set.filter && !negligible && !(ratio >= 1e-8 || roundoff_ok || nonmonotone) {
+                let filter_kind = if set.filter && !negligible && !(plain_ok || nonmonotone) {
                     trial
                         .as_ref()
                         .ok()
@@ -1256,7 +1445,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 } else {
                     None
                 };
-                if ratio >= 1e-8 || roundoff_ok || nonmonotone || filter_kind.is_some() {
+                if plain_ok || nonmonotone || filter_kind.is_some() {
                     if let Some(kind) = filter_kind {
                         null_steps = 0;
                         stats.filter_steps += 1;
@@ -1273,7 +1462,7 @@ impl<Q: QpSolver> Sqp<Q> {
                         // larger constraint errors), too high to hand on to stage 2.
                         let r = if kind == StepKind::Objective { f_ratio } else { 0.1 };
                         radius = update_radius(radius, r, step, &set);
-                    } else if ratio >= 1e-8 || roundoff_ok {
+                    } else if plain_ok {
                         null_steps = usize::from(negligible);
                         radius = update_radius(radius, ratio, step, &set);
                     } else {
@@ -1285,46 +1474,8 @@ impl<Q: QpSolver> Sqp<Q> {
                     let act = es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x);
                     break Ok((tp, es.multipliers(&sol.y, m), step, ratio, act));
                 }
-                // --- second-order correction (Maratos effect): re-linearise the constraints
-                // at the trial point, keep the model of the objective; repeated from the
-                // corrected point (up to `max_second_order_corrections`) while each
-                // correction at least halves the violation.
-                if let (true, Ok(tp), Some(l1)) = (set.second_order_correction, &trial, l1_trial) {
-                    let mut base_c = tp.c.clone();
-                    let mut base_s = d.clone();
-                    let mut base_l1 = l1;
-                    let mut corrected = None;
-                    for _ in 0..set.max_second_order_corrections {
-                        let mut c_soc = base_c.clone();
-                        let mut js = vec![0.0; m];
-                        jac.mul_add(&base_s, &mut js);
-                        for i in 0..m {
-                            c_soc[i] -= js[i];
-                        }
-                        let rhs_soc = es.rhs(&c_soc, &gl, &gu, &lo, &hi);
-                        stats.soc_tries += 1;
-                        let Ok(s2) = solve(&p_full, &es.linear_cost(Some(&grad), penalty), &rhs_soc, &mut stats) else {
-                            break;
-                        };
-                        let s2d: Vec<f64> = (0..n).map(|j| (pt.x[j] + s2.z[j]).clamp(xl[j], xu[j]) - pt.x[j]).collect();
-                        let x2: Vec<f64> = (0..n).map(|j| pt.x[j] + s2d[j]).collect();
-                        let Ok(tp2) = eval_point(nlp, x2) else {
-                            break;
-                        };
-                        let l1_2 = violation(&tp2.c, &gl, &gu).0;
-                        let r2 = ratio_of(tp2.f + penalty * l1_2);
-                        if r2 >= 1e-8 {
-                            let step2 = (0..n).map(|j| s2d[j].abs() / scale[j]).fold(0.0, f64::max);
-                            let act = es.active_set(&s2.y, &lo, &hi, &xl, &xu, &pt.x);
-                            corrected = Some((tp2, es.multipliers(&s2.y, m), step2, r2, act));
-                            break;
-                        }
-                        if l1_2 > 0.5 * base_l1 {
-                            break;
-                        }
-                        (base_c, base_s, base_l1) = (tp2.c, s2d, l1_2);
-                    }
-                    if let Some((tp2, lam2, step2, r2, act)) = corrected {
+                if set.second_order_correction && !soc_tried {
+                    if let Some((tp2, lam2, step2, r2, act)) = second_order_correction(&mut stats) {
                         soc_used = true;
                         null_steps = 0;
                         radius = update_radius(radius, r2, step.max(step2), &set);

@@ -5,7 +5,7 @@
 //! to its published optimum within 1e-6 relative.
 
 use ad::{Scalar, VectorFn};
-use solvers::{DenseNlp, NoObserver, Sqp, SqpSettings};
+use solvers::{DenseNlp, NoObserver, Sqp, SqpSettings, SqpStatus};
 
 const INF: f64 = f64::INFINITY;
 
@@ -391,6 +391,10 @@ fn debug_one() {
         &mut solvers::TablePrinter::default(),
     );
     println!("{:?} {:?} lambda {:?}", r.status, r.x, r.lambda);
+    let tight =
+        SqpSettings { max_iter: 3000, tol_dual: 1e-12, tol_compl: 1e-12, tol_primal: 1e-12, ..Default::default() };
+    let r2 = Sqp::new(tight).solve_warm(&nlp, &r.x, Some(&r.lambda), &mut solvers::TablePrinter::default());
+    println!("tight: {:?} {} {:?}", r2.status, r2.objective, r2.x);
 }
 
 #[test]
@@ -485,8 +489,13 @@ fn newton_steps_are_taken_and_cut_iterations() {
     for p in PROBLEMS {
         let (_, _, _, _, fstar, _) = spec(p);
         let (nlp, x0) = nlp_for(p);
-        let on = Sqp::new(SqpSettings { max_iter: 1000, ..Default::default() }).solve(&nlp, &x0, &mut NoObserver);
-        let settings = SqpSettings { max_iter: 1000, newton_steps: false, ..Default::default() };
+        // the iteration counts to full convergence: no stop at the acceptable level
+        let on = Sqp::new(SqpSettings { max_iter: 1000, acceptable_iter: 0, ..Default::default() }).solve(
+            &nlp,
+            &x0,
+            &mut NoObserver,
+        );
+        let settings = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
         let off = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
         let err = (off.objective - fstar).abs() / fstar.abs().max(1.0);
         assert!(off.status.is_converged() && err <= 1e-6, "HS{p} without Newton steps: {:?}", off.status);
@@ -500,4 +509,25 @@ fn newton_steps_are_taken_and_cut_iterations() {
     }
     assert!(newton_steps > PROBLEMS.len(), "only {newton_steps} Newton steps in the bank");
     assert!(with_total < without_total, "{with_total} iterations with Newton steps, {without_total} without");
+}
+
+/// HS106 without Newton steps converges linearly (the convexified Hessian has lost the
+/// curvature): it stops at the acceptable level, earlier than at the tolerances, and
+/// near the solution.
+#[test]
+fn a_slow_tail_stops_at_the_acceptable_level() {
+    let (_, _, _, _, fstar, _) = spec(106);
+    let (nlp, x0) = nlp_for(106);
+    let full = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
+    let full = Sqp::new(full).solve(&nlp, &x0, &mut NoObserver);
+    let settings = SqpSettings { max_iter: 1000, newton_steps: false, ..Default::default() };
+    let r = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
+    assert!(full.status.is_converged(), "{:?}", full.status);
+    assert_eq!(r.status, SqpStatus::Acceptable);
+    assert!(r.status.is_solved() && !r.status.is_converged());
+    assert!(r.stats.iterations < full.stats.iterations, "{} vs {}", r.stats.iterations, full.stats.iterations);
+    // (the reported violation is the caller's, unscaled; termination tests the scaled one)
+    assert!(r.stats.dual_infeasibility <= 1e-4, "{:?}", r.stats);
+    let err = (r.objective - fstar).abs() / fstar.abs();
+    assert!(err <= 1e-6, "relative objective error {err:.1e}");
 }

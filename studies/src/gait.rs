@@ -440,6 +440,10 @@ pub fn solve_start<'o>(
             max_iter: cfg.max_iter_per_stage,
             max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
             restore_at_start: cfg.restore_at_start && s == 0,
+            // Projections from any violation: measured from the Winter guess, effort
+            // stage 1 ends at the acceptable level after 213 iterations (objective
+            // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
+            projection_max_violation: f64::INFINITY,
             ..Default::default()
         };
         let mut obs = observer(s);
@@ -464,7 +468,7 @@ pub fn solve_start<'o>(
             time_qp_solve_s: r.stats.time_qp_solve,
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough
-        let usable = r.status.is_converged() || r.stats.primal_infeasibility <= cfg.stage_continue_violation;
+        let usable = r.status.is_solved() || r.stats.primal_infeasibility <= cfg.stage_continue_violation;
         y = Some(r.x.clone());
         lambda = Some(r.lambda.clone());
         let done = s + 1 == cfg.stages.len() || !usable;

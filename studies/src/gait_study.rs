@@ -141,8 +141,9 @@ pub struct StartRecord {
     pub objective: GaitObjective,
     /// Seed of the random initial guess (0: the Winter-data guess).
     pub seed: u64,
-    /// Status of the last stage run: `converged` only if the final stage ran and converged
-    /// (earlier stages only supply its guess and may stop at their iteration limit).
+    /// Status of the last stage run: `converged` (or `acceptable`, converged to the
+    /// solver's acceptable level) only if the final stage ran and converged (earlier
+    /// stages only supply its guess and may stop at their iteration limit).
     pub status: String,
     /// Each stage.
     pub stages: Vec<StageOutcome>,
@@ -164,9 +165,10 @@ pub struct StartRecord {
 }
 
 impl StartRecord {
-    /// Converged through every stage.
+    /// Converged through every stage, the last one to the tolerances or to the
+    /// acceptable level (`"acceptable"`, IPOPT's "solved to acceptable level").
     pub fn converged(&self) -> bool {
-        self.status == "converged"
+        self.status == "converged" || self.status == "acceptable"
     }
 }
 
@@ -390,6 +392,7 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
             serde_json::json!({
                 "starts_on_disk": rs.len(),
                 "converged": converged, "iteration_limit": iteration_limit,
+                "converged_to_acceptable_level": rs.iter().filter(|r| r.status == "acceptable").count(),
                 "failed": rs.len() - converged - iteration_limit, "failures": failures,
                 "converged_plausible": rs.iter().filter(|r| r.converged() && r.plausibility.plausible).count(),
                 "converged_implausible_reasons": implausible,
@@ -408,7 +411,11 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
         "stages": cfg.problem.stages, "energy_model": cfg.problem.energy_model,
         "max_iter_per_stage": cfg.problem.max_iter_per_stage,
         "max_time_per_stage_s": cfg.problem.max_time_per_stage_s,
-        "tolerances": { "primal": 1e-6, "dual": 1e-6 },
+        "tolerances": {
+            "primal": 1e-6, "dual": 1e-6,
+            "acceptable_dual": solvers::SqpSettings::default().acceptable_tol_dual,
+            "acceptable_iterations": solvers::SqpSettings::default().acceptable_iter,
+        },
         "objectives": objectives,
     })
 }
@@ -433,6 +440,8 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
     for &o in &cfg.objectives {
         let rs: Vec<&StartRecord> = records.iter().filter(|r| r.objective == o).collect();
         let conv = rs.iter().filter(|r| r.converged()).count();
+        let acceptable = rs.iter().filter(|r| r.status == "acceptable").count();
+        let conv_cell = if acceptable > 0 { format!("{conv} ({acceptable} acc.)") } else { conv.to_string() };
         let lim = rs.iter().filter(|r| r.status == "iteration_limit").count();
         let plaus = rs.iter().filter(|r| r.converged() && r.plausibility.plausible).count();
         let b = best(records, o);
@@ -443,7 +452,7 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
             "{:<10} {:>6} {:>9} {:>9} {:>7} {:>10} {:>11} {:>13} {:>12} {:>12}",
             o.as_str(),
             rs.len(),
-            conv,
+            conv_cell,
             lim,
             rs.len() - conv - lim,
             plaus,
@@ -487,7 +496,7 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
             );
         }
     }
-    s.push_str("(metabolic rates in W/kg body mass over the gait cycle; best = lowest objective among converged, plausible starts)\n");
+    s.push_str("(metabolic rates in W/kg body mass over the gait cycle; best = lowest objective among converged, plausible starts; acc. = converged to the acceptable level)\n");
     s
 }
 
