@@ -385,7 +385,8 @@ impl VectorFn for Hs {
 fn debug_one() {
     let p: u32 = std::env::var("HS").ok().and_then(|v| v.parse().ok()).unwrap_or(28);
     let (nlp, x0) = nlp_for(p);
-    let r = Sqp::new(SqpSettings { max_iter: 3000, ..Default::default() }).solve(
+    let newton_steps = std::env::var("NEWTON").map_or(true, |v| v != "0");
+    let r = Sqp::new(SqpSettings { max_iter: 3000, newton_steps, acceptable_iter: 0, ..Default::default() }).solve(
         &nlp,
         &x0,
         &mut solvers::TablePrinter::default(),
