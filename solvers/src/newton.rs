@@ -495,7 +495,7 @@ pub(crate) fn newton_iteration(
         match corrected_active_set(&active, it.x, &d, b.xl, b.xu, &rg, &c_lin, &lambda, b.gl, b.gu, mult_tol) {
             None => break (d, lambda, wd),
             Some(next) => {
-                if std::env::var_os("SQP_DEBUG").is_some() {
+                if crate::sqp::debug_enabled() {
                     let mut held = Vec::new();
                     let mut released = Vec::new();
                     for j in 0..n {
@@ -545,7 +545,7 @@ pub(crate) fn newton_iteration(
         })
     };
     let clamp = |j: usize, v: f64| v.clamp(b.xl[j], b.xu[j]);
-    let debug = std::env::var_os("SQP_DEBUG").is_some();
+    let debug = crate::sqp::debug_enabled();
     let mut alpha = 1.0;
     for _ in 0..LINE_SEARCH_TRIALS {
         let armijo = phi0 + 1e-4 * alpha * dphi.min(0.0) + noise;

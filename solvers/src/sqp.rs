@@ -761,6 +761,14 @@ fn eval_point<P: Nlp>(nlp: &P, x: Vec<f64>) -> Result<Point, EvalError> {
     Ok(Point { x, f, c })
 }
 
+/// Whether `SQP_DEBUG` is set: the solver then prints to standard error why Newton
+/// attempts are given up, the reductions of every QP trial step and the largest dual
+/// residuals (read once per process).
+pub(crate) fn debug_enabled() -> bool {
+    static DEBUG: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *DEBUG.get_or_init(|| std::env::var_os("SQP_DEBUG").is_some())
+}
+
 /// KKT errors at x for multipliers λ: (scaled dual infeasibility, scaled complementarity,
 /// bound multipliers).
 #[allow(clippy::too_many_arguments)]
@@ -809,7 +817,7 @@ fn kkt_errors(
             compl = compl.max(lambda[i].abs());
         }
     }
-    if std::env::var_os("SQP_DEBUG").is_some() {
+    if debug_enabled() {
         let mut idx: Vec<usize> = (0..n).collect();
         idx.sort_by(|a, b| (r[*b] - z[*b]).abs().total_cmp(&(r[*a] - z[*a]).abs()));
         let top: Vec<String> = idx
@@ -1138,7 +1146,7 @@ impl<Q: QpSolver> Sqp<Q> {
                             continue;
                         }
                         Err(why) => {
-                            if std::env::var_os("SQP_DEBUG").is_some() {
+                            if debug_enabled() {
                                 eprintln!("Newton step at iteration {iter} given up: {why}");
                             }
                             stats.newton_fallbacks += 1;
@@ -1305,7 +1313,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 let l1_trial = trial.as_ref().ok().map(|tp| violation(&tp.c, &gl, &gu).0);
                 let phi_trial = trial.as_ref().ok().zip(l1_trial).map(|(tp, l1)| tp.f + penalty * l1);
                 let ratio = phi_trial.map_or(f64::NEG_INFINITY, ratio_of);
-                if std::env::var_os("SQP_DEBUG").is_some() {
+                if debug_enabled() {
                     if let (Ok(tp), Some(l1)) = (&trial, l1_trial) {
                         eprintln!(
                             "QP step {iter}: pred_f {:.3e} pred_c {:.3e} (l0 {:.3e} ld {:.3e}) ared_f {:.3e} ared_c {:.3e} (l1 {:.3e}) step {:.2e}",
@@ -1371,7 +1379,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 let mut soc_tried = false;
                 let plain_ok = ratio >= 1e-8 || roundoff_ok;
                 if set.projection
-                    && violation(&pt.c, &gl, &gu).1 <= set.projection_max_violation
+                    && inf_pr <= set.projection_max_violation
                     && !plain_ok
                     && !negligible
                     && l1_trial.is_some_and(|l1| l1 > l0)
@@ -1413,7 +1421,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 // tests come first: correcting there too took the same stage from
                 // objective 0.56 to 0.83 at iteration 98 (1.8 instead of 1.1 QPs per
                 // iteration).
-                let near_feasible = violation(&pt.c, &gl, &gu).1 <= set.tol_primal;
+                let near_feasible = inf_pr <= set.tol_primal;
                 if set.second_order_correction
                     && near_feasible
                     && !plain_ok
