@@ -262,18 +262,33 @@ impl NewtonSystem {
         self.solve_system(&b)
     }
 
-    /// The correction p that puts the held rows back on their targets to first order
-    /// (J p = −resid on them) with the least ½pᵀWp, free variables only: the
-    /// projection of a line-search trial point back onto the linearised manifold.
-    pub fn correction(&mut self, resid: &[f64]) -> Result<Vec<f64>, KktError> {
+    /// One chord step from the point (x, c(x)) back onto the held rows: x + p (inside
+    /// the bounds), where J p = −(c − t) on the held rows (t their lower or upper side)
+    /// with the least ½pᵀWp, free variables only, on the current factor. None if the
+    /// solve fails or is not finite.
+    #[allow(clippy::too_many_arguments)]
+    pub fn projected(
+        &mut self,
+        x: &[f64],
+        c: &[f64],
+        xl: &[f64],
+        xu: &[f64],
+        gl: &[f64],
+        gu: &[f64],
+        counters: &mut Counters,
+    ) -> Option<Vec<f64>> {
+        let t0 = std::time::Instant::now();
         let mut b = vec![0.0; self.kkt.dim()];
         for (i, &r) in self.row_of_con.iter().enumerate() {
             if r != NONE {
-                b[r] = -resid[i];
+                b[r] = -(c[i] - if self.active.row[i] == 1 { gu[i] } else { gl[i] });
             }
         }
-        let sol = self.solve_system(&b)?;
-        Ok(self.col_of_var.iter().map(|&c| if c == NONE { 0.0 } else { sol[c] }).collect())
+        let sol = self.solve_system(&b);
+        counters.time_kkt += t0.elapsed().as_secs_f64();
+        let sol = sol.ok()?;
+        let p: Vec<f64> = self.col_of_var.iter().map(|&k| if k == NONE { 0.0 } else { sol[k] }).collect();
+        p.iter().all(|v| v.is_finite()).then(|| (0..x.len()).map(|j| (x[j] + p[j]).clamp(xl[j], xu[j])).collect())
     }
 
     /// K⁻¹b with the current factor, refined against the matrix without the dual
@@ -540,8 +555,8 @@ pub(crate) fn newton_iteration(
         let r = eval(xs.clone());
         counters.time_functions += t0.elapsed().as_secs_f64();
         r.map(|(f, c)| {
-            let phi = f + nu * crate::sqp::violation(&c, b.gl, b.gu).0;
-            (xs, f, c, phi)
+            let l1 = crate::sqp::violation(&c, b.gl, b.gu).0;
+            (xs, f, c, l1, f + nu * l1)
         })
     };
     let clamp = |j: usize, v: f64| v.clamp(b.xl[j], b.xu[j]);
@@ -558,8 +573,7 @@ pub(crate) fn newton_iteration(
         // violated by 3e-3 while the objective falls by 7e-8), and a projection removes
         // that to third order while keeping the step's progress in the objective.
         for projection in 0..=MAX_PROJECTIONS {
-            let Some((xs, f, c, phi)) = point else { break };
-            let l1 = crate::sqp::violation(&c, b.gl, b.gu).0;
+            let Some((xs, f, c, l1, phi)) = point else { break };
             if debug {
                 eprintln!(
                     "  Newton trial α {alpha:.3e} projection {projection}: Δf {:.3e} l0 {l0:.3e} l1 {l1:.3e} ν {nu:.3e} dφ {dphi:.3e} step {:.3e}",
@@ -574,18 +588,9 @@ pub(crate) fn newton_iteration(
             if projection == MAX_PROJECTIONS || l1 <= l0 {
                 break;
             }
-            let resid: Vec<f64> =
-                (0..m).map(|i| if active.row[i] != 0 { c[i] - target(i, active.row[i]) } else { 0.0 }).collect();
             let sys = cache.as_mut().expect("built above");
-            let t0 = Instant::now();
-            let p = sys.correction(&resid);
-            counters.time_kkt += t0.elapsed().as_secs_f64();
-            let Ok(p) = p else { break };
-            if p.iter().any(|v| !v.is_finite()) {
-                break;
-            }
-            let xp: Vec<f64> = (0..n).map(|j| clamp(j, xs[j] + p[j])).collect();
-            point = try_point(xp, counters).filter(|(_, _, c2, _)| crate::sqp::violation(c2, b.gl, b.gu).0 < 0.5 * l1);
+            let Some(xp) = sys.projected(&xs, &c, b.xl, b.xu, b.gl, b.gu, counters) else { break };
+            point = try_point(xp, counters).filter(|p| p.3 < 0.5 * l1);
         }
         alpha *= 0.5;
     }
@@ -668,21 +673,7 @@ impl Projector {
         let mut l1 = crate::sqp::violation(&c, gl, gu).0;
         let mut best: Option<(Vec<f64>, f64, Vec<f64>)> = None;
         for _ in 0..max_steps {
-            let resid: Vec<f64> = (0..m)
-                .map(|i| match active.row[i] {
-                    2 | -1 => c[i] - gl[i],
-                    1 => c[i] - gu[i],
-                    _ => 0.0,
-                })
-                .collect();
-            let t0 = Instant::now();
-            let p = sys.correction(&resid);
-            counters.time_kkt += t0.elapsed().as_secs_f64();
-            let Ok(p) = p else { break };
-            if p.iter().any(|v| !v.is_finite()) {
-                break;
-            }
-            let xp: Vec<f64> = (0..n).map(|j| (x[j] + p[j]).clamp(xl[j], xu[j])).collect();
+            let Some(xp) = sys.projected(&x, &c, xl, xu, gl, gu, counters) else { break };
             let t0 = Instant::now();
             let r = eval(xp.clone());
             counters.time_functions += t0.elapsed().as_secs_f64();

@@ -998,8 +998,9 @@ impl<Q: QpSolver> Sqp<Q> {
         let mut restorations = 0usize;
         let (mut it_qps, mut it_qpit, mut it_rej) = (0usize, 0u64, 0usize);
         let mut violation_history: Vec<f64> = Vec::new();
-        // objective values of the current run of acceptable iterates
-        let mut acceptable_run: Vec<f64> = Vec::new();
+        // objective values of the last acceptable_iter + 1 iterates of the current run of
+        // acceptable ones
+        let mut acceptable_run: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
         let mut last_raise = 0usize;
         // (objective, ℓ1 violation) of the last accepted iterates, for non-monotone
         // acceptance. Kept across a restoration on purpose: clearing it there took the
@@ -1065,13 +1066,15 @@ impl<Q: QpSolver> Sqp<Q> {
                 break;
             }
             if inf_pr <= set.tol_primal && inf_du <= set.acceptable_tol_dual && compl <= set.acceptable_tol_dual {
-                acceptable_run.push(pt.f);
+                acceptable_run.push_back(pt.f);
+                if acceptable_run.len() > set.acceptable_iter + 1 {
+                    acceptable_run.pop_front();
+                }
             } else {
                 acceptable_run.clear();
             }
             if set.acceptable_iter > 0 && acceptable_run.len() > set.acceptable_iter {
-                let window = &acceptable_run[acceptable_run.len() - set.acceptable_iter - 1..];
-                let change = window.iter().map(|f| (f - pt.f).abs()).fold(0.0, f64::max);
+                let change = acceptable_run.iter().map(|f| (f - pt.f).abs()).fold(0.0, f64::max);
                 if change <= set.acceptable_obj_change * (1.0 + pt.f.abs()) {
                     status = SqpStatus::Acceptable;
                     break;
@@ -1376,7 +1379,6 @@ impl<Q: QpSolver> Sqp<Q> {
                     }
                     None
                 };
-                let mut soc_tried = false;
                 let plain_ok = ratio >= 1e-8 || roundoff_ok;
                 if set.projection
                     && inf_pr <= set.projection_max_violation
@@ -1421,74 +1423,68 @@ impl<Q: QpSolver> Sqp<Q> {
                 // tests come first: correcting there too took the same stage from
                 // objective 0.56 to 0.83 at iteration 98 (1.8 instead of 1.1 QPs per
                 // iteration).
-                let near_feasible = inf_pr <= set.tol_primal;
-                if set.second_order_correction
-                    && near_feasible
+                let soc_first = set.second_order_correction
+                    && inf_pr <= set.tol_primal
                     && !plain_ok
                     && !negligible
-                    && l1_trial.is_some_and(|l1| l1 > l0)
-                {
-                    soc_tried = true;
-                    if let Some((tp2, lam2, step2, r2, act)) = second_order_correction(&mut stats) {
-                        soc_used = true;
-                        null_steps = 0;
-                        radius = update_radius(radius, r2, step.max(step2), &set);
-                        break Ok((tp2, lam2, step2, r2, act));
-                    }
-                }
-                // --- the monotone test, else the non-monotone one against the worst merit
-                // value of the last iterates (the current one among them)
-                let nonmonotone = !negligible
-                    && phi_trial.is_some_and(|phi| {
-                        let phi_ref = merit_history.iter().map(|&(f, l)| f + penalty * l).fold(phi0, f64::max);
-                        phi_ref > phi0 && (phi_ref - phi + noise) / (phi_ref - phi0 + pred + noise) >= 0.1
-                    });
-                // --- the filter test (Wächter & Biegler 2006), when the merit tests fail
-                let filter_kind = if set.filter && !negligible && !(plain_ok || nonmonotone) {
-                    trial
-                        .as_ref()
-                        .ok()
-                        .zip(l1_trial)
-                        .and_then(|(tp, l1)| filter.accepts(pt.f, l0, tp.f, l1, -model_obj))
-                } else {
-                    None
-                };
-                if plain_ok || nonmonotone || filter_kind.is_some() {
-                    if let Some(kind) = filter_kind {
-                        null_steps = 0;
-                        stats.filter_steps += 1;
-                        let tp = trial.as_ref().expect("the filter accepts evaluated points only");
-                        let f_ratio = (pt.f - tp.f) / (-model_obj).max(1e-300);
-                        if kind == StepKind::Feasibility {
-                            filter.add(pt.f, l0);
-                        }
-                        // The radius follows the objective's ratio after objective-type steps
-                        // and stays after feasibility-type ones. Measured: letting it follow
-                        // the objective's ratio after both took the reaching solves from
-                        // 166–481 to 120–343 iterations, but the gait demo's effort stage 1
-                        // then ended at a violation of 3e-2 instead of 2.5e-4 (larger radii,
-                        // larger constraint errors), too high to hand on to stage 2.
-                        let r = if kind == StepKind::Objective { f_ratio } else { 0.1 };
-                        radius = update_radius(radius, r, step, &set);
-                    } else if plain_ok {
-                        null_steps = usize::from(negligible);
-                        radius = update_radius(radius, ratio, step, &set);
+                    && l1_trial.is_some_and(|l1| l1 > l0);
+                let mut corrected = if soc_first { second_order_correction(&mut stats) } else { None };
+                if corrected.is_none() {
+                    // --- the monotone test, else the non-monotone one against the worst merit
+                    // value of the last iterates (the current one among them)
+                    let nonmonotone = !negligible
+                        && phi_trial.is_some_and(|phi| {
+                            let phi_ref = merit_history.iter().map(|&(f, l)| f + penalty * l).fold(phi0, f64::max);
+                            phi_ref > phi0 && (phi_ref - phi + noise) / (phi_ref - phi0 + pred + noise) >= 0.1
+                        });
+                    // --- the filter test (Wächter & Biegler 2006), when the merit tests fail
+                    let filter_kind = if set.filter && !negligible && !(plain_ok || nonmonotone) {
+                        trial
+                            .as_ref()
+                            .ok()
+                            .zip(l1_trial)
+                            .and_then(|(tp, l1)| filter.accepts(pt.f, l0, tp.f, l1, -model_obj))
                     } else {
-                        // the radius stays: the step is taken, but the model was poor
-                        null_steps = 0;
-                        stats.nonmonotone_steps += 1;
+                        None
+                    };
+                    if plain_ok || nonmonotone || filter_kind.is_some() {
+                        if let Some(kind) = filter_kind {
+                            null_steps = 0;
+                            stats.filter_steps += 1;
+                            let tp = trial.as_ref().expect("the filter accepts evaluated points only");
+                            let f_ratio = (pt.f - tp.f) / (-model_obj).max(1e-300);
+                            if kind == StepKind::Feasibility {
+                                filter.add(pt.f, l0);
+                            }
+                            // The radius follows the objective's ratio after objective-type steps
+                            // and stays after feasibility-type ones. Measured: letting it follow
+                            // the objective's ratio after both took the reaching solves from
+                            // 166–481 to 120–343 iterations, but the gait demo's effort stage 1
+                            // then ended at a violation of 3e-2 instead of 2.5e-4 (larger radii,
+                            // larger constraint errors), too high to hand on to stage 2.
+                            let r = if kind == StepKind::Objective { f_ratio } else { 0.1 };
+                            radius = update_radius(radius, r, step, &set);
+                        } else if plain_ok {
+                            null_steps = usize::from(negligible);
+                            radius = update_radius(radius, ratio, step, &set);
+                        } else {
+                            // the radius stays: the step is taken, but the model was poor
+                            null_steps = 0;
+                            stats.nonmonotone_steps += 1;
+                        }
+                        let tp = trial.expect("a ratio or merit test passed only for evaluated points");
+                        let act = es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x);
+                        break Ok((tp, es.multipliers(&sol.y, m), step, ratio, act));
                     }
-                    let tp = trial.expect("a ratio or merit test passed only for evaluated points");
-                    let act = es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x);
-                    break Ok((tp, es.multipliers(&sol.y, m), step, ratio, act));
+                    if set.second_order_correction && !soc_first {
+                        corrected = second_order_correction(&mut stats);
+                    }
                 }
-                if set.second_order_correction && !soc_tried {
-                    if let Some((tp2, lam2, step2, r2, act)) = second_order_correction(&mut stats) {
-                        soc_used = true;
-                        null_steps = 0;
-                        radius = update_radius(radius, r2, step.max(step2), &set);
-                        break Ok((tp2, lam2, step2, r2, act));
-                    }
+                if let Some((tp2, lam2, step2, r2, act)) = corrected {
+                    soc_used = true;
+                    null_steps = 0;
+                    radius = update_radius(radius, r2, step.max(step2), &set);
+                    break Ok((tp2, lam2, step2, r2, act));
                 }
                 it_rej += 1;
                 radius = set.radius_shrink_factor * step.min(radius);
