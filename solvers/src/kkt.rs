@@ -1,5 +1,7 @@
-//! A sparse symmetric indefinite KKT matrix, factorised by faer's simplicial LDLᵀ in an
-//! AMD order, with an inertia test.
+//! A sparse symmetric indefinite KKT matrix, factorised by faer's supernodal LDLᵀ in an
+//! AMD order, with an inertia test. (Supernodal instead of simplicial: on the gait NLP's
+//! dual-first order, 708k factor non-zeros, one factorisation takes 64–68 ms instead of
+//! 112–120 ms.)
 //!
 //! The Newton steps of the SQP method (the private `newton` module) solve
 //!
@@ -19,9 +21,23 @@
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::sparse::linalg::amd;
-use faer::sparse::linalg::cholesky::simplicial;
+use faer::sparse::linalg::cholesky::{simplicial, supernodal};
+use faer::sparse::linalg::SymbolicSupernodalParams;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par};
+
+/// The elimination order of a [`KktMatrix`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KktOrder {
+    /// The constraint rows first, then the primal ones, each group in AMD order: the
+    /// per-pivot sign test is then the inertia test even when the Hessian block has zero
+    /// diagonal entries, at the price of fill (the primal Schur complement W + Jᵀδ⁻¹J is
+    /// dense within each interval: 708k factor non-zeros on the gait NLP).
+    DualFirst,
+    /// AMD over the whole matrix. Only for quasi-definite matrices (a positive definite
+    /// primal block), whose LDLᵀ exists with the right signs in every order.
+    Amd,
+}
 
 /// The matrix, its fill-reducing order and its factor.
 pub struct KktMatrix {
@@ -38,7 +54,13 @@ pub struct KktMatrix {
     diag_slot: Vec<usize>,
     /// Expected pivot signs, in the permuted order.
     signs: Vec<i8>,
-    symbolic: simplicial::SymbolicSimplicialCholesky<usize>,
+    /// The lower triangle (the supernodal factorisation reads it) and the slot of each
+    /// upper-triangle value in it.
+    lo_col_ptr: Vec<usize>,
+    lo_row_idx: Vec<usize>,
+    lo_values: Vec<f64>,
+    lo_slot: Vec<usize>,
+    symbolic: supernodal::SymbolicSupernodalCholesky<usize>,
     l_values: Vec<f64>,
     mem: MemBuffer,
     factorised: bool,
@@ -54,6 +76,16 @@ impl KktMatrix {
     /// the matrix (all values zero) and the value slot of every given entry, so that the
     /// caller can fill values without searching.
     pub fn new(dim: usize, n_primal: usize, entries: &[(usize, usize)]) -> Result<(Self, Vec<usize>), KktError> {
+        Self::with_order(dim, n_primal, entries, KktOrder::DualFirst)
+    }
+
+    /// [`KktMatrix::new`] in the given elimination order.
+    pub fn with_order(
+        dim: usize,
+        n_primal: usize,
+        entries: &[(usize, usize)],
+        order: KktOrder,
+    ) -> Result<(Self, Vec<usize>), KktError> {
         if n_primal > dim {
             return Err(KktError(format!("{n_primal} primal rows in a {dim}×{dim} matrix")));
         }
@@ -92,12 +124,14 @@ impl KktMatrix {
         // (a variable entering only linearly) can come before its rows and fail the sign
         // test although the inertia is right (measured: every iteration on HS78 and on the
         // gait NLP).
-        let amd_order = perm.clone();
-        let dual_first =
-            amd_order.iter().filter(|&&o| o >= n_primal).chain(amd_order.iter().filter(|&&o| o < n_primal));
-        for (k, &old) in dual_first.enumerate() {
-            perm[k] = old;
-            perm_inv[old] = k;
+        if order == KktOrder::DualFirst {
+            let amd_order = perm.clone();
+            let dual_first =
+                amd_order.iter().filter(|&&o| o >= n_primal).chain(amd_order.iter().filter(|&&o| o < n_primal));
+            for (k, &old) in dual_first.enumerate() {
+                perm[k] = old;
+                perm_inv[old] = k;
+            }
         }
         // permuted upper triangle: entry (r, c) goes to (min, max) of (p[r], p[c])
         let mut pcols: Vec<Vec<usize>> = vec![Vec::new(); dim];
@@ -127,7 +161,7 @@ impl KktMatrix {
         let symbolic = {
             let mut mem = MemBuffer::try_new(StackReq::any_of(&[
                 simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(dim, nnz),
-                simplicial::factorize_simplicial_symbolic_cholesky_scratch::<usize>(dim),
+                supernodal::factorize_supernodal_symbolic_cholesky_scratch::<usize>(dim),
             ]))
             .map_err(|e| KktError(format!("symbolic workspace: {e:?}")))?;
             let stack = MemStack::new(&mut mem);
@@ -135,21 +169,49 @@ impl KktMatrix {
             let mut etree = vec![0isize; dim];
             let mut col_counts = vec![0usize; dim];
             simplicial::prefactorize_symbolic_cholesky(&mut etree, &mut col_counts, a, stack);
-            simplicial::factorize_simplicial_symbolic_cholesky(
+            supernodal::factorize_supernodal_symbolic_cholesky(
                 a,
                 // SAFETY: `etree` was just filled by `prefactorize_symbolic_cholesky` for `a`.
                 unsafe { simplicial::EliminationTreeRef::from_inner(&etree) },
                 &col_counts,
                 stack,
+                // no relaxed (amalgamated) supernodes: with them the sign test miscounted
+                // on HS106 (Newton steps refused: 207 instead of 21 iterations)
+                SymbolicSupernodalParams { relax: None },
             )
             .map_err(|e| KktError(format!("symbolic factorisation: {e:?}")))?
         };
         let l_values = vec![0.0; symbolic.len_val()];
         let mem = MemBuffer::try_new(StackReq::all_of(&[
-            simplicial::factorize_simplicial_numeric_ldlt_scratch::<usize, f64>(dim),
-            symbolic.solve_in_place_scratch::<f64>(1),
+            supernodal::factorize_supernodal_numeric_ldlt_scratch::<usize, f64>(
+                &symbolic,
+                Par::Seq,
+                Default::default(),
+            ),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
         ]))
         .map_err(|e| KktError(format!("numeric workspace: {e:?}")))?;
+        // the lower triangle: column c of the lower part is row c of the upper part
+        let mut lo_counts = vec![0usize; dim];
+        for &r in &row_idx {
+            lo_counts[r] += 1;
+        }
+        let mut lo_col_ptr = vec![0usize; dim + 1];
+        for c in 0..dim {
+            lo_col_ptr[c + 1] = lo_col_ptr[c] + lo_counts[c];
+        }
+        let mut next = lo_col_ptr.clone();
+        let mut lo_row_idx = vec![0usize; row_idx.len()];
+        let mut lo_slot = vec![0usize; row_idx.len()];
+        for c in 0..dim {
+            for k in col_ptr[c]..col_ptr[c + 1] {
+                let r = row_idx[k];
+                lo_row_idx[next[r]] = c;
+                lo_slot[k] = next[r];
+                next[r] += 1;
+            }
+        }
+        let lo_values = vec![0.0; row_idx.len()];
         let values = vec![0.0; row_idx.len()];
         let kkt = Self {
             dim,
@@ -161,6 +223,10 @@ impl KktMatrix {
             perm_inv,
             diag_slot,
             signs,
+            lo_col_ptr,
+            lo_row_idx,
+            lo_values,
+            lo_slot,
             symbolic,
             l_values,
             mem,
@@ -200,9 +266,12 @@ impl KktMatrix {
     /// from the expected inertia (`n_primal` positive, the rest negative) or whose
     /// magnitude is below `pivot_tol`; zero means the inertia is right.
     pub fn factorise(&mut self, pivot_tol: f64) -> Result<usize, KktError> {
+        for (k, &v) in self.values.iter().enumerate() {
+            self.lo_values[self.lo_slot[k]] = v;
+        }
         let a = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_checked(self.dim, self.dim, &self.col_ptr, None, &self.row_idx),
-            &self.values,
+            SymbolicSparseColMatRef::new_checked(self.dim, self.dim, &self.lo_col_ptr, None, &self.lo_row_idx),
+            &self.lo_values,
         );
         let reg = LdltRegularization {
             dynamic_regularization_signs: Some(&self.signs),
@@ -210,12 +279,14 @@ impl KktMatrix {
             dynamic_regularization_delta: 1.0,
             dynamic_regularization_epsilon: pivot_tol,
         };
-        let info = simplicial::factorize_simplicial_numeric_ldlt::<usize, f64>(
+        let info = supernodal::factorize_supernodal_numeric_ldlt::<usize, f64>(
             &mut self.l_values,
             a,
             reg,
             &self.symbolic,
+            Par::Seq,
             MemStack::new(&mut self.mem),
+            Default::default(),
         );
         // a pivot that grew to infinity after an earlier wrong one is a wrong inertia too
         let wrong = match info {
@@ -236,7 +307,7 @@ impl KktMatrix {
             return Err(KktError(format!("right-hand side of length {} for order {}", b.len(), self.dim)));
         }
         let mut x: Vec<f64> = (0..self.dim).map(|new| b[self.perm[new]]).collect();
-        let ldlt = simplicial::SimplicialLdltRef::<'_, usize, f64>::new(&self.symbolic, &self.l_values);
+        let ldlt = supernodal::SupernodalLdltRef::<'_, usize, f64>::new(&self.symbolic, &self.l_values);
         ldlt.solve_in_place_with_conj(
             Conj::No,
             MatMut::from_column_major_slice_mut(&mut x, self.dim, 1),
@@ -292,6 +363,37 @@ mod tests {
         k.solve(&mut b).unwrap();
         for (a, e) in b.iter().zip(x_true) {
             assert!((a - e).abs() < 1e-9, "{b:?}");
+        }
+    }
+
+    #[test]
+    fn both_orders_solve_a_quasidefinite_system_alike() {
+        // D = diag(2, 3, 4) positive, two constraint rows: quasi-definite, so the AMD order
+        // (which may take a primal pivot first) factorises it with the right signs too
+        let entries = [(0, 0), (1, 1), (2, 2), (0, 3), (1, 3), (1, 4), (2, 4)];
+        let vals = [2.0, 3.0, 4.0, 1.0, -1.0, 2.0, 1.0];
+        let x_true = [0.3, -1.0, 2.0, 0.7, -0.4];
+        let mut solutions = Vec::new();
+        for order in [KktOrder::DualFirst, KktOrder::Amd] {
+            let (mut k, slots) = KktMatrix::with_order(5, 3, &entries, order).unwrap();
+            for (s, v) in slots.iter().zip(vals) {
+                k.values_mut()[*s] += v;
+            }
+            k.add_to_diagonal(3, -1e-9);
+            k.add_to_diagonal(4, -1e-9);
+            assert_eq!(k.factorise(1e-14).unwrap(), 0, "{order:?}");
+            let mut b = vec![0.0; 5];
+            k.mul_add(&x_true, &mut b);
+            k.solve(&mut b).unwrap();
+            solutions.push(b);
+        }
+        // dual-first eliminates the −1e-9 pivots first (entries of 1e9 in the Schur
+        // complement): accurate to ~1e-7 before the refinement the Newton solves add
+        for (a, e) in solutions[0].iter().zip(x_true) {
+            assert!((a - e).abs() < 1e-6, "{solutions:?}");
+        }
+        for (a, e) in solutions[1].iter().zip(x_true) {
+            assert!((a - e).abs() < 1e-12, "{solutions:?}");
         }
     }
 

@@ -23,7 +23,7 @@
 //! back to its QP step. Acceptance is an Armijo backtracking on the same ℓ1 merit
 //! function as the QP steps, with one second-order correction at the full step.
 
-use crate::kkt::{KktError, KktMatrix};
+use crate::kkt::{KktError, KktMatrix, KktOrder};
 use crate::qp::Csc;
 use ad::Pattern;
 
@@ -89,7 +89,7 @@ pub(crate) struct NewtonSystem {
 }
 
 impl NewtonSystem {
-    pub fn new(active: ActiveSet, hpat: &Pattern, jpat: &Pattern) -> Result<Self, KktError> {
+    pub fn new(active: ActiveSet, hpat: &Pattern, jpat: &Pattern, order: KktOrder) -> Result<Self, KktError> {
         let n = active.var.len();
         let m = active.row.len();
         let mut col_of_var = vec![NONE; n];
@@ -130,7 +130,7 @@ impl NewtonSystem {
                 j_owner.push(NONE);
             }
         }
-        let (kkt, slots) = KktMatrix::new(dim, n_free, &entries)?;
+        let (kkt, slots) = KktMatrix::with_order(dim, n_free, &entries, order)?;
         let map = |owner: Vec<usize>| owner.into_iter().map(|e| if e == NONE { NONE } else { slots[e] }).collect();
         Ok(Self {
             active,
@@ -485,7 +485,7 @@ pub(crate) fn newton_iteration(
     let mut rounds = 0;
     let (d, lambda, wd) = loop {
         if cache.as_ref().is_none_or(|s| s.active != active) {
-            *cache = Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat).map_err(|e| e.0)?);
+            *cache = Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::DualFirst).map_err(|e| e.0)?);
         }
         let sys = cache.as_mut().expect("just built");
         let t0 = Instant::now();
@@ -661,7 +661,10 @@ impl Projector {
         let active = ActiveSet { var, row };
         let t0 = Instant::now();
         if self.cache.as_ref().is_none_or(|s| s.active != active) {
-            self.cache = NewtonSystem::new(active.clone(), &self.diag, jpat).ok();
+            // the primal block is a positive diagonal: quasi-definite, any order works
+            // (measured on the gait NLP: 231k instead of 708k factor non-zeros, 4–6 ms
+            // instead of 64–120 ms per factorisation)
+            self.cache = NewtonSystem::new(active.clone(), &self.diag, jpat, KktOrder::Amd).ok();
         }
         let sys = self.cache.as_mut()?;
         let mut shift = 0.0;
@@ -705,7 +708,7 @@ mod tests {
         let x = [0.5, 0.8 + 1e-9];
         let active = ActiveSet::at(&x, &xl, &xu, &[1.0, 1.0], &[x[0] + x[1]], &[1.0], &[1.0], 1e-6);
         assert_eq!(active.var, vec![0, -1]);
-        let mut sys = NewtonSystem::new(active, &hpat, &jpat).unwrap();
+        let mut sys = NewtonSystem::new(active, &hpat, &jpat, KktOrder::DualFirst).unwrap();
         let mut last = 0.0;
         let (delta_w, _) = sys.factorise(&hvals, &jac.values, &mut last).unwrap();
         assert_eq!(delta_w, 0.0);
@@ -751,7 +754,7 @@ mod tests {
         let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
         let jpat = Pattern::from_entries(1, 2, [(0, 0)]);
         let active = ActiveSet { var: vec![0, 0], row: vec![2] };
-        let mut sys = NewtonSystem::new(active, &hpat, &jpat).unwrap();
+        let mut sys = NewtonSystem::new(active, &hpat, &jpat, KktOrder::DualFirst).unwrap();
         let mut last = 0.0;
         let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last).unwrap();
         assert!(delta_w > 2.0 && f > 1 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");

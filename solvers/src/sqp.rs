@@ -257,6 +257,8 @@ pub struct SqpStats {
     /// Newton steps tried and given up for the QP step (active set not settled, line
     /// search failed).
     pub newton_fallbacks: usize,
+    /// Trust radius at the end (a warm start of a neighbouring problem can begin there).
+    pub final_radius: f64,
     /// Sparse LDLᵀ factorisations of Newton systems (inertia corrections included).
     pub factorisations: usize,
     /// Total wall time \[s\].
@@ -316,6 +318,7 @@ impl SqpStats {
         self.dual_infeasibility = other.dual_infeasibility;
         self.complementarity = other.complementarity;
         self.penalty = other.penalty;
+        self.final_radius = other.final_radius;
     }
     /// Wall time not in any measured phase \[s\].
     pub fn time_other(&self) -> f64 {
@@ -1487,7 +1490,12 @@ impl<Q: QpSolver> Sqp<Q> {
                     break Ok((tp2, lam2, step2, r2, act));
                 }
                 it_rej += 1;
-                radius = set.radius_shrink_factor * step.min(radius);
+                // a step whose merit grew far beyond the predicted decrease (ratio < −10:
+                // on the gait problem the second-order constraint error at the start of a
+                // homotopy stage, 1e4–1e5 × step²) shrinks by the factor cubed: halving
+                // took 13 QPs from radius 1 to an acceptable 4e-5 there
+                let factor = if ratio < -10.0 { set.radius_shrink_factor.powi(3) } else { set.radius_shrink_factor };
+                radius = factor * step.min(radius);
             };
             match accepted {
                 Ok((tp, lam, step, ratio, act)) => {
@@ -1529,6 +1537,7 @@ impl<Q: QpSolver> Sqp<Q> {
         }
         stats.time_total = start.elapsed().as_secs_f64();
         stats.penalty = penalty;
+        stats.final_radius = radius;
         let r = SqpResult { objective: pt.f, x: pt.x, lambda, z_bounds, status, stats };
         obs.on_finish(&r);
         r

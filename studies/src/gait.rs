@@ -147,6 +147,17 @@ pub struct GaitBounds {
     pub angular_velocity_rad_per_s: f64,
     /// Normalised fibre length.
     pub fibre_length: [f64; 2],
+    /// Activations. The default lower bound is −0.5, not 0: with excitations in \[0, 1\]
+    /// the backward-Euler activation dynamics and the periodicity already keep every
+    /// feasible activation in \[0, 1\] (each node's activation is a convex combination of
+    /// the previous one and the excitation), so the feasible set is the same, but a bound
+    /// of 0 is active wherever a muscle is off and makes those bounds degenerate (their
+    /// gradients and the activation rows are dependent): measured from the Winter guess,
+    /// effort stage 1 then never settles its active set for Newton steps and stops at the
+    /// acceptable level (213 iterations, dual infeasibility 2.4e-5); with −0.5 it
+    /// converges (212 iterations, dual infeasibility 1e-9). Random guesses still draw
+    /// activations in \[0, 1\].
+    pub activation: [f64; 2],
 }
 
 impl Default for GaitBounds {
@@ -161,6 +172,7 @@ impl Default for GaitBounds {
             linear_velocity_m_per_s: 5.0,
             angular_velocity_rad_per_s: 20.0,
             fibre_length: [0.2, 2.0],
+            activation: [-0.5, 1.0],
         }
     }
 }
@@ -180,6 +192,7 @@ impl GaitBounds {
         pair("knee_deg", self.knee_deg)?;
         pair("ankle_deg", self.ankle_deg)?;
         pair("fibre_length", self.fibre_length)?;
+        pair("activation", self.activation)?;
         if self.fibre_length[0] <= 0.0 {
             return Err(format!("bounds.fibre_length must be positive, got {:?}", self.fibre_length));
         }
@@ -344,6 +357,8 @@ pub fn build(
             p.set_bounds(name, -b.angular_velocity_rad_per_s, b.angular_velocity_rad_per_s).map_err(e)?;
         } else if (18..34).contains(&i) {
             p.set_bounds(name, b.fibre_length[0], b.fibre_length[1]).map_err(e)?;
+        } else if (34..50).contains(&i) {
+            p.set_bounds(name, b.activation[0], b.activation[1]).map_err(e)?;
         }
     }
     // hip x follows v·t within a band; fixed to 0 at the first node (translation)
@@ -427,12 +442,13 @@ pub fn solve_start<'o>(
     let mut y: Option<Vec<f64>> = None;
     let mut lambda: Option<Vec<f64>> = None;
     let mut last = None;
+    let mut radius: Option<f64> = None;
     for (s, stage) in cfg.stages.iter().enumerate() {
         let t = build(cfg, params, objective, stage)?;
         let y0 = match y.take() {
             Some(y) => y,
             None => match guess {
-                InitialGuess::Random(seed) => t.random_guess(*seed),
+                InitialGuess::Random(seed) => random_guess(&t, cfg, *seed),
                 InitialGuess::Data(d) => data_guess(&t, cfg, d),
             },
         };
@@ -444,6 +460,10 @@ pub fn solve_start<'o>(
             // stage 1 ends at the acceptable level after 213 iterations (objective
             // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
             projection_max_violation: f64::INFINITY,
+            // A later stage starts near the radius the last one ended with: its solution
+            // is feasible, and from a radius of 1 the first step of stage 2 needed 13 QPs
+            // to shrink to an acceptable 4e-5 (measured from the Winter guess, effort).
+            initial_radius: radius.map_or(1.0, |r| (4.0 * r).min(1.0)),
             ..Default::default()
         };
         let mut obs = observer(s);
@@ -471,6 +491,7 @@ pub fn solve_start<'o>(
         let usable = r.status.is_solved() || r.stats.primal_infeasibility <= cfg.stage_continue_violation;
         y = Some(r.x.clone());
         lambda = Some(r.lambda.clone());
+        radius = Some(r.stats.final_radius);
         let done = s + 1 == cfg.stages.len() || !usable;
         last = Some((t, r));
         if done {
@@ -575,6 +596,26 @@ impl GaitData {
     }
 }
 
+/// A seeded random guess: every variable uniform within its bounds, except the
+/// activations, which are uniform in \[0, 1\] whatever their bounds (a guess must not
+/// start from negative activations just because the bounds leave room for them).
+pub fn random_guess(t: &Transcription<Gait2d>, cfg: &GaitProblemConfig, seed: u64) -> Vec<f64> {
+    let mut y = t.random_guess(seed);
+    let b = solvers::Nlp::bounds(t);
+    let [lo, hi] = cfg.bounds.activation;
+    let (to_lo, to_hi) = (lo.max(0.0), hi.min(1.0));
+    // per node: 50 states (activations at 34..50), then 16 excitations
+    let is_activation = |j: usize| (34..50).contains(&(j % 66));
+    for (j, v) in y.iter_mut().enumerate().filter(|(j, _)| is_activation(*j)) {
+        // the draw's position within the bounds, mapped onto [max(lo, 0), min(hi, 1)]
+        let width = b.x_upper[j] - b.x_lower[j];
+        let at = (*v - b.x_lower[j]) / width;
+        let scale = width / (hi - lo);
+        *v = (to_lo + at * (to_hi - to_lo)) / scale;
+    }
+    y
+}
+
 /// A data-based initial guess: joint angles from `data` at each node's cycle fraction,
 /// hip moving at v with the lowest contact point on the ground, upright trunk, speeds by
 /// differences, fibres at optimal length, activations and excitations 0.1.
@@ -614,6 +655,10 @@ pub fn data_guess(t: &Transcription<Gait2d>, cfg: &GaitProblemConfig, data: &Gai
     }
     y
 }
+
+/// How far outside [0, 1] an activation may lie and still count as round-off of the
+/// solver's feasibility tolerance when the energy models are evaluated on a solution.
+const ACTIVATION_ROUNDOFF: f64 = 1e-3;
 
 /// Energy models evaluated on every solution (the optimised one first).
 pub const REPORTED_MODELS: [&str; 6] = ["CONT18", "UMB10", "UMB03", "KDB18", "BHA04", "MIN97"];
@@ -803,7 +848,19 @@ pub fn evaluate(
         row.extend(o.grf);
         row.extend(&o.muscle_forces);
         values.push(row);
-        states.push(model.muscle_states(x, xd, u));
+        let mut ms = model.muscle_states(x, xd, u);
+        for m in &mut ms {
+            // The NLP bounds activations by [−0.5, 1] (`GaitBounds::activation`); at a
+            // solution they lie in [0, 1] up to the solver's tolerance (measured: −5e-8).
+            // The energy models take [0, 1] only, so such round-off is clamped; anything
+            // farther out is left for them to report.
+            if (-ACTIVATION_ROUNDOFF..0.0).contains(&m.activation) {
+                m.activation = 0.0;
+            } else if m.activation > 1.0 && m.activation <= 1.0 + ACTIVATION_ROUNDOFF {
+                m.activation = 1.0;
+            }
+        }
+        states.push(ms);
     }
     names.extend(joints.iter().map(|j| format!("moment_{j}_Nm")));
     names.extend(["grf_x_r_N", "grf_y_r_N", "grf_x_l_N", "grf_y_l_N"].map(String::from));

@@ -53,7 +53,7 @@ impl Default for GaitStudyConfig {
             objectives: vec![GaitObjective::Effort, GaitObjective::Metabolic],
             threads: 0,
             output: PathBuf::from("results/gait"),
-            problem: GaitProblemConfig { max_iter_per_stage: 150, max_time_per_stage_s: 90.0, ..Default::default() },
+            problem: GaitProblemConfig { max_iter_per_stage: 300, max_time_per_stage_s: 120.0, ..Default::default() },
             plausibility: PlausibilityLimits::default(),
         }
     }

@@ -41,7 +41,15 @@ fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
     for r in &out.records {
         assert!(whole.output.join(&r.trajectory_csv).is_file());
         assert!(!r.stages.is_empty() && r.stages[0].iterations <= 2);
-        assert!(r.metabolic_rate_w_per_kg.contains_key("CONT18") && r.metabolic_rate_w_per_kg.contains_key("UMB10"));
+        // every model gives a rate or says why not (after two iterations an activation
+        // may lie outside [0, 1]: the NLP's bound is −0.5, the energy models take [0, 1])
+        for model in ["CONT18", "UMB10"] {
+            let why = r.energy_model_errors.get(model);
+            assert!(
+                r.metabolic_rate_w_per_kg.contains_key(model) || why.is_some_and(|e| e.contains("activation")),
+                "{model}: neither a rate nor a reason ({why:?})"
+            );
+        }
     }
     let s = summary_without_times(&whole.output);
     assert_eq!(s["study"], "gait");
@@ -189,4 +197,29 @@ fn full_cycle_starts_at_node_zero_and_mirrors_it_at_half_cycle() {
     assert!((half[state("hip_l")] - hip_r[0]).abs() < 1e-12);
     let shift = cfg.speed_m_per_s * cfg.half_cycle();
     assert!((half[state("trunk_x")] - trunk_x[0] - shift).abs() < 1e-12);
+}
+
+/// The activations' lower bound is below 0 (see `GaitBounds::activation`), but a random
+/// guess still draws them in [0, 1], and every other variable within its bounds.
+#[test]
+fn random_guess_draws_activations_in_the_unit_interval() {
+    let cfg = studies::gait::GaitProblemConfig { nodes: 6, ..Default::default() };
+    assert!(cfg.bounds.activation[0] < 0.0);
+    let t = studies::gait::build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &cfg.stages[0]).unwrap();
+    let y = studies::gait::random_guess(&t, &cfg, 7);
+    let nodes = t.unpack(&y);
+    let b = solvers::Nlp::bounds(&t);
+    assert!(y.iter().enumerate().all(|(j, v)| *v >= b.x_lower[j] && *v <= b.x_upper[j]));
+    let layout = t.problem().model().layout();
+    let mut activations = Vec::new();
+    for v in layout.states.iter().filter(|v| v.name.starts_with("a_")) {
+        activations.extend(nodes.column_values(nodes.column(&v.name).unwrap()));
+    }
+    assert_eq!(activations.len(), 16 * cfg.nodes);
+    assert!(activations.iter().all(|a| (0.0..=1.0).contains(a)), "{activations:?}");
+    // spread over the interval, not squeezed against one end
+    let mean = activations.iter().sum::<f64>() / activations.len() as f64;
+    assert!((0.35..0.65).contains(&mean), "mean activation {mean}");
+    // the same seed gives the same guess
+    assert_eq!(studies::gait::random_guess(&t, &cfg, 7), y);
 }
