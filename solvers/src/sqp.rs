@@ -1490,12 +1490,7 @@ impl<Q: QpSolver> Sqp<Q> {
                     break Ok((tp2, lam2, step2, r2, act));
                 }
                 it_rej += 1;
-                // a step whose merit grew far beyond the predicted decrease (ratio < −10:
-                // on the gait problem the second-order constraint error at the start of a
-                // homotopy stage, 1e4–1e5 × step²) shrinks by the factor cubed: halving
-                // took 13 QPs from radius 1 to an acceptable 4e-5 there
-                let factor = if ratio < -10.0 { set.radius_shrink_factor.powi(3) } else { set.radius_shrink_factor };
-                radius = factor * step.min(radius);
+                radius = set.radius_shrink_factor * step.min(radius);
             };
             match accepted {
                 Ok((tp, lam, step, ratio, act)) => {
