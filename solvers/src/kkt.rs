@@ -1,7 +1,7 @@
 //! A sparse symmetric indefinite KKT matrix, factorised by faer's supernodal LDLᵀ in an
-//! AMD order, with an inertia test. (Supernodal instead of simplicial: on the gait NLP's
-//! dual-first order, 708k factor non-zeros, one factorisation takes 64–68 ms instead of
-//! 112–120 ms.)
+//! AMD order, with an inertia test. (Supernodal instead of simplicial: on the gait NLP in
+//! the dual-first order, one factorisation took 64–68 ms instead of 112–120 ms, measured
+//! with relaxed supernodes, which are now off, see below.)
 //!
 //! The Newton steps of the SQP method (the private `newton` module) solve
 //!
@@ -32,7 +32,8 @@ pub enum KktOrder {
     /// The constraint rows first, then the primal ones, each group in AMD order: the
     /// per-pivot sign test is then the inertia test even when the Hessian block has zero
     /// diagonal entries, at the price of fill (the primal Schur complement W + Jᵀδ⁻¹J is
-    /// dense within each interval: 708k factor non-zeros on the gait NLP).
+    /// dense within each interval: on the gait NLP 708k factor non-zeros against 231k in
+    /// the AMD order, both counted with relaxed supernodes).
     DualFirst,
     /// AMD over the whole matrix. Only for quasi-definite matrices (a positive definite
     /// primal block), whose LDLᵀ exists with the right signs in every order.
