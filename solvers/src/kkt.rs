@@ -32,8 +32,8 @@ pub enum KktOrder {
     /// The constraint rows first, then the primal ones, each group in AMD order: the
     /// per-pivot sign test is then the inertia test even when the Hessian block has zero
     /// diagonal entries, at the price of fill (the primal Schur complement W + Jᵀδ⁻¹J is
-    /// dense within each interval: on the gait NLP 708k factor non-zeros against 231k in
-    /// the AMD order, both counted with relaxed supernodes).
+    /// dense within each interval: on the gait NLP 579k factor non-zeros against 160k in
+    /// the AMD order).
     DualFirst,
     /// AMD over the whole matrix. Only for quasi-definite matrices (a positive definite
     /// primal block), whose LDLᵀ exists with the right signs in every order.

@@ -662,8 +662,8 @@ impl Projector {
         let t0 = Instant::now();
         if self.cache.as_ref().is_none_or(|s| s.active != active) {
             // the primal block is a positive diagonal: quasi-definite, any order works
-            // (measured on the gait NLP with relaxed supernodes: 231k instead of 708k factor
-            // non-zeros, 4–6 ms instead of 64–120 ms per factorisation)
+            // (measured on the gait NLP: 160k factor non-zeros, ~10 ms per factorisation;
+            // dual-first: 579k non-zeros, 64–120 ms)
             self.cache = NewtonSystem::new(active.clone(), &self.diag, jpat, KktOrder::Amd).ok();
         }
         let sys = self.cache.as_mut()?;

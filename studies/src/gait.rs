@@ -155,8 +155,8 @@ pub struct GaitBounds {
     /// gradients and the activation rows are dependent): measured from the Winter guess,
     /// effort stage 1 then never settles its active set for Newton steps and stops at the
     /// acceptable level (213 iterations, dual infeasibility 2.4e-5); with −0.5 it
-    /// converges (212 iterations, dual infeasibility 1e-9). Random guesses still draw
-    /// activations in \[0, 1\].
+    /// converges (195 iterations, violation 3e-10, with the solver of 2026-12-17). Random
+    /// guesses still draw activations in \[0, 1\].
     pub activation: [f64; 2],
 }
 
@@ -461,8 +461,9 @@ pub fn solve_start<'o>(
             // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
             projection_max_violation: f64::INFINITY,
             // A later stage starts near the radius the last one ended with: its solution
-            // is feasible, and from a radius of 1 the first step of stage 2 needed 13 QPs
-            // to shrink to an acceptable 4e-5 (measured from the Winter guess, effort).
+            // is feasible, and from a radius of 1 the first step of stage 2 took 13 trial
+            // steps (25 QPs, 11.8 s) to shrink to an acceptable 4e-5 (measured from the
+            // Winter guess, effort; the carry-over itself was not timed apart).
             initial_radius: radius.map_or(1.0, |r| (4.0 * r).min(1.0)),
             ..Default::default()
         };
