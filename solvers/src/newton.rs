@@ -152,6 +152,7 @@ impl NewtonSystem {
         hvals: &[f64],
         jvals: &[f64],
         delta_w_last: &mut f64,
+        delta_min: f64,
     ) -> Result<(f64, usize), KktError> {
         let dim = self.kkt.dim();
         let v = self.kkt.values_mut();
@@ -170,7 +171,7 @@ impl NewtonSystem {
             self.kkt.add_to_diagonal(r, -self.delta_c);
         }
         let mut factorisations = 0;
-        let (mut delta_w, mut applied) = (0.0, 0.0);
+        let (mut delta_w, mut applied) = (delta_min, 0.0);
         loop {
             for j in 0..self.n_free {
                 self.kkt.add_to_diagonal(j, delta_w - applied);
@@ -178,6 +179,9 @@ impl NewtonSystem {
             applied = delta_w;
             factorisations += 1;
             let wrong = self.kkt.factorise(1e-20)?;
+            if crate::sqp::debug_enabled() {
+                eprintln!("  factorise δw {delta_w:.2e}: {wrong} wrong pivots");
+            }
             if wrong == 0 {
                 if delta_w > 0.0 {
                     *delta_w_last = delta_w;
@@ -201,6 +205,11 @@ impl NewtonSystem {
                 )));
             }
         }
+    }
+
+    /// Non-zeros of the factor.
+    pub fn factor_nnz(&self) -> usize {
+        self.kkt.factor_nnz()
     }
 
     /// Solves for the step and multipliers with the factor of [`NewtonSystem::factorise`].
@@ -455,8 +464,22 @@ pub(crate) struct Counters {
     pub time_functions: f64,
 }
 
-/// Rounds of active-set correction before falling back to the QP step.
+/// Rounds of active-set correction before the last round's step is taken as it is.
 const MAX_ACTIVE_SET_ROUNDS: usize = 4;
+/// The proximal shift δ_p: the Newton matrix is W + max(δ_p, inertia shift)·I. A Newton
+/// step whose active set does not settle raises δ_p to at least `PROX_FIRST` and by
+/// `PROX_GROWTH`; a full step accepted lowers it by that factor (to 0 below
+/// `PROX_FIRST`·1e-6). Why: where the reduced Hessian has tiny eigenvalues (the gait's
+/// later homotopy stages, little regularisation) the exact Newton step is long, crosses
+/// many bounds and never settles its active set; a shifted one is shorter and still uses
+/// the exact curvature where it is large. Measured (gait effort stage 2 from a stage-1
+/// solution, 500 iterations): without the shift objective 0.1909 and 507 s, with it
+/// 0.18239 and 145 s. Raising it also after line-search rejections converged that stage
+/// (496 iterations) but took HS7 to its maximum and HS106 to the iteration limit.
+const PROX_FIRST: f64 = 1e-2;
+const PROX_GROWTH: f64 = 4.0;
+/// Up to this shift a failed Newton attempt is retried at the next iteration.
+pub(crate) const PROX_MAX_RETRY: f64 = 1e3;
 /// Step lengths tried by the line search (1, ½, … 1/32).
 const LINE_SEARCH_TRIALS: usize = 6;
 /// Projections onto the held rows per line-search trial.
@@ -474,6 +497,7 @@ pub(crate) fn newton_iteration(
     penalty: f64,
     penalty_max: f64,
     delta_w_last: &mut f64,
+    prox: &mut f64,
     eval: &mut dyn FnMut(Vec<f64>) -> Option<(f64, Vec<f64>)>,
     counters: &mut Counters,
 ) -> Result<Accepted, String> {
@@ -483,13 +507,21 @@ pub(crate) fn newton_iteration(
     let gmax = it.grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let mult_tol = 1e-8 * (1.0 + gmax);
     let mut rounds = 0;
+    let (mut released_var, mut released_row) = (vec![false; n], vec![false; m]);
     let (d, lambda, wd) = loop {
         if cache.as_ref().is_none_or(|s| s.active != active) {
-            *cache = Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::DualFirst).map_err(|e| e.0)?);
+            let ts = Instant::now();
+            *cache = Some(
+                NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::RowsBeforeVariables).map_err(|e| e.0)?,
+            );
+            if crate::sqp::debug_enabled() {
+                let s = cache.as_ref().expect("built");
+                eprintln!("  symbolic {:.1} ms, factor nnz {}", 1e3 * ts.elapsed().as_secs_f64(), s.factor_nnz());
+            }
         }
         let sys = cache.as_mut().expect("just built");
         let t0 = Instant::now();
-        let fact = sys.factorise(it.hvals, &it.jac.values, delta_w_last);
+        let fact = sys.factorise(it.hvals, &it.jac.values, delta_w_last, *prox);
         let resid: Vec<f64> =
             (0..m).map(|i| if active.row[i] != 0 { it.c[i] - target(i, active.row[i]) } else { 0.0 }).collect();
         let sol = fact.and_then(|(_, k)| {
@@ -507,7 +539,31 @@ pub(crate) fn newton_iteration(
         it.jac.tmul_add(&lambda, &mut rg);
         let mut c_lin = it.c.to_vec();
         it.jac.mul_add(&d, &mut c_lin);
-        match corrected_active_set(&active, it.x, &d, b.xl, b.xu, &rg, &c_lin, &lambda, b.gl, b.gu, mult_tol) {
+        let corrected = corrected_active_set(&active, it.x, &d, b.xl, b.xu, &rg, &c_lin, &lambda, b.gl, b.gu, mult_tol)
+            .and_then(|mut next| {
+                // Anti-cycling: a bound or row released once in this iteration and held
+                // again stays held (measured on the gait stages 2-3: a variable at its bound
+                // released for its multiplier, then crossed by the step through its
+                // coupling, round after round).
+                for j in 0..n {
+                    if active.var[j] != 0 && next.var[j] == 0 {
+                        if released_var[j] {
+                            next.var[j] = active.var[j];
+                        }
+                        released_var[j] = true;
+                    }
+                }
+                for i in 0..m {
+                    if active.row[i] != 0 && next.row[i] == 0 {
+                        if released_row[i] {
+                            next.row[i] = active.row[i];
+                        }
+                        released_row[i] = true;
+                    }
+                }
+                (next != active).then_some(next)
+            });
+        match corrected {
             None => break (d, lambda, wd),
             Some(next) => {
                 if crate::sqp::debug_enabled() {
@@ -525,7 +581,13 @@ pub(crate) fn newton_iteration(
                 }
                 rounds += 1;
                 if rounds >= MAX_ACTIVE_SET_ROUNDS {
-                    return Err(format!("active set not settled after {rounds} rounds"));
+                    // Take the last round's step: the line search keeps it within the
+                    // bounds and tests descent; the shift grows so that the next step is
+                    // shorter and crosses fewer bounds. Measured on the gait stage 2
+                    // from a stage-1 solution (effort, 100 iterations): objective 0.2097
+                    // instead of 0.2312 when the step was given up for a QP step.
+                    *prox = (PROX_GROWTH * *prox).max(PROX_FIRST);
+                    break (d, lambda, wd);
                 }
                 active = next;
             }
@@ -582,6 +644,9 @@ pub(crate) fn newton_iteration(
                 );
             }
             if phi <= armijo {
+                if alpha == 1.0 {
+                    *prox = if *prox > PROX_FIRST * 1e-6 { *prox / PROX_GROWTH } else { 0.0 };
+                }
                 let step = step_of(&(0..n).map(|j| xs[j] - it.x[j]).collect::<Vec<_>>());
                 return Ok(Accepted { x: xs, f, c, lambda, step, alpha, penalty: nu, soc: projection > 0 });
             }
@@ -668,7 +733,7 @@ impl Projector {
         }
         let sys = self.cache.as_mut()?;
         let mut shift = 0.0;
-        let fact = sys.factorise(&self.diag_vals, &jac.values, &mut shift);
+        let fact = sys.factorise(&self.diag_vals, &jac.values, &mut shift, 0.0);
         counters.time_kkt += t0.elapsed().as_secs_f64();
         counters.factorisations += fact.as_ref().map_or(1, |(_, k)| *k);
         fact.ok()?;
@@ -710,7 +775,7 @@ mod tests {
         assert_eq!(active.var, vec![0, -1]);
         let mut sys = NewtonSystem::new(active, &hpat, &jpat, KktOrder::DualFirst).unwrap();
         let mut last = 0.0;
-        let (delta_w, _) = sys.factorise(&hvals, &jac.values, &mut last).unwrap();
+        let (delta_w, _) = sys.factorise(&hvals, &jac.values, &mut last, 0.0).unwrap();
         assert_eq!(delta_w, 0.0);
         let grad = [x[0] - 1.0, x[1]];
         let resid = [x[0] + x[1] - 1.0];
@@ -756,7 +821,7 @@ mod tests {
         let active = ActiveSet { var: vec![0, 0], row: vec![2] };
         let mut sys = NewtonSystem::new(active, &hpat, &jpat, KktOrder::DualFirst).unwrap();
         let mut last = 0.0;
-        let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last).unwrap();
+        let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last, 0.0).unwrap();
         assert!(delta_w > 2.0 && f > 1 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");
     }
 }

@@ -1018,6 +1018,7 @@ impl<Q: QpSolver> Sqp<Q> {
         let mut newton_cache: Option<NewtonSystem> = None;
         let mut projector = newton::Projector::new(&scale);
         let mut delta_w_last = 0.0;
+        let mut prox = 0.0;
         let mut newton_used = false;
         let (mut newton_backoff, mut newton_resume) = (0usize, 0usize);
 
@@ -1120,6 +1121,7 @@ impl<Q: QpSolver> Sqp<Q> {
                         penalty,
                         set.penalty_max,
                         &mut delta_w_last,
+                        &mut prox,
                         &mut eval,
                         &mut counters,
                     );
@@ -1157,8 +1159,11 @@ impl<Q: QpSolver> Sqp<Q> {
                             }
                             stats.newton_fallbacks += 1;
                             // back off: an attempt costs a few factorisations, and far from a
-                            // solution the active set changes from one iteration to the next
-                            newton_backoff = (2 * newton_backoff).clamp(1, 64);
+                            // solution the active set changes from one iteration to the next;
+                            // while the proximal shift can still grow, the next attempt (with
+                            // a larger shift) comes at the next iteration
+                            newton_backoff =
+                                if prox < newton::PROX_MAX_RETRY { 1 } else { (2 * newton_backoff).clamp(1, 64) };
                             newton_resume = iter + newton_backoff;
                         }
                     }
