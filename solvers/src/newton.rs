@@ -454,6 +454,9 @@ pub(crate) struct Accepted {
     pub alpha: f64,
     pub penalty: f64,
     pub soc: bool,
+    /// Taken although its active set did not settle: its multipliers belong to an active
+    /// set that is not the solution's, and the next iteration takes a QP step.
+    pub unsettled: bool,
 }
 
 /// Counters the SQP statistics take over.
@@ -507,6 +510,7 @@ pub(crate) fn newton_iteration(
     let gmax = it.grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let mult_tol = 1e-8 * (1.0 + gmax);
     let mut rounds = 0;
+    let mut unsettled = false;
     let (mut released_var, mut released_row) = (vec![false; n], vec![false; m]);
     let (d, lambda, wd) = loop {
         if cache.as_ref().is_none_or(|s| s.active != active) {
@@ -583,10 +587,16 @@ pub(crate) fn newton_iteration(
                 if rounds >= MAX_ACTIVE_SET_ROUNDS {
                     // Take the last round's step: the line search keeps it within the
                     // bounds and tests descent; the shift grows so that the next step is
-                    // shorter and crosses fewer bounds. Measured on the gait stage 2
-                    // from a stage-1 solution (effort, 100 iterations): objective 0.2097
-                    // instead of 0.2312 when the step was given up for a QP step.
+                    // shorter and crosses fewer bounds. The caller keeps its multipliers
+                    // and takes a QP step next (which re-estimates the active set).
+                    // Measured, gait effort stage 2 from a stage-1 solution: converged in
+                    // 434 iterations (220 s) instead of objective 0.2312 after 100
+                    // iterations when the step was given up for a QP step. Taking the
+                    // step with its multipliers and without the QP step after it stalled
+                    // the 50-node reaching effort problem (3748 iterations instead of
+                    // 192) and took HS116 to another point.
                     *prox = (PROX_GROWTH * *prox).max(PROX_FIRST);
+                    unsettled = true;
                     break (d, lambda, wd);
                 }
                 active = next;
@@ -648,7 +658,7 @@ pub(crate) fn newton_iteration(
                     *prox = if *prox > PROX_FIRST * 1e-6 { *prox / PROX_GROWTH } else { 0.0 };
                 }
                 let step = step_of(&(0..n).map(|j| xs[j] - it.x[j]).collect::<Vec<_>>());
-                return Ok(Accepted { x: xs, f, c, lambda, step, alpha, penalty: nu, soc: projection > 0 });
+                return Ok(Accepted { x: xs, f, c, lambda, step, alpha, penalty: nu, soc: projection > 0, unsettled });
             }
             if projection == MAX_PROJECTIONS || l1 <= l0 {
                 break;

@@ -1136,8 +1136,10 @@ impl<Q: QpSolver> Sqp<Q> {
                             // alpha_for_y = primal): the full step's λ belongs to a point
                             // the line search did not reach (measured: dual infeasibility
                             // 1e-3 instead of 1e-4 after a step of α = 1/8)
-                            for (l, ln) in lambda.iter_mut().zip(&acc.lambda) {
-                                *l += acc.alpha * (ln - *l);
+                            if !acc.unsettled {
+                                for (l, ln) in lambda.iter_mut().zip(&acc.lambda) {
+                                    *l += acc.alpha * (ln - *l);
+                                }
                             }
                             self.lower_penalty(&mut penalty, &pt, &lambda, &gl, &gu);
                             (last_step, last_ratio) = (acc.step, acc.alpha);
@@ -1147,6 +1149,10 @@ impl<Q: QpSolver> Sqp<Q> {
                             soc_used = acc.soc;
                             newton_used = true;
                             newton_backoff = 0;
+                            if acc.unsettled {
+                                // a QP step next: it re-estimates the active set
+                                newton_resume = iter + 2;
+                            }
                             null_steps = 0;
                             stats.accepted_steps += 1;
                             stats.newton_steps += 1;
