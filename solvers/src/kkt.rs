@@ -145,73 +145,9 @@ impl KktMatrix {
             }
         }
         if order == KktOrder::RowsBeforeVariables {
-            // the rows coupled to each primal variable (entries (r, c), r ≤ c, are upper)
-            let mut rows_of: Vec<Vec<usize>> = vec![Vec::new(); n_primal];
-            for (c, rows) in cols.iter().enumerate() {
-                for &r in rows {
-                    if r < n_primal && c >= n_primal {
-                        rows_of[r].push(c);
-                    } else if c < n_primal && r >= n_primal {
-                        rows_of[c].push(r);
-                    }
-                }
-            }
-            // AMD over the primal Schur complement's pattern W ∪ (each row's clique)
-            let mut pairs: Vec<(usize, usize)> = Vec::new();
-            for (c, rows) in cols.iter().enumerate().take(n_primal) {
-                pairs.extend(rows.iter().filter(|&&r| r < n_primal).map(|&r| (r, c)));
-            }
-            let mut vars_of_row: Vec<Vec<usize>> = vec![Vec::new(); dim - n_primal];
-            for (j, rows) in rows_of.iter().enumerate() {
-                for &r in rows {
-                    vars_of_row[r - n_primal].push(j);
-                }
-            }
-            for vars in &vars_of_row {
-                for (a, &va) in vars.iter().enumerate() {
-                    for &vb in &vars[a..] {
-                        pairs.push((va.min(vb), va.max(vb)));
-                    }
-                }
-            }
-            pairs.sort_unstable_by_key(|&(r, c)| (c, r));
-            pairs.dedup();
-            let mut s_ptr = vec![0usize; n_primal + 1];
-            for &(_, c) in &pairs {
-                s_ptr[c + 1] += 1;
-            }
-            for c in 0..n_primal {
-                s_ptr[c + 1] += s_ptr[c];
-            }
-            let s_idx: Vec<usize> = pairs.iter().map(|&(r, _)| r).collect();
-            let (mut sp, mut sp_inv) = (vec![0usize; n_primal], vec![0usize; n_primal]);
-            {
-                let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(n_primal, s_idx.len()))
-                    .map_err(|e| KktError(format!("AMD workspace: {e:?}")))?;
-                let a = SymbolicSparseColMatRef::new_checked(n_primal, n_primal, &s_ptr, None, &s_idx);
-                amd::order(&mut sp, &mut sp_inv, a, amd::Control::default(), MemStack::new(&mut mem))
-                    .map_err(|e| KktError(format!("AMD ordering: {e:?}")))?;
-            }
-            // rows coupled to no primal variable go first
-            let amd_order: Vec<usize> =
-                (n_primal..dim).filter(|&r| vars_of_row[r - n_primal].is_empty()).chain(sp).collect();
-            let mut placed = vec![false; dim];
-            let mut k = 0;
-            let mut place = |old: usize, k: &mut usize, placed: &mut Vec<bool>| {
-                if !placed[old] {
-                    placed[old] = true;
-                    perm[*k] = old;
-                    perm_inv[old] = *k;
-                    *k += 1;
-                }
-            };
-            for &old in &amd_order {
-                if old < n_primal {
-                    for &r in &rows_of[old] {
-                        place(r, &mut k, &mut placed);
-                    }
-                }
-                place(old, &mut k, &mut placed);
+            for (k, old) in rows_before_variables(&cols, n_primal)?.into_iter().enumerate() {
+                perm[k] = old;
+                perm_inv[old] = k;
             }
         }
         // permuted upper triangle: entry (r, c) goes to (min, max) of (p[r], p[c])
@@ -415,6 +351,70 @@ impl KktMatrix {
             }
         }
     }
+}
+
+/// The elimination order of [`KktOrder::RowsBeforeVariables`] (new position → old index)
+/// for the column lists `cols` of the unpermuted upper triangle.
+fn rows_before_variables(cols: &[Vec<usize>], n_primal: usize) -> Result<Vec<usize>, KktError> {
+    let dim = cols.len();
+    // the rows coupled to each primal variable (entries (r, c) have r ≤ c)
+    let mut rows_of: Vec<Vec<usize>> = vec![Vec::new(); n_primal];
+    for (c, rows) in cols.iter().enumerate().skip(n_primal) {
+        for &r in rows.iter().filter(|&&r| r < n_primal) {
+            rows_of[r].push(c);
+        }
+    }
+    let mut vars_of_row: Vec<Vec<usize>> = vec![Vec::new(); dim - n_primal];
+    for (j, rows) in rows_of.iter().enumerate() {
+        for &r in rows {
+            vars_of_row[r - n_primal].push(j);
+        }
+    }
+    // AMD over the pattern of the primal Schur complement: W and each row's clique
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    for (c, rows) in cols.iter().enumerate().take(n_primal) {
+        pairs.extend(rows.iter().filter(|&&r| r < n_primal).map(|&r| (r, c)));
+    }
+    for vars in &vars_of_row {
+        for (a, &va) in vars.iter().enumerate() {
+            pairs.extend(vars[a..].iter().map(|&vb| (va.min(vb), va.max(vb))));
+        }
+    }
+    pairs.sort_unstable_by_key(|&(r, c)| (c, r));
+    pairs.dedup();
+    let mut s_ptr = vec![0usize; n_primal + 1];
+    for &(_, c) in &pairs {
+        s_ptr[c + 1] += 1;
+    }
+    for c in 0..n_primal {
+        s_ptr[c + 1] += s_ptr[c];
+    }
+    let s_idx: Vec<usize> = pairs.iter().map(|&(r, _)| r).collect();
+    let (mut primal_order, mut primal_inv) = (vec![0usize; n_primal], vec![0usize; n_primal]);
+    let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(n_primal, s_idx.len()))
+        .map_err(|e| KktError(format!("AMD workspace: {e:?}")))?;
+    let a = SymbolicSparseColMatRef::new_checked(n_primal, n_primal, &s_ptr, None, &s_idx);
+    amd::order(&mut primal_order, &mut primal_inv, a, amd::Control::default(), MemStack::new(&mut mem))
+        .map_err(|e| KktError(format!("AMD ordering: {e:?}")))?;
+    // rows coupled to no primal variable first, then each variable after its rows
+    let mut order = Vec::with_capacity(dim);
+    let mut placed = vec![false; dim];
+    let mut place = |old: usize, order: &mut Vec<usize>| {
+        if !placed[old] {
+            placed[old] = true;
+            order.push(old);
+        }
+    };
+    for r in (n_primal..dim).filter(|&r| vars_of_row[r - n_primal].is_empty()) {
+        place(r, &mut order);
+    }
+    for &j in &primal_order {
+        for &r in &rows_of[j] {
+            place(r, &mut order);
+        }
+        place(j, &mut order);
+    }
+    Ok(order)
 }
 
 #[cfg(test)]
