@@ -476,12 +476,13 @@ const MAX_ACTIVE_SET_ROUNDS: usize = 4;
 /// later homotopy stages, little regularisation) the exact Newton step is long, crosses
 /// many bounds and never settles its active set; a shifted one is shorter and still uses
 /// the exact curvature where it is large. Measured (gait effort stage 2 from a stage-1
-/// solution, 500 iterations): without the shift objective 0.1909 and 507 s, with it
-/// 0.18239 and 145 s. Raising it also after line-search rejections converged that stage
-/// (496 iterations) but took HS7 to its maximum and HS106 to the iteration limit.
+/// solution, 500 iterations, before unsettled steps kept their multipliers): without the
+/// shift objective 0.1909 and 507 s, with it 0.18239 and 145 s; the final code converges
+/// there in 434 iterations (220 s). Raising it also after line-search rejections converged
+/// that stage (496 iterations) but took HS7 to its maximum and HS106 to the iteration limit.
 const PROX_FIRST: f64 = 1e-2;
 const PROX_GROWTH: f64 = 4.0;
-/// Up to this shift a failed Newton attempt is retried at the next iteration.
+/// Below this shift a failed Newton attempt is retried at the next iteration.
 pub(crate) const PROX_MAX_RETRY: f64 = 1e3;
 /// Step lengths tried by the line search (1, ½, … 1/32).
 const LINE_SEARCH_TRIALS: usize = 6;

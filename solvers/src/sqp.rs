@@ -1165,9 +1165,11 @@ impl<Q: QpSolver> Sqp<Q> {
                             }
                             stats.newton_fallbacks += 1;
                             // back off: an attempt costs a few factorisations, and far from a
-                            // solution the active set changes from one iteration to the next;
-                            // while the proximal shift can still grow, the next attempt (with
-                            // a larger shift) comes at the next iteration
+                            // solution the active set changes from one iteration to the next.
+                            // While the proximal shift is below PROX_MAX_RETRY the next attempt
+                            // comes at the next iteration. (A failed attempt no longer raises
+                            // the shift — only unsettled steps do — so this retries unchanged
+                            // settings; the measured runs had it, doubling was not re-measured.)
                             newton_backoff =
                                 if prox < newton::PROX_MAX_RETRY { 1 } else { (2 * newton_backoff).clamp(1, 64) };
                             newton_resume = iter + newton_backoff;
