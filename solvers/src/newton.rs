@@ -467,8 +467,13 @@ pub(crate) struct Counters {
     pub time_functions: f64,
 }
 
-/// Rounds of active-set correction before the last round's step is taken as it is.
-const MAX_ACTIVE_SET_ROUNDS: usize = 4;
+/// Rounds of active-set correction before the last round's step is taken as it is (12).
+/// On a trajectory the rounds hold crossed bounds one node after the next (the same
+/// muscle's activation at successive nodes), so few rounds rarely settle. Measured on the
+/// gait effort stage 2 from a stage-1 solution, 500 iterations: 4 rounds ended at objective
+/// 0.16265 with 714 QPs, 12 rounds at 0.158160 with 434 QPs (but 4534 instead of 2073
+/// factorisations: each round is a new symbolic analysis).
+const MAX_ACTIVE_SET_ROUNDS: usize = 12;
 /// The proximal shift δ_p: the Newton matrix is W + max(δ_p, inertia shift)·I. A Newton
 /// step whose active set does not settle raises δ_p to at least `PROX_FIRST` and by
 /// `PROX_GROWTH`; a full step accepted lowers it by that factor (to 0 below
@@ -544,6 +549,8 @@ pub(crate) fn newton_iteration(
         it.jac.tmul_add(&lambda, &mut rg);
         let mut c_lin = it.c.to_vec();
         it.jac.mul_add(&d, &mut c_lin);
+        // whether anti-cycling kept a bound or row held that the multipliers would release
+        let mut overridden = false;
         let corrected = corrected_active_set(&active, it.x, &d, b.xl, b.xu, &rg, &c_lin, &lambda, b.gl, b.gu, mult_tol)
             .and_then(|mut next| {
                 // Anti-cycling: a bound or row released once in this iteration and held
@@ -554,6 +561,7 @@ pub(crate) fn newton_iteration(
                     if active.var[j] != 0 && next.var[j] == 0 {
                         if released_var[j] {
                             next.var[j] = active.var[j];
+                            overridden = true;
                         }
                         released_var[j] = true;
                     }
@@ -562,6 +570,7 @@ pub(crate) fn newton_iteration(
                     if active.row[i] != 0 && next.row[i] == 0 {
                         if released_row[i] {
                             next.row[i] = active.row[i];
+                            overridden = true;
                         }
                         released_row[i] = true;
                     }
@@ -569,6 +578,16 @@ pub(crate) fn newton_iteration(
                 (next != active).then_some(next)
             });
         match corrected {
+            None if overridden => {
+                // Settled only because anti-cycling holds a bound whose multiplier has the
+                // wrong sign: the step is taken, its multipliers are not (as for an
+                // unsettled active set). Measured: treating this as settled left HS73 at
+                // a point with dual infeasibility 9.8 for 1000 iterations once up to 12
+                // rounds were allowed.
+                *prox = (PROX_GROWTH * *prox).max(PROX_FIRST);
+                unsettled = true;
+                break (d, lambda, wd);
+            }
             None => break (d, lambda, wd),
             Some(next) => {
                 if crate::sqp::debug_enabled() {

@@ -132,6 +132,17 @@ pub struct SqpSettings {
     /// limit HS116 lands in another local minimum (97.591 instead of 97.5875) after a
     /// projection from a violation of 1e-2.
     pub projection_max_violation: f64,
+    /// Shorter steps tried along a rejected QP step, halving each time, before the trust
+    /// region shrinks and a new QP is solved (0: none, the default). A trial costs one
+    /// function evaluation; a QP costs a whole interior-point solve. With a convex model
+    /// the predicted reduction of α·d is at least α times that of d, so the ratio test
+    /// stays meaningful (Nocedal & Yuan 1998, trust-region steps with backtracking).
+    /// Measured on the gait effort stage 2 from a stage-1 solution (500 iterations, both
+    /// runs side by side): 6 trials took 60 steps by backtracking and needed 631 instead of
+    /// 714 QPs (281 s instead of 304 s), neither run converged; 2 trials never succeed there
+    /// (a rejected step's curvature error is ~6× its predicted reduction, so only α < ⅙
+    /// passes). With 6 trials HS116 without Newton steps lands in another local minimum.
+    pub backtracking_trials: usize,
     /// Scaled dual infeasibility and complementarity of an acceptable iterate (1e-4).
     pub acceptable_tol_dual: f64,
     /// Largest relative change of the objective over the acceptable iterations (1e-8).
@@ -154,6 +165,7 @@ impl Default for SqpSettings {
             eig_margin: 1e-8,
             second_order_correction: true,
             max_second_order_corrections: 1,
+            backtracking_trials: 0,
             max_time_s: None,
             variable_scale: None,
             gradient_scaling: true,
@@ -246,6 +258,8 @@ pub struct SqpStats {
     pub qp_iterations: u64,
     /// Second-order corrections tried.
     pub soc_tries: usize,
+    /// QP steps accepted after backtracking along them (see `backtracking_trials`).
+    pub backtracking_steps: usize,
     /// Steps accepted only by the non-monotone test.
     pub nonmonotone_steps: usize,
     /// Steps taken because the filter accepted them (the merit tests did not).
@@ -299,6 +313,7 @@ impl SqpStats {
         self.qp_solves += other.qp_solves;
         self.qp_iterations += other.qp_iterations;
         self.soc_tries += other.soc_tries;
+        self.backtracking_steps += other.backtracking_steps;
         self.nonmonotone_steps += other.nonmonotone_steps;
         self.filter_steps += other.filter_steps;
         self.newton_steps += other.newton_steps;
@@ -1501,6 +1516,41 @@ impl<Q: QpSolver> Sqp<Q> {
                     null_steps = 0;
                     radius = update_radius(radius, r2, step.max(step2), &set);
                     break Ok((tp2, lam2, step2, r2, act));
+                }
+                // --- backtracking along the rejected step (function evaluations only)
+                if !negligible {
+                    let gd: f64 = grad.iter().zip(&d).map(|(g, d)| g * d).sum();
+                    let half_dhd = model_obj - gd;
+                    let mut alpha = 1.0;
+                    let mut found = None;
+                    for _ in 0..set.backtracking_trials {
+                        alpha *= 0.5;
+                        let da: Vec<f64> = d.iter().map(|v| alpha * v).collect();
+                        let pred_a = -(alpha * gd + alpha * alpha * half_dhd) + penalty * (l0 - lin_viol(&da));
+                        if pred_a <= 0.0 {
+                            break;
+                        }
+                        let tf = Instant::now();
+                        let trial_a = eval_point(nlp, (0..n).map(|j| pt.x[j] + da[j]).collect());
+                        stats.time_functions += tf.elapsed().as_secs_f64();
+                        let Ok(tp) = trial_a else { continue };
+                        let phi_a = tp.f + penalty * violation(&tp.c, &gl, &gu).0;
+                        let ratio_a = (phi0 - phi_a + noise) / (pred_a + noise);
+                        if ratio_a >= 1e-8 {
+                            found = Some((tp, ratio_a));
+                            break;
+                        }
+                    }
+                    if let Some((tp, ratio_a)) = found {
+                        null_steps = 0;
+                        stats.backtracking_steps += 1;
+                        let step_a = alpha * step;
+                        radius = update_radius(step_a, ratio_a, step_a, &set);
+                        let act = es.active_set(&sol.y, &lo, &hi, &xl, &xu, &pt.x);
+                        let lam_qp = es.multipliers(&sol.y, m);
+                        let lam: Vec<f64> = lambda.iter().zip(&lam_qp).map(|(l, q)| l + alpha * (q - l)).collect();
+                        break Ok((tp, lam, step_a, ratio_a, act));
+                    }
                 }
                 it_rej += 1;
                 radius = set.radius_shrink_factor * step.min(radius);

@@ -227,6 +227,9 @@ pub struct GaitProblemConfig {
     pub max_iter_per_stage: usize,
     /// Wall-time limit per stage \[s\] (0: none).
     pub max_time_per_stage_s: f64,
+    /// Convergence tolerance of every stage: constraint violation, scaled dual
+    /// infeasibility and complementarity (1e-6, the paper's IPOPT tolerance).
+    pub tolerance: f64,
     /// Run a feasibility restoration (Levenberg–Marquardt) before the first stage.
     pub restore_at_start: bool,
     /// An earlier stage that stops short of convergence still hands its point to the next
@@ -252,6 +255,7 @@ impl Default for GaitProblemConfig {
             ],
             max_iter_per_stage: 1000,
             max_time_per_stage_s: 0.0,
+            tolerance: 1e-6,
             restore_at_start: false,
             stage_continue_violation: 1e-2,
             bounds: GaitBounds::default(),
@@ -288,6 +292,9 @@ impl GaitProblemConfig {
         AnyEnergyModel::from_name(&self.energy_model, 1e-2).map_err(|e| format!("energy_model: {e}"))?;
         if self.max_iter_per_stage == 0 {
             return Err("max_iter_per_stage must be at least 1".into());
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return Err(format!("tolerance must be positive, got {}", self.tolerance));
         }
         if !(self.stage_continue_violation.is_finite() && self.stage_continue_violation >= 0.0) {
             return Err(format!("stage_continue_violation must be ≥ 0, got {}", self.stage_continue_violation));
@@ -455,6 +462,9 @@ pub fn solve_start<'o>(
         let settings = SqpSettings {
             max_iter: cfg.max_iter_per_stage,
             max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
+            tol_primal: cfg.tolerance,
+            tol_dual: cfg.tolerance,
+            tol_compl: cfg.tolerance,
             restore_at_start: cfg.restore_at_start && s == 0,
             // Projections from any violation: measured from the Winter guess, effort
             // stage 1 ends at the acceptable level after 213 iterations (objective

@@ -412,7 +412,7 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
         "max_iter_per_stage": cfg.problem.max_iter_per_stage,
         "max_time_per_stage_s": cfg.problem.max_time_per_stage_s,
         "tolerances": {
-            "primal": 1e-6, "dual": 1e-6,
+            "primal": cfg.problem.tolerance, "dual": cfg.problem.tolerance,
             "acceptable_dual": solvers::SqpSettings::default().acceptable_tol_dual,
             "acceptable_iterations": solvers::SqpSettings::default().acceptable_iter,
         },

@@ -103,6 +103,9 @@ fn bad_configuration_is_a_clear_error() {
     cfg.problem.stages[1].epsilon = -1.0;
     assert!(cfg.validate().unwrap_err().contains("stages[1].epsilon"));
     cfg.problem.stages[1].epsilon = 1e-2;
+    cfg.problem.tolerance = 0.0;
+    assert!(cfg.validate().unwrap_err().contains("tolerance"));
+    cfg.problem.tolerance = 1e-6;
     cfg.problem.bounds.knee_deg = [10.0, -10.0];
     assert!(cfg.validate().unwrap_err().contains("knee_deg"));
     assert!(GaitObjective::parse("speed").unwrap_err().contains("effort, metabolic"));
