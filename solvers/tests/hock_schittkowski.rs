@@ -532,3 +532,20 @@ fn a_slow_tail_stops_at_the_acceptable_level() {
     let err = (r.objective - fstar).abs() / fstar.abs();
     assert!(err <= 1e-6, "relative objective error {err:.1e}");
 }
+
+/// Backtracking along rejected QP steps (an option, off by default) solves the whole bank,
+/// and some problem takes a step that way.
+#[test]
+fn bank_with_backtracking_along_rejected_steps() {
+    let mut backtracked = 0;
+    for p in PROBLEMS {
+        let (_, _, _, _, fstar, _) = spec(p);
+        let (nlp, x0) = nlp_for(p);
+        let settings = SqpSettings { max_iter: 1000, backtracking_trials: 6, ..Default::default() };
+        let r = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
+        let err = (r.objective - fstar).abs() / fstar.abs().max(1.0);
+        assert!(r.status.is_converged() && err <= 1e-6, "HS{p}: {:?}, rel. error {err:.1e}", r.status);
+        backtracked += r.stats.backtracking_steps;
+    }
+    assert!(backtracked > 0, "no step of the bank was taken by backtracking");
+}
