@@ -227,9 +227,14 @@ pub struct GaitProblemConfig {
     pub max_iter_per_stage: usize,
     /// Wall-time limit per stage \[s\] (0: none).
     pub max_time_per_stage_s: f64,
-    /// Convergence tolerance of every stage: constraint violation, scaled dual
+    /// Convergence tolerance of the last stage: constraint violation, scaled dual
     /// infeasibility and complementarity (1e-6, the paper's IPOPT tolerance).
     pub tolerance: f64,
+    /// The same tolerance for the earlier stages (1e-3), whose solutions are only the next
+    /// stage's starting point. Measured from the Winter guess, effort stage 1: converged
+    /// at 1e-3 after 507 iterations (211 s); at 1e-6 the objective is the same to five
+    /// digits from iteration ~420 on and the stage needs ~750 iterations.
+    pub intermediate_tolerance: f64,
     /// Run a feasibility restoration (Levenberg–Marquardt) before the first stage.
     pub restore_at_start: bool,
     /// An earlier stage that stops short of convergence still hands its point to the next
@@ -256,6 +261,7 @@ impl Default for GaitProblemConfig {
             max_iter_per_stage: 1000,
             max_time_per_stage_s: 0.0,
             tolerance: 1e-6,
+            intermediate_tolerance: 1e-3,
             restore_at_start: false,
             stage_continue_violation: 1e-2,
             bounds: GaitBounds::default(),
@@ -295,6 +301,9 @@ impl GaitProblemConfig {
         }
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
             return Err(format!("tolerance must be positive, got {}", self.tolerance));
+        }
+        if !(self.intermediate_tolerance.is_finite() && self.intermediate_tolerance > 0.0) {
+            return Err(format!("intermediate_tolerance must be positive, got {}", self.intermediate_tolerance));
         }
         if !(self.stage_continue_violation.is_finite() && self.stage_continue_violation >= 0.0) {
             return Err(format!("stage_continue_violation must be ≥ 0, got {}", self.stage_continue_violation));
@@ -459,12 +468,13 @@ pub fn solve_start<'o>(
                 InitialGuess::Data(d) => data_guess(&t, cfg, d),
             },
         };
+        let tolerance = if s + 1 == cfg.stages.len() { cfg.tolerance } else { cfg.intermediate_tolerance };
         let settings = SqpSettings {
             max_iter: cfg.max_iter_per_stage,
             max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
-            tol_primal: cfg.tolerance,
-            tol_dual: cfg.tolerance,
-            tol_compl: cfg.tolerance,
+            tol_primal: tolerance,
+            tol_dual: tolerance,
+            tol_compl: tolerance,
             restore_at_start: cfg.restore_at_start && s == 0,
             // Projections from any violation: measured from the Winter guess, effort
             // stage 1 ends at the acceptable level after 213 iterations (objective

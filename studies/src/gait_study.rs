@@ -413,6 +413,7 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
         "max_time_per_stage_s": cfg.problem.max_time_per_stage_s,
         "tolerances": {
             "primal": cfg.problem.tolerance, "dual": cfg.problem.tolerance,
+            "intermediate_stages": cfg.problem.intermediate_tolerance,
             "acceptable_dual": solvers::SqpSettings::default().acceptable_tol_dual,
             "acceptable_iterations": solvers::SqpSettings::default().acceptable_iter,
         },

@@ -106,6 +106,9 @@ fn bad_configuration_is_a_clear_error() {
     cfg.problem.tolerance = 0.0;
     assert!(cfg.validate().unwrap_err().contains("tolerance"));
     cfg.problem.tolerance = 1e-6;
+    cfg.problem.intermediate_tolerance = f64::NAN;
+    assert!(cfg.validate().unwrap_err().contains("intermediate_tolerance"));
+    cfg.problem.intermediate_tolerance = 1e-3;
     cfg.problem.bounds.knee_deg = [10.0, -10.0];
     assert!(cfg.validate().unwrap_err().contains("knee_deg"));
     assert!(GaitObjective::parse("speed").unwrap_err().contains("effort, metabolic"));
