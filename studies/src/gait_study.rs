@@ -53,7 +53,11 @@ impl Default for GaitStudyConfig {
             objectives: vec![GaitObjective::Effort, GaitObjective::Metabolic],
             threads: 0,
             output: PathBuf::from("results/gait"),
-            problem: GaitProblemConfig { max_iter_per_stage: 300, max_time_per_stage_s: 120.0, ..Default::default() },
+            // The demo is limited by iterations, not wall time, so it gives the same result
+            // on every machine. Measured (2026-12-18, Winter guess, both starts side by side):
+            // both converge within 600 iterations per stage (~10 minutes); with 300
+            // iterations and 120 s per stage neither did.
+            problem: GaitProblemConfig { max_iter_per_stage: 600, ..Default::default() },
             plausibility: PlausibilityLimits::default(),
         }
     }
