@@ -577,18 +577,8 @@ pub(crate) fn newton_iteration(
                 }
                 (next != active).then_some(next)
             });
-        match corrected {
-            None if overridden => {
-                // Settled only because anti-cycling holds a bound whose multiplier has the
-                // wrong sign: the step is taken, its multipliers are not (as for an
-                // unsettled active set). Measured: treating this as settled left HS73 at
-                // a point with dual infeasibility 9.8 for 1000 iterations once up to 12
-                // rounds were allowed.
-                *prox = (PROX_GROWTH * *prox).max(PROX_FIRST);
-                unsettled = true;
-                break (d, lambda, wd);
-            }
-            None => break (d, lambda, wd),
+        let settled = match corrected {
+            None => !overridden,
             Some(next) => {
                 if crate::sqp::debug_enabled() {
                     let mut held = Vec::new();
@@ -604,24 +594,30 @@ pub(crate) fn newton_iteration(
                     eprintln!("  round {rounds}: hold {:?} release {:?} rows {rows}", held, released);
                 }
                 rounds += 1;
-                if rounds >= MAX_ACTIVE_SET_ROUNDS {
-                    // Take the last round's step: the line search keeps it within the
-                    // bounds and tests descent; the shift grows so that the next step is
-                    // shorter and crosses fewer bounds. The caller keeps its multipliers
-                    // and takes a QP step next (which re-estimates the active set).
-                    // Measured, gait effort stage 2 from a stage-1 solution: converged in
-                    // 434 iterations (220 s) instead of objective 0.2312 after 100
-                    // iterations when the step was given up for a QP step. Taking the
-                    // step with its multipliers and without the QP step after it stalled
-                    // the 50-node reaching effort problem (3748 iterations instead of
-                    // 192) and took HS116 to another point.
-                    *prox = (PROX_GROWTH * *prox).max(PROX_FIRST);
-                    unsettled = true;
-                    break (d, lambda, wd);
+                if rounds < MAX_ACTIVE_SET_ROUNDS {
+                    active = next;
+                    continue;
                 }
-                active = next;
+                false
             }
+        };
+        if !settled {
+            // The rounds ran out, or the set stopped changing only because anti-cycling
+            // holds a bound whose multiplier has the wrong sign. Take the last round's
+            // step: the line search keeps it within the bounds and tests descent; the
+            // shift grows so that the next step is shorter and crosses fewer bounds. The
+            // caller keeps its multipliers and takes a QP step next (which re-estimates
+            // the active set). Measured, gait effort stage 2 from a stage-1 solution: with
+            // the step given up for a QP step, objective 0.2312 after 100 iterations; with
+            // it taken (4 rounds), 0.16265 after 500. Taking the step with its multipliers
+            // and without the QP step after it stalled the 50-node reaching effort problem
+            // (3748 iterations instead of 192) and took HS116 to another point. Treating
+            // an anti-cycling stop as settled left HS73 at dual infeasibility 9.8 for 1000
+            // iterations once 12 rounds were allowed.
+            *prox = (PROX_GROWTH * *prox).max(PROX_FIRST);
+            unsettled = true;
         }
+        break (d, lambda, wd);
     };
     // --- merit function and its directional derivative
     let (l0, _) = crate::sqp::violation(it.c, b.gl, b.gu);

@@ -460,23 +460,30 @@ fn warm_start_from_a_solution_finishes_at_once() {
     assert!((warm.objective - cold.objective).abs() < 1e-9);
 }
 
+/// Solve every bank problem with `settings`, assert each converges to its optimum
+/// (relative error ≤ 1e-6), and return the statistics in bank order.
+fn solve_bank_to_optimum(settings: &SqpSettings) -> Vec<solvers::SqpStats> {
+    PROBLEMS
+        .iter()
+        .map(|&p| {
+            let (_, _, _, _, fstar, _) = spec(p);
+            let (nlp, x0) = nlp_for(p);
+            let r = Sqp::new(settings.clone()).solve(&nlp, &x0, &mut NoObserver);
+            let err = (r.objective - fstar).abs() / fstar.abs().max(1.0);
+            assert!(r.status.is_converged() && err <= 1e-6, "HS{p}: {:?}, rel. error {err:.1e}", r.status);
+            r.stats
+        })
+        .collect()
+}
+
 /// Repeated second-order corrections (an option, off by default) solve the whole bank,
 /// and the second correction is actually tried on some problem.
 #[test]
 fn bank_with_two_second_order_corrections() {
-    let mut more_tries = 0;
-    for p in PROBLEMS {
-        let (_, _, _, _, fstar, _) = spec(p);
-        let (nlp, x0) = nlp_for(p);
-        let one = Sqp::new(SqpSettings { max_iter: 1000, ..Default::default() }).solve(&nlp, &x0, &mut NoObserver);
-        let settings = SqpSettings { max_iter: 1000, max_second_order_corrections: 2, ..Default::default() };
-        let two = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
-        let err = (two.objective - fstar).abs() / fstar.abs().max(1.0);
-        assert!(two.status.is_converged() && err <= 1e-6, "HS{p}: {:?}, rel. error {err:.1e}", two.status);
-        if two.stats.soc_tries > one.stats.soc_tries {
-            more_tries += 1;
-        }
-    }
+    let one = solve_bank_to_optimum(&SqpSettings { max_iter: 1000, ..Default::default() });
+    let two =
+        solve_bank_to_optimum(&SqpSettings { max_iter: 1000, max_second_order_corrections: 2, ..Default::default() });
+    let more_tries = one.iter().zip(&two).filter(|(a, b)| b.soc_tries > a.soc_tries).count();
     assert!(more_tries > 0, "no problem tried more corrections with 2 than with 1");
 }
 
@@ -537,15 +544,7 @@ fn a_slow_tail_stops_at_the_acceptable_level() {
 /// and some problem takes a step that way.
 #[test]
 fn bank_with_backtracking_along_rejected_steps() {
-    let mut backtracked = 0;
-    for p in PROBLEMS {
-        let (_, _, _, _, fstar, _) = spec(p);
-        let (nlp, x0) = nlp_for(p);
-        let settings = SqpSettings { max_iter: 1000, backtracking_trials: 6, ..Default::default() };
-        let r = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
-        let err = (r.objective - fstar).abs() / fstar.abs().max(1.0);
-        assert!(r.status.is_converged() && err <= 1e-6, "HS{p}: {:?}, rel. error {err:.1e}", r.status);
-        backtracked += r.stats.backtracking_steps;
-    }
+    let settings = SqpSettings { max_iter: 1000, backtracking_trials: 6, ..Default::default() };
+    let backtracked: usize = solve_bank_to_optimum(&settings).iter().map(|s| s.backtracking_steps).sum();
     assert!(backtracked > 0, "no step of the bank was taken by backtracking");
 }

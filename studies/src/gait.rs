@@ -762,6 +762,18 @@ impl Default for PlausibilityLimits {
     }
 }
 
+/// Vertical ground force \[N\] and depth below the ground \[m\] of each contact point at
+/// the state `x` (positions then velocities), in the model's order: two points of the
+/// right foot, then two of the left (point i belongs to foot i / 2).
+pub fn contact_loads(model: &Gait2d, x: &[f64]) -> Vec<(f64, f64)> {
+    let kin = model.kinematics(&x[..9], &x[9..18], &[0.0; 9]);
+    model
+        .contact_points(&kin)
+        .iter()
+        .map(|(pos, vel)| (model.params.contact.force(pos[1], vel[0], vel[1])[1], -pos[1]))
+        .collect()
+}
+
 /// Check a full cycle.
 pub fn check_plausibility(model: &Gait2d, cycle: &FullCycle, limits: &PlausibilityLimits) -> Plausibility {
     let bw = model.params.body.1 * model.params.gravity;
@@ -769,15 +781,11 @@ pub fn check_plausibility(model: &Gait2d, cycle: &FullCycle, limits: &Plausibili
     let mut max_pen = f64::NEG_INFINITY;
     let mut on: [Vec<bool>; 2] = [Vec::new(), Vec::new()];
     for (x, _, _) in &cycle.points {
-        let z = [0.0; 9];
-        let kin = model.kinematics(&x[..9], &x[9..18], &z);
-        let cps = model.contact_points(&kin);
         let mut foot = [0.0; 2];
-        for (i, (pos, vel)) in cps.iter().enumerate() {
-            let f = model.params.contact.force(pos[1], vel[0], vel[1]);
-            min_point = min_point.min(f[1] / bw);
-            max_pen = max_pen.max(-pos[1]);
-            foot[i / 2] += f[1];
+        for (i, (force, depth)) in contact_loads(model, x).into_iter().enumerate() {
+            min_point = min_point.min(force / bw);
+            max_pen = max_pen.max(depth);
+            foot[i / 2] += force;
         }
         for s in 0..2 {
             on[s].push(foot[s] > limits.stance_threshold_bw * bw);

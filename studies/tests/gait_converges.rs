@@ -9,8 +9,8 @@
 use models::gait2d::Gait2dParams;
 use solvers::{Nlp, NoObserver, Observer};
 use studies::gait::{
-    check_plausibility, full_cycle, solve_start, GaitData, GaitObjective, GaitProblemConfig, GaitStage, InitialGuess,
-    PlausibilityLimits, WINTER_WALKING_CSV,
+    check_plausibility, contact_loads, full_cycle, solve_start, GaitData, GaitObjective, GaitProblemConfig, GaitStage,
+    InitialGuess, PlausibilityLimits, WINTER_WALKING_CSV,
 };
 
 #[test]
@@ -53,10 +53,9 @@ fn a_reduced_gait_converges_to_walking_with_each_foot_in_stance_in_turn() {
     let bw = model.params.body.1 * model.params.gravity;
     let (mut right_only, mut left_only) = (false, false);
     for (x, _, _) in &cycle.points {
-        let kin = model.kinematics(&x[..9], &x[9..18], &[0.0; 9]);
         let mut foot = [0.0; 2];
-        for (i, (pos, vel)) in model.contact_points(&kin).iter().enumerate() {
-            foot[i / 2] += model.params.contact.force(pos[1], vel[0], vel[1])[1];
+        for (i, (force, _)) in contact_loads(model, x).into_iter().enumerate() {
+            foot[i / 2] += force;
         }
         let on = foot.map(|f| f > 0.05 * bw);
         right_only |= on[0] && !on[1];
