@@ -40,6 +40,21 @@ pub trait EndpointGoal<M: Model>: Send + Sync + 'static {
     fn value<D: Scalar>(&self, model: &M, first: (&[D], &[D]), last: (&[D], &[D]), duration: D) -> D;
 }
 
+/// An objective term at every node, Σ_k φ(k, x_k, u_k), written once for every scalar
+/// type. The node index lets a term follow node-dependent data (tracking measured
+/// trajectories at each node's phase of the movement); a term that only needs the state
+/// is cheaper here than as an interval [`Goal`], whose blocks see two nodes.
+///
+/// The variables φ depends on are detected by probing at transcription (the others are
+/// held at the midpoint of their bounds while φ is evaluated), so φ must depend on the
+/// same variables at every node.
+pub trait NodeGoal<M: Model>: Send + Sync + 'static {
+    /// Name used in reports.
+    fn name(&self) -> &str;
+    /// The term at node `node` (0-based, of `nodes`) with states `x` and controls `u`.
+    fn value<D: Scalar>(&self, model: &M, node: usize, nodes: usize, x: &[D], u: &[D]) -> D;
+}
+
 /// An integral objective term ∫ L(x, ẋ, u) dt, written once for every scalar type.
 pub trait Goal<M: Model>: Send + Sync + 'static {
     /// Name used in reports.
@@ -268,6 +283,34 @@ impl<M: Model, G: EndpointGoal<M>> VectorFn for EndpointBlock<M, G> {
         let nv = nx + nu;
         let t = self.duration.map_or_else(|| z[2 * nv], D::cst);
         y[0] = self.goal.value(&self.model, (&z[..nx], &z[nx..nv]), (&z[nv..nv + nx], &z[nv + nx..2 * nv]), t);
+    }
+}
+
+/// A node goal at one node, on the node variables it depends on (`inputs`, indices into
+/// `[x | u]`); the others are held at `fill`.
+pub(crate) struct NodeGoalBlock<M: Model, G: NodeGoal<M>> {
+    pub model: Arc<M>,
+    pub goal: Arc<G>,
+    pub node: usize,
+    pub nodes: usize,
+    pub nx: usize,
+    pub inputs: Vec<usize>,
+    pub fill: Arc<Vec<f64>>,
+}
+
+impl<M: Model, G: NodeGoal<M>> VectorFn for NodeGoalBlock<M, G> {
+    fn n_in(&self) -> usize {
+        self.inputs.len()
+    }
+    fn n_out(&self) -> usize {
+        1
+    }
+    fn eval<D: Scalar>(&self, z: &[D], y: &mut [D]) {
+        let mut v: Vec<D> = self.fill.iter().map(|&f| D::cst(f)).collect();
+        for (&i, &zi) in self.inputs.iter().zip(z) {
+            v[i] = zi;
+        }
+        y[0] = self.goal.value(&self.model, self.node, self.nodes, &v[..self.nx], &v[self.nx..]);
     }
 }
 

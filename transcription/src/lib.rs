@@ -29,6 +29,6 @@ mod blocks;
 mod problem;
 mod trajectory;
 
-pub use blocks::{EndpointGoal, Goal, IntervalPoint, PathConstraint};
+pub use blocks::{EndpointGoal, Goal, IntervalPoint, NodeGoal, PathConstraint};
 pub use problem::{Boundary, OcpProblem, ProblemError, Scheme, StateMap, Transcription};
 pub use trajectory::{Trajectory, TrajectoryError};

@@ -2,7 +2,7 @@
 
 use crate::blocks::{
     regularization_elements, Convex, DynamicsBlock, EndpointBlock, EndpointGoal, Goal, GoalBlock, IntervalMap,
-    PathBlock, PathConstraint, RegularizationBlock,
+    NodeGoal, NodeGoalBlock, PathBlock, PathConstraint, RegularizationBlock,
 };
 use crate::trajectory::Trajectory;
 use ad::assembly::{self, ScatterMap};
@@ -104,6 +104,40 @@ struct EndpointEntry<M> {
     factory: EndpointFactory<M>,
 }
 
+/// What a node goal's factory needs: the mesh size, the layout and probe points.
+struct NodeGoalSetup<'a> {
+    nodes: usize,
+    nx: usize,
+    /// Midpoint of each node variable's box (the value of variables a goal ignores).
+    fill: Arc<Vec<f64>>,
+    /// Probe points within the boxes of one node's variables.
+    probes: &'a [Vec<f64>],
+}
+
+/// A node goal built for every node: one block per node on the detected inputs, and the
+/// Hessian pattern over those inputs (the same at every node).
+struct NodeGoalBuilt {
+    blocks: Vec<Arc<dyn Evaluator>>,
+    inputs: Vec<usize>,
+    hess_pattern: Pattern,
+}
+
+type NodeGoalFactory<M> = Box<dyn Fn(Arc<M>, &NodeGoalSetup<'_>) -> NodeGoalBuilt + Send + Sync>;
+
+struct NodeGoalEntry<M> {
+    name: String,
+    weight: f64,
+    factory: NodeGoalFactory<M>,
+}
+
+/// A node goal in the transcription: per node its block and global variables.
+struct NodeGoalSet {
+    blocks: Vec<Arc<dyn Evaluator>>,
+    vars: Vec<Vec<usize>>,
+    hess_pattern: Pattern,
+    hess_maps: Vec<ScatterMap>,
+}
+
 /// An optimal control problem on a fixed-duration uniform mesh.
 pub struct OcpProblem<M: Model> {
     model: Arc<M>,
@@ -114,6 +148,7 @@ pub struct OcpProblem<M: Model> {
     goals: Vec<GoalEntry<M>>,
     paths: Vec<PathEntry<M>>,
     endpoints: Vec<EndpointEntry<M>>,
+    node_goals: Vec<NodeGoalEntry<M>>,
     duration_bounds: Option<(f64, f64)>,
     x_bounds: Vec<(f64, f64)>,
     u_bounds: Vec<(f64, f64)>,
@@ -136,6 +171,7 @@ impl<M: Model> OcpProblem<M> {
             goals: Vec::new(),
             paths: Vec::new(),
             endpoints: Vec::new(),
+            node_goals: Vec::new(),
             duration_bounds: None,
             x_bounds,
             u_bounds,
@@ -208,6 +244,48 @@ impl<M: Model> OcpProblem<M> {
                 let b = EndpointBlock { model, goal: goal.clone(), nx, nu, duration };
                 let hp = detect::hessian_pattern(&b, probes);
                 (Arc::new(b) as Arc<dyn Evaluator>, hp)
+            }),
+        });
+        self
+    }
+    /// Add `weight`·Σ_k φ(k, x_k, u_k) over the nodes (use weight 1/N for a mean over the
+    /// nodes). Unlike an integral goal it does not scale with the duration.
+    pub fn add_node_goal<G: NodeGoal<M>>(&mut self, goal: G, weight: f64) -> &mut Self {
+        let goal = Arc::new(goal);
+        let name = goal.name().to_string();
+        self.node_goals.push(NodeGoalEntry {
+            name,
+            weight,
+            factory: Box::new(move |model, setup| {
+                let nv = setup.fill.len();
+                let block = |node: usize, inputs: Vec<usize>| NodeGoalBlock {
+                    model: model.clone(),
+                    goal: goal.clone(),
+                    node,
+                    nodes: setup.nodes,
+                    nx: setup.nx,
+                    inputs,
+                    fill: setup.fill.clone(),
+                };
+                // the inputs: union of the gradient patterns at the first, a middle and
+                // the last node
+                let last = setup.nodes - 1;
+                let mut used = vec![false; nv];
+                for node in [0, last / 2, last] {
+                    let full = block(node, (0..nv).collect());
+                    for (_, j) in detect::jacobian_pattern(&full, setup.probes).entries() {
+                        used[j] = true;
+                    }
+                }
+                let inputs: Vec<usize> = (0..nv).filter(|&j| used[j]).collect();
+                let sub: Vec<Vec<f64>> = setup.probes.iter().map(|p| inputs.iter().map(|&i| p[i]).collect()).collect();
+                let mut hess_pattern = Pattern::empty(inputs.len(), inputs.len());
+                for node in [0, last] {
+                    hess_pattern = hess_pattern.union(&detect::hessian_pattern(&block(node, inputs.clone()), &sub));
+                }
+                let blocks =
+                    (0..setup.nodes).map(|k| Arc::new(block(k, inputs.clone())) as Arc<dyn Evaluator>).collect();
+                NodeGoalBuilt { blocks, inputs, hess_pattern }
             }),
         });
         self
@@ -350,6 +428,7 @@ pub struct Transcription<M: Model> {
     inner: KindBlocks,
     closing: Option<KindBlocks>,
     endpoints: Option<Endpoints>,
+    node_goals: Vec<NodeGoalSet>,
     intervals: Vec<Interval>,
     jac: Pattern,
     hess: Pattern,
@@ -563,6 +642,28 @@ impl<M: Model> Transcription<M> {
                 if p.convexify_blocks { hp.dense_upper_over_involved().with_involved_diagonal() } else { hp };
             Some(Endpoints { vars, blocks, hess_pattern, hess_map: ScatterMap::default() })
         };
+        // Node goals on each node's variables.
+        let node_fill: Arc<Vec<f64>> = Arc::new(node_box.iter().map(|b| 0.5 * (b.0 + b.1)).collect());
+        let node_probes = {
+            let lo: Vec<f64> = node_box.iter().map(|b| b.0).collect();
+            let hi: Vec<f64> = node_box.iter().map(|b| b.1).collect();
+            detect::probe_points(&lo, &hi, 5, 29)
+        };
+        let setup = NodeGoalSetup { nodes: p.nodes, nx, fill: node_fill, probes: &node_probes };
+        let mut node_goals: Vec<NodeGoalSet> = p
+            .node_goals
+            .iter()
+            .map(|e| {
+                let built = (e.factory)(p.model.clone(), &setup);
+                let hess_pattern = if p.convexify_blocks {
+                    built.hess_pattern.dense_upper_over_involved().with_involved_diagonal()
+                } else {
+                    built.hess_pattern
+                };
+                let vars = (0..p.nodes).map(|k| built.inputs.iter().map(|&i| k * nv + i).collect()).collect();
+                NodeGoalSet { blocks: built.blocks, vars, hess_pattern, hess_maps: Vec::new() }
+            })
+            .collect();
         let kind_of = |iv: &Interval| if iv.wrap { closing.as_ref().expect("closing blocks") } else { &inner };
         let mut jac_entries = Vec::new();
         let mut hess_entries = Vec::new();
@@ -576,6 +677,11 @@ impl<M: Model> Transcription<M> {
         }
         if let Some(e) = &endpoints {
             hess_entries.extend(assembly::hessian_entries(&e.hess_pattern, &e.vars));
+        }
+        for set in &node_goals {
+            for vars in &set.vars {
+                hess_entries.extend(assembly::hessian_entries(&set.hess_pattern, vars));
+            }
         }
         let jac = Pattern::from_entries(m, n, jac_entries);
         let hess = Pattern::from_entries(n, n, hess_entries);
@@ -598,6 +704,9 @@ impl<M: Model> Transcription<M> {
             e.hess_map = assembly::hessian_map(&e.hess_pattern, &e.vars, &hess);
             e
         });
+        for set in &mut node_goals {
+            set.hess_maps = set.vars.iter().map(|vars| assembly::hessian_map(&set.hess_pattern, vars, &hess)).collect();
+        }
         let y_lower = (0..n).map(|j| lower[j] / scale[j]).collect();
         let y_upper = (0..n).map(|j| upper[j] / scale[j]).collect();
         Ok(Self {
@@ -614,6 +723,7 @@ impl<M: Model> Transcription<M> {
             inner,
             closing,
             endpoints,
+            node_goals,
             intervals,
             jac,
             hess,
@@ -857,6 +967,19 @@ impl<M: Model> Transcription<M> {
                 out.push((e.name.clone(), v[0] * e.weight));
             }
         }
+        for (set, e) in self.node_goals.iter().zip(&self.problem.node_goals) {
+            let s: f64 = set
+                .blocks
+                .iter()
+                .zip(&set.vars)
+                .map(|(b, vars)| {
+                    let mut v = [0.0];
+                    b.values(&self.local(vars, y), &mut v);
+                    v[0]
+                })
+                .sum();
+            out.push((e.name.clone(), s * e.weight));
+        }
         out
     }
 
@@ -929,6 +1052,12 @@ impl<M: Model> Transcription<M> {
             let local = block(&ep.vars, &sum, &ep.hess_pattern);
             ep.hess_map.add(&local, 1.0, v);
         }
+        for (set, e) in self.node_goals.iter().zip(&self.problem.node_goals) {
+            for ((b, vars), map) in set.blocks.iter().zip(&set.vars).zip(&set.hess_maps) {
+                let sum = |z: &[f64], local: &mut [f64], _tmp: &mut [f64]| hess_of(b, z, &[sigma * e.weight], local);
+                map.add(&block(vars, &sum, &set.hess_pattern), 1.0, v);
+            }
+        }
         solvers::nlp::finite("hessian", v)
     }
 }
@@ -979,6 +1108,11 @@ impl<M: Model> Nlp for Transcription<M> {
         if let Some(ep) = &self.endpoints {
             for (b, e) in ep.blocks.iter().zip(&self.problem.endpoints) {
                 add(&ep.vars, b, e.weight, grad);
+            }
+        }
+        for (set, e) in self.node_goals.iter().zip(&self.problem.node_goals) {
+            for (b, vars) in set.blocks.iter().zip(&set.vars) {
+                add(vars, b, e.weight, grad);
             }
         }
         solvers::nlp::finite("gradient", grad)

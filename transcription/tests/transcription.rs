@@ -5,7 +5,9 @@ use ad::check::{self, FdOptions};
 use ad::Scalar;
 use models::{Layout, Model, VarInfo};
 use solvers::{Nlp, NoObserver, Sqp, SqpSettings};
-use transcription::{Boundary, EndpointGoal, Goal, IntervalPoint, OcpProblem, PathConstraint, Scheme, StateMap};
+use transcription::{
+    Boundary, EndpointGoal, Goal, IntervalPoint, NodeGoal, OcpProblem, PathConstraint, Scheme, StateMap,
+};
 
 /// A damped pendulum on a cart-free pivot with a torque, plus a nonlinear "muscle-like"
 /// first-order state: x = [θ, ω, a], u = [e, τ].
@@ -80,13 +82,27 @@ impl EndpointGoal<Pendulum> for EndCost {
     }
 }
 
+/// A node-dependent tracking term: θ_k follows sin(k), plus a coupling of ω and a whose
+/// weight grows along the mesh. It ignores the controls.
+struct Track;
+impl NodeGoal<Pendulum> for Track {
+    fn name(&self) -> &str {
+        "track"
+    }
+    fn value<D: Scalar>(&self, _: &Pendulum, node: usize, nodes: usize, x: &[D], _u: &[D]) -> D {
+        let target = (node as f64).sin();
+        (x[0] - target) * (x[0] - target) + x[1] * x[2] * ((node + 1) as f64 / nodes as f64)
+    }
+}
+
 fn problem(scheme: Scheme, periodic: bool, nodes: usize) -> OcpProblem<Pendulum> {
     let mut p = OcpProblem::new(Pendulum::new(), nodes, 1.0);
     p.scheme(scheme)
         .add_goal(Effort, 0.7)
         .add_regularization(0.01)
         .add_path_constraint(PowerLimit)
-        .add_endpoint_goal(EndCost, 0.5);
+        .add_endpoint_goal(EndCost, 0.5)
+        .add_node_goal(Track, 0.25);
     if periodic {
         // a signed permutation with shift (θ → θ + 2π, the rest unchanged but mapped)
         p.boundary(Boundary::Periodic(StateMap {
@@ -210,6 +226,21 @@ impl EndpointGoal<DoubleIntegrator> for Duration {
     fn value<D: Scalar>(&self, _: &DoubleIntegrator, _: (&[D], &[D]), _: (&[D], &[D]), t: D) -> D {
         t
     }
+}
+
+#[test]
+fn node_goal_is_the_weighted_sum_over_nodes() {
+    let t = problem(Scheme::BackwardEuler, true, 5).transcribe().unwrap();
+    let y = t.random_guess(4);
+    let traj = t.unpack(&y);
+    let expected: f64 = traj
+        .values
+        .iter()
+        .enumerate()
+        .map(|(k, v)| 0.25 * ((v[0] - (k as f64).sin()).powi(2) + v[1] * v[2] * (k + 1) as f64 / 5.0))
+        .sum();
+    let got = t.goal_values(&y).into_iter().find(|(n, _)| n == "track").unwrap().1;
+    assert!((got - expected).abs() < 1e-12 * expected.abs().max(1.0), "{got} vs {expected}");
 }
 
 #[test]
