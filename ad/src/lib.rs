@@ -53,7 +53,7 @@ pub mod structured;
 
 pub use derivatives::{Evaluator, VectorFn};
 pub use pattern::Pattern;
-pub use structured::{Affine, Composed, Element, ElementSum};
+pub use structured::{Affine, Composed, Element, ElementSum, RateScaled};
 
 /// Re-exported dual number types (model code never needs to name them).
 pub use num_dual::{Derivative, Dual2SVec64, Dual64, DualNum, DualSVec64, HyperDual64, HyperDualSVec64};

@@ -107,6 +107,159 @@ impl ElementSum {
     }
 }
 
+impl ElementSum {
+    /// The same sum over a point whose rate entries are given as differences over a free
+    /// duration: in the new point every entry i with `rates[i]` holds a difference Δ_i
+    /// (e.g. x_b − x_a of a collocation interval) and one entry T is appended; the
+    /// elements see the rate Δ_i·`intervals`/T. The new point is affine in an interval's
+    /// variables and T even though the rates are not, so a structured model keeps its
+    /// element-wise derivatives (and its sparse PSD Hessian) when the duration is a
+    /// variable: each element is differentiated through the small map (Δ, T) → Δ·c/T by
+    /// the chain rule ([`RateScaled`]).
+    ///
+    /// # Panics
+    /// If `rates` does not have one entry per point entry (a construction error in code).
+    pub fn with_rates_over_duration(&self, rates: &[bool], intervals: f64) -> ElementSum {
+        assert_eq!(rates.len(), self.n_in, "rates: {} flags for a point of {}", rates.len(), self.n_in);
+        let t_index = self.n_in;
+        let elements = self
+            .elements
+            .iter()
+            .map(|e| {
+                let rate: Vec<bool> = e.inputs.iter().map(|&i| rates[i]).collect();
+                if !rate.iter().any(|&r| r) {
+                    return e.clone();
+                }
+                let k = e.inputs.len();
+                let mut jac = Vec::new();
+                for (r, c) in e.jac_pattern.entries() {
+                    jac.push((r, c));
+                    if rate[c] {
+                        jac.push((r, k));
+                    }
+                }
+                let mut hess = Vec::new();
+                let mut t_coupled = false;
+                for (a, b) in e.hess_pattern.entries().flat_map(|(a, b)| [(a, b), (b, a)]) {
+                    hess.push((a.min(b), a.max(b)));
+                    if rate[b] {
+                        hess.push((a, k));
+                        t_coupled = true;
+                    }
+                }
+                // first-derivative terms: ∂²(Δ·c/T)/∂Δ∂T and /∂T²
+                for (_, c) in e.jac_pattern.entries() {
+                    if rate[c] {
+                        hess.push((c, k));
+                        t_coupled = true;
+                    }
+                }
+                if t_coupled {
+                    hess.push((k, k));
+                }
+                let f = RateScaled { inner: e.f.clone(), inner_hess: e.hess_pattern.clone(), rate, intervals };
+                let mut inputs = e.inputs.clone();
+                inputs.push(t_index);
+                Element {
+                    f: Arc::new(f),
+                    inputs,
+                    outputs: e.outputs.clone(),
+                    jac_pattern: Pattern::from_entries(e.outputs.len(), k + 1, jac),
+                    hess_pattern: Pattern::from_entries(k + 1, k + 1, hess),
+                }
+            })
+            .collect();
+        ElementSum { n_in: self.n_in + 1, n_out: self.n_out, elements }
+    }
+}
+
+/// An element seen through v ↦ (v with each rate entry Δ_i replaced by Δ_i·c/T), T being
+/// the last input: g(Δ, T) = f(P(Δ, T)). Derivatives by the chain rule from the inner
+/// element's Jacobian and Hessian: J_g = J_f J_P and
+/// ∇²(wᵀg) = J_Pᵀ ∇²(wᵀf) J_P + Σ_i (J_fᵀw)_i ∇²P_i, where only the rate entries have a
+/// second derivative (∂²P_i/∂Δ_i∂T = −c/T², ∂²P_i/∂T² = 2Δ_i c/T³).
+pub struct RateScaled {
+    inner: Arc<dyn Evaluator>,
+    inner_hess: Pattern,
+    rate: Vec<bool>,
+    intervals: f64,
+}
+
+impl RateScaled {
+    /// The inner point, the factor ∂P_i/∂v_i of each inner input and ∂P_i/∂T.
+    fn inner_point(&self, v: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let k = self.rate.len();
+        let t = v[k];
+        let c = self.intervals;
+        let mut p = v[..k].to_vec();
+        let mut s = vec![1.0; k];
+        let mut d = vec![0.0; k];
+        for i in (0..k).filter(|&i| self.rate[i]) {
+            p[i] = v[i] * c / t;
+            s[i] = c / t;
+            d[i] = -v[i] * c / (t * t);
+        }
+        (p, s, d)
+    }
+}
+
+impl Evaluator for RateScaled {
+    fn n_in(&self) -> usize {
+        self.rate.len() + 1
+    }
+    fn n_out(&self) -> usize {
+        self.inner.n_out()
+    }
+    fn values(&self, v: &[f64], y: &mut [f64]) {
+        self.inner.values(&self.inner_point(v).0, y)
+    }
+    fn jacobian(&self, v: &[f64], y: &mut [f64], jac: &mut [f64]) {
+        let k = self.rate.len();
+        let (p, s, d) = self.inner_point(v);
+        let mut j = vec![0.0; y.len() * k];
+        self.inner.jacobian(&p, y, &mut j);
+        for r in 0..y.len() {
+            let mut dt = 0.0;
+            for c in 0..k {
+                jac[r * (k + 1) + c] = j[r * k + c] * s[c];
+                dt += j[r * k + c] * d[c];
+            }
+            jac[r * (k + 1) + k] = dt;
+        }
+    }
+    fn hessian(&self, v: &[f64], w: &[f64], hess: &mut [f64]) {
+        let k = self.rate.len();
+        let n = k + 1;
+        let (p, s, d) = self.inner_point(v);
+        let (t, c) = (v[k], self.intervals);
+        let mut h = vec![0.0; k * k];
+        self.inner.hessian_with_pattern(&p, w, &self.inner_hess, &mut h);
+        let mut y = vec![0.0; w.len()];
+        let mut j = vec![0.0; w.len() * k];
+        self.inner.jacobian(&p, &mut y, &mut j);
+        let g: Vec<f64> = (0..k).map(|col| (0..w.len()).map(|r| w[r] * j[r * k + col]).sum()).collect();
+        hess.fill(0.0);
+        let mut tt = 0.0;
+        for a in 0..k {
+            let mut at = 0.0;
+            for b in 0..k {
+                let hab = h[a * k + b];
+                hess[a * n + b] = hab * s[a] * s[b];
+                at += hab * d[b];
+            }
+            tt += d[a] * at;
+            let mut at = at * s[a];
+            if self.rate[a] {
+                at += g[a] * (-c / (t * t));
+                tt += g[a] * 2.0 * v[a] * c / (t * t * t);
+            }
+            hess[a * n + k] = at;
+            hess[k * n + a] = at;
+        }
+        hess[k * n + k] = tt;
+    }
+}
+
 /// An affine map p = A z + c with sparse rows: `rows[i]` lists (index into z, coefficient).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Affine {
@@ -344,6 +497,70 @@ mod tests {
         // z = [q, v_a, v_b], p = [q, (v_b − v_a)/h], h = 0.1
         let map = Affine { n_in: 3, rows: vec![vec![(0, 1.0)], vec![(1, -10.0), (2, 10.0)]], offset: vec![0.0; 2] };
         Composed::new(Arc::new(sum), map, 1.0)
+    }
+
+    /// f(q, q̇) with a rate input; g(q, Δ, T) = f(q, Δ·c/T) written directly.
+    struct RateFn;
+    impl VectorFn for RateFn {
+        fn n_in(&self) -> usize {
+            3
+        }
+        fn n_out(&self) -> usize {
+            2
+        }
+        fn eval<D: Scalar>(&self, x: &[D], y: &mut [D]) {
+            y[0] = x[0].sin() * x[1] * x[1] + x[2];
+            y[1] = x[1].exp() * x[0] - x[2] * x[2];
+        }
+    }
+    struct RateFnOverDuration;
+    impl VectorFn for RateFnOverDuration {
+        fn n_in(&self) -> usize {
+            4
+        }
+        fn n_out(&self) -> usize {
+            2
+        }
+        fn eval<D: Scalar>(&self, v: &[D], y: &mut [D]) {
+            let rate = v[1] * 5.0 / v[3];
+            RateFn.eval(&[v[0], rate, v[2]], y);
+        }
+    }
+
+    #[test]
+    fn rate_scaled_elements_match_the_direct_chain() {
+        let probes = vec![vec![0.3, -0.2, 0.5], vec![-0.7, 0.5, 1.1]];
+        // point [q, q̇, u]: q̇ is a rate
+        let sum = ElementSum::new(3, 2, vec![Element::new(RateFn, vec![0, 1, 2], vec![0, 1], &probes)]);
+        let scaled = sum.with_rates_over_duration(&[false, true, false], 5.0);
+        assert_eq!(scaled.n_in(), 4);
+        let c = Composed::new(Arc::new(scaled), Affine::identity(4), 1.0);
+        let v = [0.4, 0.3, -0.6, 1.7];
+        let w = [0.8, -1.3];
+        let (mut y, mut yd) = (vec![0.0; 2], vec![0.0; 2]);
+        let (mut j, mut jd) = (vec![0.0; 8], vec![0.0; 8]);
+        c.jacobian(&v, &mut y, &mut j);
+        Evaluator::jacobian(&RateFnOverDuration, &v, &mut yd, &mut jd);
+        let (mut h, mut hd) = (vec![0.0; 16], vec![0.0; 16]);
+        c.hessian(&v, &w, &mut h);
+        Evaluator::hessian(&RateFnOverDuration, &v, &w, &mut hd);
+        for (a, b) in y.iter().chain(&j).chain(&h).zip(yd.iter().chain(&jd).chain(&hd)) {
+            assert!((a - b).abs() < 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+        }
+        // the patterns cover the direct ones
+        let hp = c.hessian_pattern(false);
+        for (a, b) in detect::hessian_pattern(&RateFnOverDuration, &[v.to_vec()]).entries() {
+            assert!(hp.contains(a, b), "({a}, {b}) missing");
+        }
+        let jp = c.jacobian_pattern();
+        for (a, b) in detect::jacobian_pattern(&RateFnOverDuration, &[v.to_vec()]).entries() {
+            assert!(jp.contains(a, b), "({a}, {b}) missing");
+        }
+        // the PSD version is PSD
+        let mut hp = vec![0.0; 16];
+        c.hessian_psd(&v, &w, 0.0, &mut hp);
+        let eig = nalgebra::SymmetricEigen::new(nalgebra::DMatrix::from_row_slice(4, 4, &hp)).eigenvalues;
+        assert!(eig.min() >= -1e-10, "eigenvalues {eig}");
     }
 
     #[test]

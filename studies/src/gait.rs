@@ -215,8 +215,13 @@ impl GaitBounds {
 pub struct GaitProblemConfig {
     /// Walking speed v \[m/s\].
     pub speed_m_per_s: f64,
-    /// Gait cycle duration T \[s\] (the half cycle lasts T/2).
+    /// Gait cycle duration T \[s\] (the half cycle lasts T/2); with
+    /// `cycle_duration_bounds_s`, the initial duration.
     pub cycle_duration_s: f64,
+    /// Make the cycle duration a variable within these bounds \[s\] (none: fixed). The
+    /// speed is then imposed through the periodicity alone (the hip moves v·T/2 per half
+    /// cycle for whatever T), as the correlation study needs.
+    pub cycle_duration_bounds_s: Option<[f64; 2]>,
     /// Backward-Euler nodes per half cycle.
     pub nodes: usize,
     /// Energy model of the metabolic objective.
@@ -251,6 +256,7 @@ impl Default for GaitProblemConfig {
         Self {
             speed_m_per_s: 1.325,
             cycle_duration_s: 1.1396,
+            cycle_duration_bounds_s: None,
             nodes: 30,
             energy_model: "CONT18".into(),
             stages: vec![
@@ -280,6 +286,19 @@ impl GaitProblemConfig {
         }
         if !(self.cycle_duration_s.is_finite() && self.cycle_duration_s > 0.0) {
             return Err(format!("cycle_duration_s must be positive, got {}", self.cycle_duration_s));
+        }
+        if let Some([lo, hi]) = self.cycle_duration_bounds_s {
+            if !(lo.is_finite()
+                && hi.is_finite()
+                && lo > 0.0
+                && lo <= self.cycle_duration_s
+                && self.cycle_duration_s <= hi)
+            {
+                return Err(format!(
+                    "cycle_duration_bounds_s must be positive and contain cycle_duration_s = {}, got [{lo}, {hi}]",
+                    self.cycle_duration_s
+                ));
+            }
         }
         if self.nodes < 4 {
             return Err(format!("nodes must be at least 4, got {}", self.nodes));
@@ -321,13 +340,22 @@ impl GaitProblemConfig {
 }
 
 /// The mirror map that closes the half cycle: left and right swapped, hip moved forward
-/// by v·T/2.
+/// by v·T/2 (a fixed shift, or v per second of the half cycle when the duration is free).
 pub fn mirror_map(model: &Gait2d, cfg: &GaitProblemConfig) -> StateMap {
     let (xs, us) = model.mirror();
     let nx = model.layout().states.len();
-    let mut shift = vec![0.0; nx];
-    shift[0] = cfg.speed_m_per_s * cfg.half_cycle();
-    StateMap { x_index: xs, x_sign: vec![1.0; nx], x_shift: shift, x_shift_per_second: vec![0.0; nx], u_index: us }
+    let (mut shift, mut per_second) = (vec![0.0; nx], vec![0.0; nx]);
+    if cfg.cycle_duration_bounds_s.is_some() {
+        per_second[0] = cfg.speed_m_per_s;
+    } else {
+        shift[0] = cfg.speed_m_per_s * cfg.half_cycle();
+    }
+    StateMap { x_index: xs, x_sign: vec![1.0; nx], x_shift: shift, x_shift_per_second: per_second, u_index: us }
+}
+
+/// The shift of each state through the mirror map at a half-cycle duration.
+fn mirror_shift(map: &StateMap, half_cycle: f64) -> Vec<f64> {
+    map.x_shift.iter().zip(&map.x_shift_per_second).map(|(s, p)| s + p * half_cycle).collect()
 }
 
 /// The transcribed gait problem of one stage.
@@ -340,18 +368,39 @@ pub fn build(
     objective: GaitObjective,
     stage: &GaitStage,
 ) -> Result<Transcription<Gait2d>, String> {
+    let goal_weight = 1.0 / cfg.half_cycle(); // mean over the half cycle = mean over the cycle
+    let energy = AnyEnergyModel::from_name(&cfg.energy_model, stage.epsilon).map_err(|e| e.to_string())?;
+    build_with(cfg, params, stage, &mut |p| {
+        match objective {
+            GaitObjective::Metabolic => p.add_goal(GaitMetabolic::new(p.model(), &energy), goal_weight),
+            GaitObjective::Effort => p.add_goal(GaitEffort, goal_weight),
+        };
+        Ok(())
+    })
+}
+
+/// The gait problem of one stage with the objective terms that `goals` adds: the model,
+/// mesh, mirror periodicity, bounds and the stage's regularisation are those of
+/// [`build`] (which adds the effort or metabolic goal through this).
+///
+/// # Errors
+/// A message if the configuration is invalid, `goals` fails or the problem cannot be
+/// transcribed.
+pub fn build_with(
+    cfg: &GaitProblemConfig,
+    params: &Gait2dParams,
+    stage: &GaitStage,
+    goals: &mut dyn FnMut(&mut OcpProblem<Gait2d>) -> Result<(), String>,
+) -> Result<Transcription<Gait2d>, String> {
     let model = Gait2d::new(params.clone());
     let map = mirror_map(&model, cfg);
     let half = cfg.half_cycle();
-    let goal_weight = 1.0 / half; // mean over the half cycle = mean over the cycle
-    let energy = AnyEnergyModel::from_name(&cfg.energy_model, stage.epsilon).map_err(|e| e.to_string())?;
-    let metabolic = (objective == GaitObjective::Metabolic).then(|| GaitMetabolic::new(&model, &energy));
     let mut p = OcpProblem::new(model, cfg.nodes, half);
     p.boundary(Boundary::Periodic(map));
-    match metabolic {
-        Some(g) => p.add_goal(g, goal_weight),
-        None => p.add_goal(GaitEffort, goal_weight),
-    };
+    if let Some([lo, hi]) = cfg.cycle_duration_bounds_s {
+        p.set_duration_bounds(0.5 * lo, 0.5 * hi);
+    }
+    goals(&mut p)?;
     if stage.regularization > 0.0 {
         p.add_regularization(stage.regularization);
     }
@@ -452,6 +501,30 @@ pub fn solve_start<'o>(
     guess: &InitialGuess,
     observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
 ) -> Result<StartSolution, String> {
+    solve_stages(
+        cfg,
+        &mut |stage| build(cfg, params, objective, stage),
+        &|t| match guess {
+            InitialGuess::Random(seed) => random_guess(t, cfg, *seed),
+            InitialGuess::Data(d) => data_guess(t, cfg, d),
+        },
+        observer,
+    )
+}
+
+/// Run the homotopy of `cfg.stages` on the problems `build_stage` makes, from the guess
+/// `first_guess` gives on the first stage's transcription, each stage warm-started from
+/// the last (point, multipliers, trust radius). [`solve_start`] is this with the effort
+/// or metabolic problem; other objectives (tracking) use it directly.
+///
+/// # Errors
+/// A message if a stage's problem cannot be built; solver failures are statuses.
+pub fn solve_stages<'o>(
+    cfg: &GaitProblemConfig,
+    build_stage: &mut dyn FnMut(&GaitStage) -> Result<Transcription<Gait2d>, String>,
+    first_guess: &dyn Fn(&Transcription<Gait2d>) -> Vec<f64>,
+    observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
+) -> Result<StartSolution, String> {
     cfg.validate()?;
     let start = Instant::now();
     let mut stages = Vec::new();
@@ -460,13 +533,10 @@ pub fn solve_start<'o>(
     let mut last = None;
     let mut radius: Option<f64> = None;
     for (s, stage) in cfg.stages.iter().enumerate() {
-        let t = build(cfg, params, objective, stage)?;
+        let t = build_stage(stage)?;
         let y0 = match y.take() {
             Some(y) => y,
-            None => match guess {
-                InitialGuess::Random(seed) => random_guess(&t, cfg, *seed),
-                InitialGuess::Data(d) => data_guess(&t, cfg, d),
-            },
+            None => first_guess(&t),
         };
         let tolerance = if s + 1 == cfg.stages.len() { cfg.tolerance } else { cfg.intermediate_tolerance };
         let settings = SqpSettings {
@@ -584,19 +654,36 @@ impl GaitData {
     pub fn parse(text: &str, file: &str) -> Result<Self, String> {
         let table = DataTable::parse(text, file)?;
         let fraction = table.column("fraction")?.to_vec();
-        let mut cols = Vec::new();
-        for side in ["r", "l"] {
-            for j in ["hip_flexion", "knee_angle", "ankle_angle"] {
-                cols.push(table.column(&format!("{j}_{side}_angle_mean_rad"))?);
-            }
-        }
-        let angles = (0..fraction.len()).map(|k| std::array::from_fn(|j| cols[j][k])).collect();
         if fraction.len() < 2
             || fraction.windows(2).any(|w| w[1] <= w[0])
             || fraction[fraction.len() - 1] >= fraction[0] + 1.0
         {
             return Err(format!("{file}: `fraction` must increase over at least two rows within one cycle"));
         }
+        let joints = ["hip_flexion", "knee_angle", "ankle_angle"];
+        let side = |s: &str| -> Result<Vec<&[f64]>, String> {
+            joints.iter().map(|j| table.column(&format!("{j}_{s}_angle_mean_rad"))).collect()
+        };
+        let right = side("r")?;
+        let angles = match side("l") {
+            Ok(left) => (0..fraction.len())
+                .map(|k| std::array::from_fn(|j| if j < 3 { right[j][k] } else { left[j - 3][k] }))
+                .collect(),
+            // right leg only (the P01 files): the left leg is the right half a cycle later
+            Err(_) => {
+                let r = Self {
+                    fraction: fraction.clone(),
+                    angles: (0..fraction.len()).map(|k| std::array::from_fn(|j| right[j % 3][k])).collect(),
+                };
+                fraction
+                    .iter()
+                    .map(|&f| {
+                        let (now, later) = (r.angles_at(f), r.angles_at(f + 0.5));
+                        std::array::from_fn(|j| if j < 3 { now[j] } else { later[j - 3] })
+                    })
+                    .collect()
+            }
+        };
         Ok(Self { fraction, angles })
     }
 
@@ -701,10 +788,12 @@ pub fn full_cycle(t: &Transcription<Gait2d>, y: &[f64], cfg: &GaitProblemConfig)
     // Node k ≥ 1 is the collocation point of the interval ending at it (backward Euler).
     // The last interval ends at the mirrored node 0, i.e. at T/2: node 0 itself (at t = 0)
     // is that point mirrored back (ẋ and u too: the gait is symmetric).
+    let half_cycle = t.duration(y);
+    let shift = mirror_shift(&map, half_cycle);
     let (xe, xde, ue) = &points[n - 1];
     let mut node0 = (vec![0.0; xe.len()], vec![0.0; xde.len()], vec![0.0; ue.len()]);
     for i in 0..xe.len() {
-        node0.0[map.x_index[i]] = xe[i] - map.x_shift[i];
+        node0.0[map.x_index[i]] = xe[i] - shift[i];
         node0.1[map.x_index[i]] = xde[i];
     }
     for (i, &u) in ue.iter().enumerate() {
@@ -714,12 +803,12 @@ pub fn full_cycle(t: &Transcription<Gait2d>, y: &[f64], cfg: &GaitProblemConfig)
         std::iter::once(node0).chain((1..n).map(|k| points[k - 1].clone())).collect();
     let mut all = half.clone();
     for (x, xd, u) in &half {
-        let xm: Vec<f64> = (0..x.len()).map(|i| x[map.x_index[i]] + map.x_shift[i]).collect();
+        let xm: Vec<f64> = (0..x.len()).map(|i| x[map.x_index[i]] + shift[i]).collect();
         let xdm: Vec<f64> = (0..xd.len()).map(|i| xd[map.x_index[i]]).collect();
         let um: Vec<f64> = (0..u.len()).map(|i| u[map.u_index[i]]).collect();
         all.push((xm, xdm, um));
     }
-    let h = cfg.half_cycle() / n as f64;
+    let h = half_cycle / n as f64;
     FullCycle { time: (0..2 * n).map(|k| k as f64 * h).collect(), points: all }
 }
 
@@ -896,7 +985,7 @@ pub fn evaluate(
     names.extend(model.params.muscles.iter().map(|m| format!("force_{}_N", m.hill.name)));
     let params: Vec<models::metabolics::MuscleEnergyParams> =
         model.params.muscles.iter().map(|m| (&m.hill).into()).collect();
-    let q = models::metabolics::Quadrature::uniform_periodic(cycle.points.len(), cfg.cycle_duration_s);
+    let q = models::metabolics::Quadrature::uniform_periodic(cycle.points.len(), 2.0 * t.duration(y));
     let (mut rates, mut cots, mut errors) = (Vec::new(), Vec::new(), Vec::new());
     let body_mass = model.params.body.1;
     for name in REPORTED_MODELS {

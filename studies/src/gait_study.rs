@@ -197,10 +197,10 @@ fn start_label(seed: u64) -> String {
 }
 
 /// Shows stage and iteration of a running start.
-struct StartProgress<'a> {
-    progress: &'a JobProgress,
-    stage: usize,
-    stages: usize,
+pub(crate) struct StartProgress<'a> {
+    pub(crate) progress: &'a JobProgress,
+    pub(crate) stage: usize,
+    pub(crate) stages: usize,
 }
 
 impl Observer for StartProgress<'_> {
@@ -328,7 +328,7 @@ pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> 
     Ok(StudyOutcome { records, unreadable, errors: report.errors, files, time_s: report.time_s })
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
+pub(crate) fn median(mut v: Vec<f64>) -> Option<f64> {
     if v.is_empty() {
         return None;
     }

@@ -6,6 +6,7 @@
 #![warn(missing_docs)]
 
 pub mod batch;
+pub mod correlation;
 pub mod gait;
 pub mod gait_study;
 pub mod output;

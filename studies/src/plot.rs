@@ -23,14 +23,76 @@ pub struct Series {
     pub color: String,
     /// Dashed line.
     pub dashed: bool,
-    /// Line width in px.
+    /// Line width in px (0: no line, markers only).
     pub width: f64,
+    /// A marker at every point (a scatter plot when the width is 0).
+    pub marker: Option<Marker>,
+}
+
+/// Marker shapes of scatter series.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Marker {
+    /// ●
+    Circle,
+    /// ■
+    Square,
+    /// ▲
+    Triangle,
+    /// ◆
+    Diamond,
+}
+
+impl Marker {
+    /// The `k`-th shape (cycling).
+    pub fn nth(k: usize) -> Self {
+        [Self::Circle, Self::Square, Self::Triangle, Self::Diamond][k % 4]
+    }
+
+    fn svg(self, x: f64, y: f64, r: f64, color: &str) -> String {
+        match self {
+            Self::Circle => format!(r#"<circle cx="{x:.2}" cy="{y:.2}" r="{r:.1}" fill="{color}"/>"#),
+            Self::Square => format!(
+                r#"<rect x="{:.2}" y="{:.2}" width="{:.1}" height="{:.1}" fill="{color}"/>"#,
+                x - 0.85 * r,
+                y - 0.85 * r,
+                1.7 * r,
+                1.7 * r
+            ),
+            Self::Triangle => format!(
+                r#"<path d="M{x:.2},{:.2} L{:.2},{:.2} L{:.2},{:.2} Z" fill="{color}"/>"#,
+                y - 1.1 * r,
+                x + r,
+                y + 0.75 * r,
+                x - r,
+                y + 0.75 * r
+            ),
+            Self::Diamond => format!(
+                r#"<path d="M{x:.2},{:.2} L{:.2},{y:.2} L{x:.2},{:.2} L{:.2},{y:.2} Z" fill="{color}"/>"#,
+                y - 1.2 * r,
+                x + r,
+                y + 1.2 * r,
+                x - r
+            ),
+        }
+    }
 }
 
 impl Series {
     /// A solid line in the `k`-th palette colour.
     pub fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, k: usize) -> Self {
-        Self { label: label.into(), x, y, color: PALETTE[k % PALETTE.len()].into(), dashed: false, width: 1.6 }
+        Self {
+            label: label.into(),
+            x,
+            y,
+            color: PALETTE[k % PALETTE.len()].into(),
+            dashed: false,
+            width: 1.6,
+            marker: None,
+        }
+    }
+    /// Points without a line, in the `k`-th palette colour, drawn as `marker`.
+    pub fn points(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, k: usize, marker: Marker) -> Self {
+        Self { width: 0.0, marker: Some(marker), ..Self::new(label, x, y, k) }
     }
     /// The same line dashed.
     pub fn dashed(mut self) -> Self {
@@ -242,11 +304,18 @@ impl Panel {
                 pen = true;
             }
             let dash = if sr.dashed { r#" stroke-dasharray="5,3""# } else { "" };
-            let _ = writeln!(
-                s,
-                r#"<path d="{d}" fill="none" stroke="{}" stroke-width="{}"{dash} clip-path="{clip}"/>"#,
-                sr.color, sr.width
-            );
+            if sr.width > 0.0 {
+                let _ = writeln!(
+                    s,
+                    r#"<path d="{d}" fill="none" stroke="{}" stroke-width="{}"{dash} clip-path="{clip}"/>"#,
+                    sr.color, sr.width
+                );
+            }
+            if let Some(m) = sr.marker {
+                for (&x, &y) in sr.x.iter().zip(&sr.y).filter(|(x, y)| x.is_finite() && y.is_finite()) {
+                    let _ = writeln!(s, "{}", m.svg(px(x), py(y), 4.0, &sr.color));
+                }
+            }
         }
         let _ = writeln!(
             s,
@@ -276,24 +345,26 @@ impl Panel {
             esc(&self.ylabel)
         );
         if self.legend {
-            let labels: Vec<(&str, &str, bool, bool)> = self
+            let labels: Vec<(&str, &str, bool, bool, Option<Marker>)> = self
                 .bands
                 .iter()
-                .map(|b| (b.label.as_str(), "#999999", false, true))
+                .map(|b| (b.label.as_str(), "#999999", false, true, None))
                 .chain(
                     self.series
                         .iter()
                         .filter(|s| !s.label.is_empty())
-                        .map(|s| (s.label.as_str(), s.color.as_str(), s.dashed, false)),
+                        .map(|s| (s.label.as_str(), s.color.as_str(), s.dashed, false, s.marker)),
                 )
                 .collect();
-            for (i, (label, color, dashed, band)) in labels.iter().enumerate() {
+            for (i, (label, color, dashed, band, marker)) in labels.iter().enumerate() {
                 let (lx, ly) = if outside {
                     (ox + ml + pw + 8.0, oy + mt + 6.0 + 13.0 * i as f64)
                 } else {
                     (ox + ml + 8.0, oy + mt + 12.0 + 13.0 * i as f64)
                 };
-                if *band {
+                if let Some(m) = marker {
+                    let _ = writeln!(s, "{}", m.svg(lx + 9.0, ly, 4.0, color));
+                } else if *band {
                     let _ = writeln!(
                         s,
                         r##"<rect x="{lx:.1}" y="{:.1}" width="18" height="8" fill="#999999" fill-opacity="0.3"/>"##,
@@ -396,5 +467,20 @@ mod tests {
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
         assert!(svg.contains("t&lt;1&gt;") && svg.contains(">a<") && svg.contains(">b<"));
         assert!(!svg.contains("NaN"));
+    }
+
+    #[test]
+    fn scatter_series_draw_markers_and_no_line() {
+        let p = Panel::new("s", "x", "y").line(Series::points(
+            "pts",
+            vec![0.0, 1.0, 2.0],
+            vec![1.0, 0.0, 2.0],
+            0,
+            Marker::Square,
+        ));
+        let svg = Figure::new("fig", 1).panel(p).to_svg();
+        // three points and one legend symbol, no polyline
+        assert_eq!(svg.matches("<rect x=").count() - svg.matches("fill=\"none\" stroke=\"#333333\"").count(), 4);
+        assert!(!svg.contains("stroke-width=\"0\""));
     }
 }

@@ -201,6 +201,62 @@ impl IntervalMap {
         Some(Affine { n_in: self.n_local(), rows, offset })
     }
 
+    /// With a free duration: the point `[x | Δ | u | T]` as an affine map of the
+    /// interval's local variables (whose last entry is T), where Δ = x_b − x_a is the
+    /// state difference, so that ẋ = Δ·intervals/T (see
+    /// [`ad::ElementSum::with_rates_over_duration`]). `None` for a fixed duration.
+    pub fn affine_over_duration(&self) -> Option<Affine> {
+        self.free_intervals?;
+        let (nx, nu) = (self.nx, self.nu);
+        let off = nx + nu;
+        let t = 2 * off;
+        // x_b as (index, sign, shift, shift per second of T)
+        let xb = |i: usize| match &self.wrap {
+            None => (off + i, 1.0, 0.0, 0.0),
+            Some(m) => (off + m.x_index[i], m.x_sign[i], m.x_shift[i], m.x_shift_per_second[i]),
+        };
+        let ub = |i: usize| match &self.wrap {
+            None => off + nx + i,
+            Some(m) => off + nx + m.u_index[i],
+        };
+        let with_t = |mut row: Vec<(usize, f64)>, per_second: f64| {
+            if per_second != 0.0 {
+                row.push((t, per_second));
+            }
+            row
+        };
+        let mut rows = Vec::with_capacity(2 * nx + nu + 1);
+        let mut offset = Vec::with_capacity(2 * nx + nu + 1);
+        for i in 0..nx {
+            let (j, sign, shift, ps) = xb(i);
+            match self.scheme {
+                Scheme::BackwardEuler => {
+                    rows.push(with_t(vec![(j, sign)], ps));
+                    offset.push(shift);
+                }
+                Scheme::Midpoint => {
+                    rows.push(with_t(vec![(i, 0.5), (j, 0.5 * sign)], 0.5 * ps));
+                    offset.push(0.5 * shift);
+                }
+            }
+        }
+        for i in 0..nx {
+            let (j, sign, shift, ps) = xb(i);
+            rows.push(with_t(vec![(j, sign), (i, -1.0)], ps));
+            offset.push(shift);
+        }
+        for i in 0..nu {
+            match self.scheme {
+                Scheme::BackwardEuler => rows.push(vec![(ub(i), 1.0)]),
+                Scheme::Midpoint => rows.push(vec![(nx + i, 0.5), (ub(i), 0.5)]),
+            }
+            offset.push(0.0);
+        }
+        rows.push(vec![(t, 1.0)]);
+        offset.push(0.0);
+        Some(Affine { n_in: self.n_local(), rows, offset })
+    }
+
     /// (x, ẋ, u) of the collocation point.
     pub fn point<D: Scalar>(&self, z: &[D]) -> (Vec<D>, Vec<D>, Vec<D>) {
         let (nx, nu) = (self.nx, self.nu);

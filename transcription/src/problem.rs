@@ -552,8 +552,16 @@ impl<M: Model> Transcription<M> {
             // the dynamics element by element when the model is structured and the point
             // is affine in the interval's variables, else as one dense block
             let (dyn_ev, dyn_jp, dyn_hp, dyn_hpsd): (Arc<dyn Evaluator>, Pattern, Pattern, Pattern) =
-                match (p.model.elements(), map.affine()) {
-                    (Some(sum), Some(affine)) => {
+                match (p.model.elements(), map.affine(), map.affine_over_duration()) {
+                    (Some(sum), Some(affine), _) => {
+                        let c = Composed::new(sum, affine, 1.0);
+                        let (jp, hp, hpsd) = (c.jacobian_pattern(), c.hessian_pattern(false), c.hessian_pattern(true));
+                        (Arc::new(c), jp, hp, hpsd)
+                    }
+                    // free duration: the rates are differences over T, element by element
+                    (Some(sum), None, Some(affine)) => {
+                        let rates: Vec<bool> = (0..sum.n_in()).map(|i| (nx..2 * nx).contains(&i)).collect();
+                        let sum = Arc::new(sum.with_rates_over_duration(&rates, n_int as f64));
                         let c = Composed::new(sum, affine, 1.0);
                         let (jp, hp, hpsd) = (c.jacobian_pattern(), c.hessian_pattern(false), c.hessian_pattern(true));
                         (Arc::new(c), jp, hp, hpsd)

@@ -13,11 +13,17 @@ use transcription::{
 /// first-order state: x = [θ, ω, a], u = [e, τ].
 struct Pendulum {
     layout: Layout,
+    /// The residual as three elements (structured derivatives), or one dense block.
+    structured: bool,
 }
 
 impl Pendulum {
+    fn structured() -> Self {
+        Self { structured: true, ..Self::new() }
+    }
     fn new() -> Self {
         Self {
+            structured: false,
             layout: Layout {
                 states: vec![
                     VarInfo::new("theta", -10.0, 10.0, 1.0),
@@ -43,6 +49,59 @@ impl Model for Pendulum {
         f[0] = xd[0] - x[1];
         f[1] = xd[1] * 0.25 + x[0].sin() * 9.81 * 0.5 + x[1] * 0.1 - u[1] - x[2] * x[2] * 3.0;
         f[2] = xd[2] - (u[0] - x[2]) * (u[0] * 20.0 + 10.0);
+    }
+    fn elements(&self) -> Option<std::sync::Arc<ad::ElementSum>> {
+        if !self.structured {
+            return None;
+        }
+        // point [θ, ω, a | θ̇, ω̇, ȧ | e, τ]
+        let probes = |k: usize| vec![vec![0.3; k], (0..k).map(|i| 0.1 * i as f64 - 0.4).collect()];
+        let el = vec![
+            ad::Element::new(KinRow, vec![3, 1], vec![0], &probes(2)),
+            ad::Element::new(DynRow, vec![4, 0, 1, 7, 2], vec![1], &probes(5)),
+            ad::Element::new(ActRow, vec![5, 6, 2], vec![2], &probes(3)),
+        ];
+        Some(std::sync::Arc::new(ad::ElementSum::new(8, 3, el)))
+    }
+}
+
+/// The pendulum's residual rows as elements: θ̇ − ω.
+struct KinRow;
+impl ad::VectorFn for KinRow {
+    fn n_in(&self) -> usize {
+        2
+    }
+    fn n_out(&self) -> usize {
+        1
+    }
+    fn eval<D: Scalar>(&self, v: &[D], y: &mut [D]) {
+        y[0] = v[0] - v[1];
+    }
+}
+/// The dynamics row on [ω̇, θ, ω, τ, a].
+struct DynRow;
+impl ad::VectorFn for DynRow {
+    fn n_in(&self) -> usize {
+        5
+    }
+    fn n_out(&self) -> usize {
+        1
+    }
+    fn eval<D: Scalar>(&self, v: &[D], y: &mut [D]) {
+        y[0] = v[0] * 0.25 + v[1].sin() * 9.81 * 0.5 + v[2] * 0.1 - v[3] - v[4] * v[4] * 3.0;
+    }
+}
+/// The activation row on [ȧ, e, a].
+struct ActRow;
+impl ad::VectorFn for ActRow {
+    fn n_in(&self) -> usize {
+        3
+    }
+    fn n_out(&self) -> usize {
+        1
+    }
+    fn eval<D: Scalar>(&self, v: &[D], y: &mut [D]) {
+        y[0] = v[0] - (v[1] - v[2]) * (v[1] * 20.0 + 10.0);
     }
 }
 
@@ -96,7 +155,11 @@ impl NodeGoal<Pendulum> for Track {
 }
 
 fn problem(scheme: Scheme, periodic: bool, nodes: usize) -> OcpProblem<Pendulum> {
-    let mut p = OcpProblem::new(Pendulum::new(), nodes, 1.0);
+    problem_of(Pendulum::new(), scheme, periodic, nodes)
+}
+
+fn problem_of(model: Pendulum, scheme: Scheme, periodic: bool, nodes: usize) -> OcpProblem<Pendulum> {
+    let mut p = OcpProblem::new(model, nodes, 1.0);
     p.scheme(scheme)
         .add_goal(Effort, 0.7)
         .add_regularization(0.01)
@@ -117,7 +180,11 @@ fn problem(scheme: Scheme, periodic: bool, nodes: usize) -> OcpProblem<Pendulum>
 }
 
 fn check_all(scheme: Scheme, periodic: bool, convex: bool, free_duration: bool) {
-    let mut p = problem(scheme, periodic, 4);
+    check_model(Pendulum::new(), scheme, periodic, convex, free_duration);
+}
+
+fn check_model(model: Pendulum, scheme: Scheme, periodic: bool, convex: bool, free_duration: bool) {
+    let mut p = problem_of(model, scheme, periodic, 4);
     p.convexify_blocks(convex);
     if free_duration {
         p.set_duration_bounds(0.5, 2.0);
@@ -214,6 +281,19 @@ fn derivatives_midpoint_periodic_mapped() {
 fn derivatives_free_duration() {
     check_all(Scheme::BackwardEuler, true, true, true);
     check_all(Scheme::Midpoint, false, false, true);
+}
+#[test]
+fn derivatives_structured_model() {
+    check_model(Pendulum::structured(), Scheme::BackwardEuler, true, true, false);
+    check_model(Pendulum::structured(), Scheme::Midpoint, false, false, false);
+}
+#[test]
+fn derivatives_structured_model_free_duration() {
+    // the element-wise path with rates over T (ad::ElementSum::with_rates_over_duration)
+    check_model(Pendulum::structured(), Scheme::BackwardEuler, true, true, true);
+    check_model(Pendulum::structured(), Scheme::BackwardEuler, true, false, true);
+    check_model(Pendulum::structured(), Scheme::Midpoint, true, false, true);
+    check_model(Pendulum::structured(), Scheme::Midpoint, false, true, true);
 }
 
 /// Minimum time for the double integrator from rest at 0 to rest at 1 with |F| ≤ 1:

@@ -1,0 +1,119 @@
+//! Study C: the continuous against the original energy model over virtual subjects walking
+//! and running at four speeds (`studies.md` §4).
+//! `cargo run --release -p studies --bin correlation -- --help`
+
+use clap::Parser;
+use std::path::PathBuf;
+use studies::batch::Shard;
+use studies::correlation::{run, table, CorrelationConfig};
+
+/// Tracking simulations of virtual subjects; the cost of transport under the continuous
+/// and the original Umberger model compared by a repeated-measures correlation. Every
+/// option can also be set in a TOML config (`--config`); the command line overrides it.
+#[derive(Parser, Debug)]
+#[command(name = "correlation", version)]
+struct Args {
+    /// TOML file with any of the study's settings (`--print-config` shows them all).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Number of virtual subjects (the paper: 20).
+    #[arg(long)]
+    subjects: Option<usize>,
+    /// Seed of the subjects' generator.
+    #[arg(long)]
+    subject_seed: Option<u64>,
+    /// Simulations solved at once (default: one per core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run only every N-th simulation: I/N (1-based), for several machines sharing one folder.
+    #[arg(long, default_value = "1/1")]
+    shard: Shard,
+    /// SQP iterations per stage.
+    #[arg(long)]
+    max_iter: Option<usize>,
+    /// Wall-time limit per stage in seconds (0: none).
+    #[arg(long)]
+    max_time: Option<f64>,
+    /// Nodes per half cycle.
+    #[arg(long)]
+    nodes: Option<usize>,
+    /// Output folder.
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// Print the effective configuration as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+}
+
+fn config(a: &Args) -> Result<CorrelationConfig, String> {
+    let mut cfg = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("config {}: {e}", p.display()))?;
+            CorrelationConfig::from_toml(&text, &p.display().to_string())?
+        }
+        None => CorrelationConfig::default(),
+    };
+    if let Some(v) = a.subjects {
+        cfg.subjects.subjects = v;
+    }
+    if let Some(v) = a.subject_seed {
+        cfg.subjects.seed = v;
+    }
+    if let Some(v) = a.threads {
+        cfg.threads = v;
+    }
+    if let Some(v) = a.max_iter {
+        cfg.problem.max_iter_per_stage = v;
+    }
+    if let Some(v) = a.max_time {
+        cfg.problem.max_time_per_stage_s = v;
+    }
+    if let Some(v) = a.nodes {
+        cfg.problem.nodes = v;
+    }
+    if let Some(v) = &a.output {
+        cfg.output = v.clone();
+    }
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+fn main() {
+    let args = Args::parse();
+    let cfg = match config(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("correlation: {e}");
+            std::process::exit(2);
+        }
+    };
+    if args.print_config {
+        match toml::to_string_pretty(&cfg) {
+            Ok(t) => print!("{t}"),
+            Err(e) => eprintln!("correlation: {e}"),
+        }
+        return;
+    }
+    let out = match run(&cfg, args.shard) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("correlation: {e}");
+            std::process::exit(1);
+        }
+    };
+    println!("\n{}", table(&cfg, &out.records));
+    for (id, e) in &out.errors {
+        println!("error in {id}: {e}");
+    }
+    for f in &out.unreadable {
+        println!("could not read record {f}");
+    }
+    println!(
+        "this run: {:.1} s; wrote {}/runs/ (one JSON record and CSV trajectory per simulation) and",
+        out.time_s,
+        cfg.output.display()
+    );
+    for f in &out.files {
+        println!("  {}", f.display());
+    }
+}

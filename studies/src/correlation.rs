@@ -1,0 +1,1043 @@
+//! Study C: does the continuous energy model agree with the original? Virtual subjects
+//! (height, mass and every muscle parameter drawn around their nominal values) walk and
+//! run at four speeds; each gait is solved with muscular effort plus tracking of measured
+//! gait data, the speed imposed by the periodicity and the duration free
+//! (`studies.md` §4). The cost of transport of every solution under the continuous and the
+//! original model is then compared with a repeated-measures correlation
+//! ([`crate::stats::rm_corr`]).
+//!
+//! The problems are those of the gait study ([`crate::gait::build_with`]: the half cycle,
+//! mirror periodicity, bounds, homotopy stages) with a different objective:
+//!
+//! J = W_effort · mean over nodes of Σ_j a_j² + mean over nodes and tracked signals of
+//! ((y − ȳ)/σ)²,
+//!
+//! where the tracked signals are the hip, knee and ankle angles and the horizontal and
+//! vertical ground reaction forces (in body weights) of both legs, the left leg tracking
+//! the right leg's data half a cycle later (the data files of the running condition have
+//! the right leg only). Node k of the half cycle sits at the fraction k/(2N) of the
+//! measured cycle whatever the duration, so the tracking does not depend on T.
+
+use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
+use crate::gait::{
+    data_guess, evaluate, solve_stages, DataTable, GaitData, GaitProblemConfig, GaitStage, Plausibility,
+    PlausibilityLimits, StageOutcome, REPORTED_MODELS, WINTER_WALKING_CSV,
+};
+use crate::gait_study::{median, StartProgress};
+use crate::output::{ensure_dir, write_json, VERSION};
+use crate::plot::{Figure, Marker, Panel, Series};
+use crate::stats::{rm_corr, rms_difference};
+use ad::Scalar;
+use models::gait2d::{Gait2d, Gait2dParams};
+use serde::{Deserialize, Serialize};
+use solvers::Observer;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use transcription::NodeGoal;
+
+/// Running data of Dorschky et al. (2019), participant 1, 3.47 m/s (right leg).
+pub const P01_RUNNING_CSV: &str = include_str!("../../data/dorschky2019_P01_running.csv");
+
+/// Walking or running: which data are tracked and whether flight phases are plausible.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
+#[serde(rename_all = "lowercase")]
+pub enum GaitKind {
+    /// Tracks `winter_normal_walking.csv`; no flight phase allowed.
+    Walking,
+    /// Tracks `dorschky2019_P01_running.csv`; flight phases allowed.
+    Running,
+}
+
+impl GaitKind {
+    /// The name used in files and tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Walking => "walking",
+            Self::Running => "running",
+        }
+    }
+    /// The tracked data file (name, text).
+    pub fn data(self) -> (&'static str, &'static str) {
+        match self {
+            Self::Walking => ("winter_normal_walking.csv", WINTER_WALKING_CSV),
+            Self::Running => ("dorschky2019_P01_running.csv", P01_RUNNING_CSV),
+        }
+    }
+}
+
+/// One gait condition: a kind, a speed and the initial cycle duration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Condition {
+    /// Walking or running.
+    pub gait: GaitKind,
+    /// Speed imposed by the periodicity \[m/s\].
+    pub speed_m_per_s: f64,
+    /// Initial guess of the cycle duration \[s\] (the duration is a variable).
+    pub cycle_duration_s: f64,
+}
+
+impl Condition {
+    /// File-name label, e.g. `walking_1.30`.
+    pub fn label(&self) -> String {
+        format!("{}_{:.2}", self.gait.as_str(), self.speed_m_per_s)
+    }
+}
+
+/// The measured means and SDs a tracking goal follows, as periodic functions of the cycle
+/// fraction: right hip, knee and ankle angle \[rad\] and GRF x, y \[body weights\].
+#[derive(Clone, Debug)]
+pub struct TrackingData {
+    fraction: Vec<f64>,
+    mean: Vec<[f64; 5]>,
+    sd: Vec<[f64; 5]>,
+}
+
+/// Columns of the tracked signals in the data files.
+const TRACKED: [&str; 5] = [
+    "hip_flexion_r_angle_mean_rad",
+    "knee_angle_r_angle_mean_rad",
+    "ankle_angle_r_angle_mean_rad",
+    "GRF_x_r_GRF_mean_BW",
+    "GRF_y_r_GRF_mean_BW",
+];
+
+impl TrackingData {
+    /// Parse a data file and floor its SDs (angles at `angle_sd_floor_rad`, forces at
+    /// `grf_sd_floor_bw`: where the measured SD is zero, e.g. in flight, the term would
+    /// otherwise be infinite).
+    ///
+    /// # Errors
+    /// A missing column, a value that is not a number, a bad fraction column or a
+    /// non-positive floor, naming the file.
+    pub fn parse(text: &str, file: &str, angle_sd_floor_rad: f64, grf_sd_floor_bw: f64) -> Result<Self, String> {
+        if !(angle_sd_floor_rad > 0.0 && grf_sd_floor_bw > 0.0) {
+            return Err(format!("{file}: the SD floors must be positive"));
+        }
+        let table = DataTable::parse(text, file)?;
+        let fraction = table.column("fraction")?.to_vec();
+        if fraction.len() < 2
+            || fraction.windows(2).any(|w| w[1] <= w[0])
+            || fraction[fraction.len() - 1] >= fraction[0] + 1.0
+        {
+            return Err(format!("{file}: `fraction` must increase over at least two rows within one cycle"));
+        }
+        let means: Vec<&[f64]> = TRACKED.iter().map(|c| table.column(c)).collect::<Result<_, _>>()?;
+        let sds: Vec<&[f64]> =
+            TRACKED.iter().map(|c| table.column(&c.replace("_mean_", "_sd_"))).collect::<Result<_, _>>()?;
+        let n = fraction.len();
+        let mean = (0..n).map(|k| std::array::from_fn(|j| means[j][k])).collect();
+        let sd = (0..n)
+            .map(|k| std::array::from_fn(|j| sds[j][k].max(if j < 3 { angle_sd_floor_rad } else { grf_sd_floor_bw })))
+            .collect();
+        Ok(Self { fraction, mean, sd })
+    }
+
+    /// Means and SDs at the cycle fraction `f` (period 1, linear interpolation).
+    pub fn at(&self, f: f64) -> ([f64; 5], [f64; 5]) {
+        let n = self.fraction.len();
+        let f0 = self.fraction[0];
+        let x = f0 + (f - f0).rem_euclid(1.0);
+        let k = self.fraction.partition_point(|&v| v <= x);
+        let (i, j, xi, xj) = if k >= n {
+            (n - 1, 0, self.fraction[n - 1], f0 + 1.0)
+        } else {
+            (k - 1, k, self.fraction[k - 1], self.fraction[k])
+        };
+        let w = (x - xi) / (xj - xi);
+        let lerp = |a: &[f64; 5], b: &[f64; 5]| std::array::from_fn(|c| (1.0 - w) * a[c] + w * b[c]);
+        (lerp(&self.mean[i], &self.mean[j]), lerp(&self.sd[i], &self.sd[j]))
+    }
+}
+
+/// Horizontal and vertical ground reaction force on each foot \[N\] at the state `x`
+/// (right foot first), for any scalar type.
+pub fn foot_grf<D: Scalar>(model: &Gait2d, x: &[D]) -> [[D; 2]; 2] {
+    let zero = [D::cst(0.0); 9];
+    let kin = model.kinematics(&x[..9], &x[9..18], &zero);
+    let points = model.contact_points(&kin);
+    let mut grf = [[D::cst(0.0); 2]; 2];
+    for (i, (pos, vel)) in points.iter().enumerate() {
+        let f = model.params.contact.force(pos[1], vel[0], vel[1]);
+        grf[i / 2][0] += f[0];
+        grf[i / 2][1] += f[1];
+    }
+    grf
+}
+
+/// The tracking term at a node: mean over the ten tracked signals of ((y − ȳ)/σ)².
+/// Node k of N sits at the cycle fraction k/(2N); the left leg follows the data half a
+/// cycle later.
+pub struct TrackingGoal {
+    data: Arc<TrackingData>,
+}
+
+impl TrackingGoal {
+    /// Track `data`.
+    pub fn new(data: TrackingData) -> Self {
+        Self { data: Arc::new(data) }
+    }
+}
+
+impl NodeGoal<Gait2d> for TrackingGoal {
+    fn name(&self) -> &str {
+        "tracking"
+    }
+    fn value<D: Scalar>(&self, model: &Gait2d, node: usize, nodes: usize, x: &[D], _u: &[D]) -> D {
+        let f = node as f64 / (2 * nodes) as f64;
+        let bw = model.params.body.1 * model.params.gravity;
+        let grf = foot_grf(model, x);
+        let mut sum = D::cst(0.0);
+        for (side, shift) in [(0usize, 0.0), (1, 0.5)] {
+            let (mean, sd) = self.data.at(f + shift);
+            let sim = [x[3 + 3 * side], x[4 + 3 * side], x[5 + 3 * side], grf[side][0] / bw, grf[side][1] / bw];
+            for c in 0..5 {
+                let z = (sim[c] - mean[c]) / sd[c];
+                sum += z * z;
+            }
+        }
+        sum / 10.0
+    }
+}
+
+/// Muscular effort Σ_j a_j² at a node.
+pub struct NodeEffort;
+
+impl NodeGoal<Gait2d> for NodeEffort {
+    fn name(&self) -> &str {
+        "effort"
+    }
+    fn value<D: Scalar>(&self, _: &Gait2d, _: usize, _: usize, x: &[D], _u: &[D]) -> D {
+        (34..50).fold(D::cst(0.0), |s, i| s + x[i] * x[i])
+    }
+}
+
+/// A virtual subject: body size and a full parameter set.
+#[derive(Clone, Debug)]
+pub struct Subject {
+    /// 1-based number.
+    pub id: usize,
+    /// Height \[m\].
+    pub height_m: f64,
+    /// Body mass \[kg\].
+    pub mass_kg: f64,
+    /// The model parameters (segments scaled, muscles varied).
+    pub params: Gait2dParams,
+}
+
+/// A seeded generator of standard normal numbers (SplitMix64 and Box–Muller), so the
+/// subjects are the same on every machine without another dependency.
+pub struct NormalRng {
+    state: u64,
+    spare: Option<f64>,
+}
+
+impl NormalRng {
+    /// A generator for `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self { state: seed ^ 0x5DEE_CE66_D1CE_4E5B, spare: None }
+    }
+    /// Uniform in (0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    /// Standard normal.
+    pub fn normal(&mut self) -> f64 {
+        if let Some(s) = self.spare.take() {
+            return s;
+        }
+        let (u, v) = (self.uniform(), self.uniform());
+        let r = (-2.0 * u.ln()).sqrt();
+        let t = std::f64::consts::TAU * v;
+        self.spare = Some(r * t.sin());
+        r * t.cos()
+    }
+}
+
+/// How the virtual subjects are drawn (`studies.md` §4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SubjectDistribution {
+    /// Number of subjects.
+    pub subjects: usize,
+    /// Seed of the generator.
+    pub seed: u64,
+    /// Height mean and SD \[m\].
+    pub height_m: [f64; 2],
+    /// Body mass mean and SD \[kg\].
+    pub mass_kg: [f64; 2],
+    /// SD of every muscle parameter relative to its nominal value.
+    pub muscle_parameter_cv: f64,
+}
+
+impl Default for SubjectDistribution {
+    fn default() -> Self {
+        Self { subjects: 20, seed: 1, height_m: [1.76, 0.053], mass_kg: [73.5, 6.2], muscle_parameter_cv: 0.05 }
+    }
+}
+
+impl SubjectDistribution {
+    fn validate(&self) -> Result<(), String> {
+        if self.subjects == 0 {
+            return Err("subjects.subjects must be at least 1".into());
+        }
+        for (name, [m, sd]) in [("height_m", self.height_m), ("mass_kg", self.mass_kg)] {
+            if !(m.is_finite() && sd.is_finite() && m > 0.0 && sd >= 0.0 && sd < 0.25 * m) {
+                return Err(format!("subjects.{name} must be [mean > 0, 0 ≤ sd < mean/4], got [{m}, {sd}]"));
+            }
+        }
+        if !(self.muscle_parameter_cv.is_finite() && (0.0..0.25).contains(&self.muscle_parameter_cv)) {
+            return Err(format!("subjects.muscle_parameter_cv must be in [0, 0.25), got {}", self.muscle_parameter_cv));
+        }
+        Ok(())
+    }
+
+    /// Draw the subjects from `nominal` (the 1.8 m, 75 kg parameter set).
+    ///
+    /// Each subject's segments are scaled to its height and mass (`Gait2dParams::scaled`);
+    /// then every muscle parameter — F_max, L_CE,opt, width, PEE slack, SEE slack, L0,
+    /// k_PEE, u_max, V_max, the activation and deactivation times, G_max, A_rel, the
+    /// fast-twitch fraction and each non-zero moment arm — is multiplied by
+    /// 1 + cv·z with z standard normal (drawn again in the rare case the set is invalid,
+    /// e.g. a deactivation faster than the activation). The muscle mass, which the energy
+    /// models take as F_max·L_CE,opt·ρ/σ, follows F_max and L_CE,opt instead of being
+    /// drawn on its own. The linear stiffnesses and the damping are numerical
+    /// regularisations of the model, not muscle properties, and are kept.
+    ///
+    /// # Errors
+    /// An invalid distribution, or a subject for which no valid set was found in 100 draws.
+    pub fn draw(&self, nominal: &Gait2dParams) -> Result<Vec<Subject>, String> {
+        self.validate()?;
+        let mut rng = NormalRng::new(self.seed);
+        let cv = self.muscle_parameter_cv;
+        (1..=self.subjects)
+            .map(|id| {
+                let height = self.height_m[0] + self.height_m[1] * rng.normal();
+                let mass = self.mass_kg[0] + self.mass_kg[1] * rng.normal();
+                let scaled = nominal.scaled(height, mass).map_err(|e| format!("subject {id}: {e}"))?;
+                for _ in 0..100 {
+                    let mut p = scaled.clone();
+                    for m in &mut p.muscles {
+                        let mut f = || 1.0 + cv * rng.normal();
+                        let h = &mut m.hill;
+                        let (fmax0, lceopt0) = (h.fmax, h.lceopt);
+                        for v in [
+                            &mut h.fmax,
+                            &mut h.lceopt,
+                            &mut h.width,
+                            &mut h.pee_slack,
+                            &mut h.see_slack,
+                            &mut h.kpee,
+                            &mut h.umax,
+                            &mut h.vmax,
+                            &mut h.tact,
+                            &mut h.tdeact,
+                            &mut h.gmax,
+                            &mut h.arel,
+                            &mut h.fast_twitch,
+                        ] {
+                            *v *= f();
+                        }
+                        h.mass *= (h.fmax * h.lceopt) / (fmax0 * lceopt0);
+                        m.l0 *= f();
+                        for d in m.moment_arms.iter_mut().filter(|d| **d != 0.0) {
+                            *d *= f();
+                        }
+                    }
+                    let ok = p.validate().is_ok()
+                        && p.muscles
+                            .iter()
+                            .all(|m| (0.0..1.0).contains(&m.hill.fast_twitch) && m.hill.tdeact >= m.hill.tact);
+                    if ok {
+                        return Ok(Subject { id, height_m: height, mass_kg: mass, params: p });
+                    }
+                }
+                Err(format!("subject {id}: no valid muscle parameter set in 100 draws"))
+            })
+            .collect()
+    }
+}
+
+/// The objective weights and tracking details.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingSettings {
+    /// Weight of the mean effort against the mean squared tracking z-score.
+    pub effort_weight: f64,
+    /// Smallest SD of a tracked angle \[deg\] (`csu-hmc/optim2d`'s floor: 2°).
+    pub angle_sd_floor_deg: f64,
+    /// Smallest SD of a tracked force \[body weights\] (optim2d: 0.02).
+    pub grf_sd_floor_bw: f64,
+}
+
+impl Default for TrackingSettings {
+    fn default() -> Self {
+        Self { effort_weight: 1.0, angle_sd_floor_deg: 2.0, grf_sd_floor_bw: 0.02 }
+    }
+}
+
+/// Every setting of the study (TOML config; the command line overrides it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CorrelationConfig {
+    /// The virtual subjects.
+    pub subjects: SubjectDistribution,
+    /// The gait conditions solved for every subject.
+    pub conditions: Vec<Condition>,
+    /// The cycle duration may range over these factors of each condition's initial one.
+    pub duration_range: [f64; 2],
+    /// Objective weights and SD floors.
+    pub tracking: TrackingSettings,
+    /// The model compared with CONT18 (the paper's original: KDB18, Umberger's model with
+    /// the same ingredients as the continuous one but its discontinuities).
+    pub original_model: String,
+    /// Problem and solver settings shared by all simulations (speed, duration and its
+    /// bounds are set per condition).
+    pub problem: GaitProblemConfig,
+    /// Plausibility thresholds (flight phases are allowed for running only).
+    pub plausibility: PlausibilityLimits,
+    /// Simulations solved at once (0: one per core).
+    pub threads: usize,
+    /// Output folder.
+    pub output: PathBuf,
+}
+
+impl Default for CorrelationConfig {
+    fn default() -> Self {
+        let cond = |gait, speed_m_per_s, cycle_duration_s| Condition { gait, speed_m_per_s, cycle_duration_s };
+        Self {
+            subjects: SubjectDistribution::default(),
+            conditions: vec![
+                cond(GaitKind::Walking, 1.3, 1.14),
+                cond(GaitKind::Walking, 1.8, 1.0),
+                cond(GaitKind::Running, 3.6, 0.73),
+                cond(GaitKind::Running, 4.3, 0.70),
+            ],
+            duration_range: [0.7, 1.4],
+            tracking: TrackingSettings::default(),
+            original_model: "KDB18".into(),
+            problem: GaitProblemConfig {
+                stages: vec![GaitStage { epsilon: 1e-3, regularization: 0.0 }],
+                max_iter_per_stage: 1000,
+                // the hip's band follows v·t at the initial duration; a free duration
+                // moves the hip up to (1.4 − 1)·v·T/2 ≈ 0.6 m from it at 4.3 m/s
+                bounds: crate::gait::GaitBounds { hip_x_band_m: 1.0, ..Default::default() },
+                ..Default::default()
+            },
+            plausibility: PlausibilityLimits::default(),
+            threads: 0,
+            output: PathBuf::from("results/correlation"),
+        }
+    }
+}
+
+impl CorrelationConfig {
+    /// Parse a TOML config (unknown keys are errors).
+    ///
+    /// # Errors
+    /// The TOML error with the file named.
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
+        toml::from_str(text).map_err(|e| format!("config {file}: {e}"))
+    }
+
+    /// Check every setting.
+    ///
+    /// # Errors
+    /// A message naming the bad setting.
+    pub fn validate(&self) -> Result<(), String> {
+        self.subjects.validate()?;
+        if self.conditions.is_empty() {
+            return Err("conditions: at least one is needed".into());
+        }
+        let [lo, hi] = self.duration_range;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= 1.0 && 1.0 <= hi) {
+            return Err(format!("duration_range must be [lo, hi] with 0 < lo ≤ 1 ≤ hi, got [{lo}, {hi}]"));
+        }
+        for (k, c) in self.conditions.iter().enumerate() {
+            self.problem_for(c).validate().map_err(|e| format!("conditions[{k}] ({}): {e}", c.label()))?;
+        }
+        let t = &self.tracking;
+        if !(t.effort_weight.is_finite() && t.effort_weight >= 0.0) {
+            return Err(format!("tracking.effort_weight must be ≥ 0, got {}", t.effort_weight));
+        }
+        if !(t.angle_sd_floor_deg > 0.0 && t.grf_sd_floor_bw > 0.0) {
+            return Err("tracking: the SD floors must be positive".into());
+        }
+        models::metabolics::AnyEnergyModel::from_name(&self.original_model, 1e-3)
+            .map_err(|e| format!("original_model: {e}"))?;
+        Ok(())
+    }
+
+    /// The gait problem of a condition: its speed, initial duration and duration bounds.
+    pub fn problem_for(&self, c: &Condition) -> GaitProblemConfig {
+        let [lo, hi] = self.duration_range;
+        GaitProblemConfig {
+            speed_m_per_s: c.speed_m_per_s,
+            cycle_duration_s: c.cycle_duration_s,
+            cycle_duration_bounds_s: Some([lo * c.cycle_duration_s, hi * c.cycle_duration_s]),
+            ..self.problem.clone()
+        }
+    }
+
+    /// Plausibility thresholds of a condition.
+    pub fn limits_for(&self, c: &Condition) -> PlausibilityLimits {
+        PlausibilityLimits { allow_flight: c.gait == GaitKind::Running, ..self.plausibility }
+    }
+}
+
+/// The tracking data of a condition's gait kind.
+///
+/// # Errors
+/// A data file that does not parse.
+pub fn tracking_data(kind: GaitKind, t: &TrackingSettings) -> Result<TrackingData, String> {
+    let (file, text) = kind.data();
+    TrackingData::parse(text, file, t.angle_sd_floor_deg.to_radians(), t.grf_sd_floor_bw)
+}
+
+/// The initial guess of a condition: the data's joint angles at each node's cycle
+/// fraction (see [`crate::gait::data_guess`]).
+///
+/// # Errors
+/// A data file that does not parse.
+pub fn guess_data(kind: GaitKind) -> Result<GaitData, String> {
+    let (file, text) = kind.data();
+    GaitData::parse(text, file)
+}
+
+/// The tracking problem of one stage for a subject and condition.
+///
+/// # Errors
+/// Invalid settings or a problem that cannot be built.
+pub fn build_tracking(
+    cfg: &CorrelationConfig,
+    subject: &Subject,
+    condition: &Condition,
+    stage: &GaitStage,
+) -> Result<transcription::Transcription<Gait2d>, String> {
+    let problem = cfg.problem_for(condition);
+    let data = tracking_data(condition.gait, &cfg.tracking)?;
+    let n = problem.nodes as f64;
+    let w = cfg.tracking.effort_weight;
+    crate::gait::build_with(&problem, &subject.params, stage, &mut |p| {
+        p.add_node_goal(TrackingGoal::new(data.clone()), 1.0 / n);
+        if w > 0.0 {
+            p.add_node_goal(NodeEffort, w / n);
+        }
+        Ok(())
+    })
+}
+
+/// The record of one simulation, `runs/s<NN>_<condition>.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RunRecord {
+    /// Subject number (1-based).
+    pub subject: usize,
+    /// Walking or running.
+    pub gait: GaitKind,
+    /// Imposed speed \[m/s\].
+    pub speed_m_per_s: f64,
+    /// Status of the last stage (`converged`, `acceptable`, `iteration_limit`, …).
+    pub status: String,
+    /// Each stage.
+    pub stages: Vec<StageOutcome>,
+    /// Wall time \[s\].
+    pub time_s: f64,
+    /// Objective value.
+    pub objective_value: f64,
+    /// The objective's terms (tracking, effort).
+    pub objective_terms: BTreeMap<String, f64>,
+    /// The solved cycle duration \[s\].
+    pub cycle_duration_s: f64,
+    /// Metabolic rate [W/kg] under each energy model.
+    pub metabolic_rate_w_per_kg: BTreeMap<String, f64>,
+    /// Cost of transport [J/kg/m] under each energy model.
+    pub cost_of_transport_j_per_kg_m: BTreeMap<String, f64>,
+    /// The plausibility check (flight allowed for running).
+    pub plausibility: Plausibility,
+    /// Energy models that could not be evaluated, with the reason.
+    pub energy_model_errors: BTreeMap<String, String>,
+    /// The full-cycle trajectory, relative to the output folder.
+    pub trajectory_csv: String,
+}
+
+impl RunRecord {
+    /// Converged (to the tolerances or the acceptable level).
+    pub fn converged(&self) -> bool {
+        self.status == "converged" || self.status == "acceptable"
+    }
+    /// Converged and plausible: the simulations the correlation uses.
+    pub fn included(&self) -> bool {
+        self.converged() && self.plausibility.plausible
+    }
+}
+
+fn run_id(subject: usize, c: &Condition) -> String {
+    format!("s{subject:02}_{}", c.label())
+}
+
+/// Solve one subject at one condition and write its trajectory (the record is written by
+/// the batch).
+///
+/// # Errors
+/// A problem that cannot be built or a file that cannot be written.
+pub fn run_simulation(
+    cfg: &CorrelationConfig,
+    subject: &Subject,
+    condition: &Condition,
+    progress: &JobProgress,
+) -> Result<RunRecord, String> {
+    let problem = cfg.problem_for(condition);
+    let data = guess_data(condition.gait)?;
+    let stages = problem.stages.len();
+    let mut observer = |stage: usize| -> Box<dyn Observer + '_> { Box::new(StartProgress { progress, stage, stages }) };
+    let sol = solve_stages(
+        &problem,
+        &mut |stage| build_tracking(cfg, subject, condition, stage),
+        &|t| data_guess(t, &problem, &data),
+        &mut observer,
+    )?;
+    let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
+    let m = evaluate(&sol.transcription, &sol.y, &problem, eps, &cfg.limits_for(condition))?;
+    let id = run_id(subject.id, condition);
+    let dir = cfg.output.join("runs");
+    ensure_dir(&dir)?;
+    let csv = format!("{id}.csv");
+    let tmp = dir.join(format!(".{csv}.tmp"));
+    m.trajectory.write_csv(&tmp).map_err(|e| e.to_string())?;
+    std::fs::rename(&tmp, dir.join(&csv)).map_err(|e| format!("cannot write {csv}: {e}"))?;
+    Ok(RunRecord {
+        subject: subject.id,
+        gait: condition.gait,
+        speed_m_per_s: condition.speed_m_per_s,
+        status: sol.status.as_str().to_string(),
+        objective_value: sol.stages.last().map_or(f64::NAN, |s| s.objective_value),
+        objective_terms: sol.transcription.goal_values(&sol.y).into_iter().collect(),
+        cycle_duration_s: 2.0 * sol.transcription.duration(&sol.y),
+        stages: sol.stages,
+        time_s: sol.time_s,
+        metabolic_rate_w_per_kg: m.metabolic_rate.into_iter().collect(),
+        cost_of_transport_j_per_kg_m: m.cost_of_transport.into_iter().collect(),
+        plausibility: m.plausibility,
+        energy_model_errors: m.energy_errors.into_iter().collect(),
+        trajectory_csv: format!("runs/{csv}"),
+    })
+}
+
+/// Write the subjects' body sizes and muscle parameters (`subjects.csv`,
+/// `subject_muscles.csv`).
+///
+/// # Errors
+/// A file that cannot be written.
+pub fn write_subjects(dir: &Path, subjects: &[Subject]) -> Result<Vec<PathBuf>, String> {
+    let mut body = String::from("subject,height_m,mass_kg\n");
+    let mut muscles = String::from(
+        "subject,muscle,Fmax_N,Lceopt_m,width,PEEslack,SEEslack_m,L0_m,kPEE,umax,Vmax_Lceopt_per_s,Tact_s,Tdeact_s,gmax,arel,FT_fraction,mass_kg,moment_arms_m\n",
+    );
+    for s in subjects {
+        let _ = writeln!(body, "{},{:.6},{:.6}", s.id, s.height_m, s.mass_kg);
+        for m in &s.params.muscles {
+            let h = &m.hill;
+            let arms: Vec<String> = m.moment_arms.iter().map(|d| format!("{d:.6}")).collect();
+            let _ = writeln!(
+                muscles,
+                "{},{},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{}",
+                s.id,
+                h.name,
+                h.fmax,
+                h.lceopt,
+                h.width,
+                h.pee_slack,
+                h.see_slack,
+                m.l0,
+                h.kpee,
+                h.umax,
+                h.vmax,
+                h.tact,
+                h.tdeact,
+                h.gmax,
+                h.arel,
+                h.fast_twitch,
+                h.mass,
+                arms.join(" ")
+            );
+        }
+    }
+    let (a, b) = (dir.join("subjects.csv"), dir.join("subject_muscles.csv"));
+    write_atomic(&a, body.as_bytes())?;
+    write_atomic(&b, muscles.as_bytes())?;
+    Ok(vec![a, b])
+}
+
+/// What a whole run produced.
+pub struct CorrelationOutcome {
+    /// Every record of this configuration on disk.
+    pub records: Vec<RunRecord>,
+    /// Record files that could not be read.
+    pub unreadable: Vec<String>,
+    /// Simulations whose run failed with an error (no record).
+    pub errors: Vec<(String, String)>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Wall time of this run \[s\].
+    pub time_s: f64,
+}
+
+/// Run this shard's simulations (skipping finished ones), then rebuild the summary, table,
+/// figure and report from all records on disk.
+///
+/// # Errors
+/// An invalid configuration or an output folder that cannot be written.
+pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, String> {
+    cfg.validate()?;
+    ensure_dir(&cfg.output)?;
+    let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
+    let mut files = write_subjects(&cfg.output, &subjects)?;
+    let jobs: Vec<(String, (&Subject, &Condition))> =
+        subjects.iter().flat_map(|s| cfg.conditions.iter().map(move |c| (run_id(s.id, c), (s, c)))).collect();
+    let threads =
+        if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
+    eprintln!(
+        "correlation: {} simulations ({} subjects × {} conditions), shard {}/{}, {threads} at a time; records in {}",
+        jobs.len(),
+        subjects.len(),
+        cfg.conditions.len(),
+        shard.index,
+        shard.count,
+        cfg.output.join("runs").display()
+    );
+    let dir = cfg.output.join("runs");
+    let report = run_batch(
+        &jobs,
+        &dir,
+        shard,
+        threads,
+        |&(s, c), p| run_simulation(cfg, s, c, p),
+        |r: &RunRecord| r.included(),
+    )?;
+    let (records, unreadable) = read_records::<RunRecord>(&dir);
+    let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
+    let records: Vec<RunRecord> = records.into_iter().filter(|(id, _)| wanted.contains(id)).map(|(_, r)| r).collect();
+    let path = cfg.output.join("summary.json");
+    write_json(&path, &summary_json(cfg, &records))?;
+    files.push(path);
+    let path = cfg.output.join("cot_continuous_vs_original.svg");
+    scatter(cfg, &records).save(&path)?;
+    files.push(path);
+    let table = table(cfg, &records);
+    let path = cfg.output.join("report.md");
+    write_atomic(&path, report_markdown(cfg, &records, &table).as_bytes())?;
+    files.push(path);
+    Ok(CorrelationOutcome { records, unreadable, errors: report.errors, files, time_s: report.time_s })
+}
+
+/// The repeated-measures correlation of CoT under `model` (y) on the original model (x)
+/// over the included simulations, with the RMS difference.
+///
+/// # Errors
+/// Too few simulations or subjects, or no within-subject variation (from
+/// [`crate::stats::rm_corr`]).
+pub fn cot_rm_corr(records: &[RunRecord], original: &str, model: &str) -> Result<(crate::stats::RmCorr, f64), String> {
+    let pairs: Vec<(usize, f64, f64)> = records
+        .iter()
+        .filter(|r| r.included())
+        .filter_map(|r| {
+            let x = r.cost_of_transport_j_per_kg_m.get(original)?;
+            let y = r.cost_of_transport_j_per_kg_m.get(model)?;
+            Some((r.subject, *x, *y))
+        })
+        .collect();
+    let subject: Vec<usize> = pairs.iter().map(|p| p.0).collect();
+    let x: Vec<f64> = pairs.iter().map(|p| p.1).collect();
+    let y: Vec<f64> = pairs.iter().map(|p| p.2).collect();
+    let r = rm_corr(&subject, &x, &y)?;
+    let rms = rms_difference(&x, &y)?;
+    Ok((r, rms))
+}
+
+fn rm_corr_json(r: &Result<(crate::stats::RmCorr, f64), String>) -> serde_json::Value {
+    match r {
+        Ok((c, rms)) => serde_json::json!({
+            "r": c.r, "ci95": c.ci95, "dof": c.dof, "p": c.p, "slope": c.slope,
+            "rms_difference_J_per_kg_m": rms, "observations": c.observations, "subjects": c.subjects,
+        }),
+        Err(e) => serde_json::json!({ "error": e }),
+    }
+}
+
+/// `summary.json` (`studies.md` §6 fields and more).
+pub fn summary_json(cfg: &CorrelationConfig, records: &[RunRecord]) -> serde_json::Value {
+    let original = cfg.original_model.as_str();
+    let others: serde_json::Map<String, serde_json::Value> = REPORTED_MODELS
+        .iter()
+        .filter(|m| **m != "CONT18")
+        .map(|m| (m.to_string(), rm_corr_json(&cot_rm_corr(records, m, "CONT18"))))
+        .collect();
+    let runs: Vec<serde_json::Value> = records
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "subject": r.subject, "gait": r.gait, "speed_m_per_s": r.speed_m_per_s, "status": r.status,
+                "plausible": r.plausibility.plausible, "plausibility_reasons": r.plausibility.reasons,
+                "cycle_duration_s": r.cycle_duration_s, "time_s": r.time_s,
+                "iterations": r.stages.iter().map(|s| s.iterations).sum::<usize>(),
+                "objective_value": r.objective_value, "objective_terms": r.objective_terms,
+                "cost_of_transport_J_per_kg_m": r.cost_of_transport_j_per_kg_m,
+                "trajectory_csv": r.trajectory_csv,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "study": "correlation", "version": VERSION,
+        "subjects": cfg.subjects.subjects, "subject_seed": cfg.subjects.seed,
+        "speeds_m_per_s": cfg.conditions.iter().map(|c| c.speed_m_per_s).collect::<Vec<_>>(),
+        "conditions": cfg.conditions,
+        "simulations": records.len(),
+        "converged": records.iter().filter(|r| r.converged()).count(),
+        "converged_plausible": records.iter().filter(|r| r.included()).count(),
+        "median_time_per_simulation_s": median(records.iter().map(|r| r.time_s).collect()),
+        "total_solve_time_s": records.iter().map(|r| r.time_s).sum::<f64>(),
+        "continuous_model": "CONT18", "original_model": original,
+        "rm_corr": rm_corr_json(&cot_rm_corr(records, original, "CONT18")),
+        "rm_corr_cont18_against": others,
+        "nodes_per_half_cycle": cfg.problem.nodes, "stages": cfg.problem.stages,
+        "effort_weight": cfg.tracking.effort_weight,
+        "tolerance": cfg.problem.tolerance, "max_iter_per_stage": cfg.problem.max_iter_per_stage,
+        "runs": runs,
+    })
+}
+
+fn condition_of<'a>(cfg: &'a CorrelationConfig, r: &RunRecord) -> Option<&'a Condition> {
+    cfg.conditions.iter().find(|c| c.gait == r.gait && c.speed_m_per_s == r.speed_m_per_s)
+}
+
+/// The printed table: per condition the outcomes and mean cost of transport under each
+/// energy model, then the repeated-measures correlation.
+pub fn table(cfg: &CorrelationConfig, records: &[RunRecord]) -> String {
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "{:<14} {:>5} {:>9} {:>9} {:>11} {:>9}",
+        "condition", "runs", "converged", "plausible", "median [s]", "T [s]"
+    );
+    for m in REPORTED_MODELS {
+        let _ = write!(s, " {m:>7}");
+    }
+    s.push('\n');
+    for c in &cfg.conditions {
+        let rs: Vec<&RunRecord> = records.iter().filter(|r| condition_of(cfg, r) == Some(c)).collect();
+        let inc: Vec<&&RunRecord> = rs.iter().filter(|r| r.included()).collect();
+        let mean = |v: Vec<f64>| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+        let _ = write!(
+            s,
+            "{:<14} {:>5} {:>9} {:>9} {:>11} {:>9.3}",
+            c.label(),
+            rs.len(),
+            rs.iter().filter(|r| r.converged()).count(),
+            inc.len(),
+            median(rs.iter().map(|r| r.time_s).collect()).map_or("—".into(), |m| format!("{m:.1}")),
+            mean(inc.iter().map(|r| r.cycle_duration_s).collect()),
+        );
+        for m in REPORTED_MODELS {
+            let v = mean(inc.iter().filter_map(|r| r.cost_of_transport_j_per_kg_m.get(m).copied()).collect());
+            let _ = write!(s, " {v:>7.3}");
+        }
+        s.push('\n');
+    }
+    let _ =
+        writeln!(s, "(mean cost of transport in J/kg/m over the converged, plausible simulations; T = cycle duration)");
+    match cot_rm_corr(records, &cfg.original_model, "CONT18") {
+        Ok((r, rms)) => {
+            let _ = writeln!(
+                s,
+                "CONT18 vs {}: r_rm = {:.3} (95 % CI [{:.3}, {:.3}], df {}, p = {:.3e}), common slope {:.3}, RMS difference {:.3} J/kg/m, {} simulations of {} subjects",
+                cfg.original_model, r.r, r.ci95[0], r.ci95[1], r.dof, r.p, r.slope, rms, r.observations, r.subjects
+            );
+        }
+        Err(e) => {
+            let _ = writeln!(s, "CONT18 vs {}: no repeated-measures correlation: {e}", cfg.original_model);
+        }
+    }
+    for r in records.iter().filter(|r| !r.included()) {
+        let why = if r.converged() {
+            format!("converged but implausible: {}", r.plausibility.reasons.join("; "))
+        } else {
+            format!("{} (violation {:.1e})", r.status, r.stages.last().map_or(f64::NAN, |l| l.primal_infeasibility))
+        };
+        let _ = writeln!(s, "    subject {:>2} {:<9} {:.2} m/s: {why}", r.subject, r.gait.as_str(), r.speed_m_per_s);
+    }
+    s
+}
+
+/// A colour per subject, spread around the hue circle.
+fn subject_color(k: usize, n: usize) -> String {
+    let h = 360.0 * k as f64 / n.max(1) as f64;
+    let (s, l) = (0.65, if k.is_multiple_of(2) { 0.42 } else { 0.55 });
+    let c = (1.0 - (2.0 * l - 1.0_f64).abs()) * s;
+    let x = c * (1.0 - ((h / 60.0) % 2.0 - 1.0).abs());
+    let (r, g, b) = match (h / 60.0) as usize {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = l - c / 2.0;
+    let byte = |v: f64| ((v + m) * 255.0).round().clamp(0.0, 255.0) as u8;
+    format!("#{:02x}{:02x}{:02x}", byte(r), byte(g), byte(b))
+}
+
+/// The paper's Figure 3: CoT under CONT18 against the original model, one colour per
+/// subject, one marker per condition, the identity line dashed.
+pub fn scatter(cfg: &CorrelationConfig, records: &[RunRecord]) -> Figure {
+    let original = cfg.original_model.as_str();
+    let title = match cot_rm_corr(records, original, "CONT18") {
+        Ok((r, _)) => format!("Cost of transport, {} simulations (r_rm = {:.3})", r.observations, r.r),
+        Err(_) => "Cost of transport".to_string(),
+    };
+    let mut p = Panel::new(title, format!("{original} [J/kg/m]"), "CONT18 [J/kg/m]");
+    let n = cfg.subjects.subjects;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (ci, c) in cfg.conditions.iter().enumerate() {
+        for subject in 1..=n {
+            let pts: Vec<(f64, f64)> = records
+                .iter()
+                .filter(|r| r.included() && r.subject == subject && condition_of(cfg, r) == Some(c))
+                .filter_map(|r| {
+                    Some((
+                        *r.cost_of_transport_j_per_kg_m.get(original)?,
+                        *r.cost_of_transport_j_per_kg_m.get("CONT18")?,
+                    ))
+                })
+                .collect();
+            for &(x, y) in &pts {
+                lo = lo.min(x.min(y));
+                hi = hi.max(x.max(y));
+            }
+            if !pts.is_empty() {
+                let (x, y) = pts.into_iter().unzip();
+                p = p.line(Series::points("", x, y, 0, Marker::nth(ci)).color(&subject_color(subject - 1, n)));
+            }
+        }
+        // legend entry of the condition's marker
+        p = p.line(
+            Series::points(
+                format!("{} {:.1} m/s", c.gait.as_str(), c.speed_m_per_s),
+                vec![],
+                vec![],
+                10,
+                Marker::nth(ci),
+            )
+            .color("#444444"),
+        );
+    }
+    if lo < hi {
+        p = p.line(Series::new("identity", vec![lo, hi], vec![lo, hi], 7).dashed());
+    }
+    Figure::new("Continuous versus original energy model (one colour per subject)", 1).panel(p)
+}
+
+/// The one-page report.
+fn report_markdown(cfg: &CorrelationConfig, records: &[RunRecord], table: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Does the continuous energy model agree with the original?\n");
+    let _ = writeln!(
+        s,
+        "{} virtual subjects (seed {}), conditions {}; effort (weight {}) plus tracking of measured angles and \
+         ground reaction forces, duration free, {} backward-Euler nodes per half cycle. CONT18 against {}. \
+         Version {VERSION}.\n",
+        cfg.subjects.subjects,
+        cfg.subjects.seed,
+        cfg.conditions.iter().map(Condition::label).collect::<Vec<_>>().join(", "),
+        cfg.tracking.effort_weight,
+        cfg.problem.nodes,
+        cfg.original_model
+    );
+    let _ = writeln!(s, "```text\n{table}```\n");
+    let _ = writeln!(s, "![cost of transport](cot_continuous_vs_original.svg)\n");
+    let _ = writeln!(
+        s,
+        "## Simulations\n\n| subject | condition | status | plausible | iterations | time [s] | T [s] | CoT CONT18 | CoT {} |",
+        cfg.original_model
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for r in records {
+        let cot = |k: &str| r.cost_of_transport_j_per_kg_m.get(k).map_or("—".into(), |v| format!("{v:.3}"));
+        let _ = writeln!(
+            s,
+            "| {} | {} {:.2} | {} | {} | {} | {:.1} | {:.3} | {} | {} |",
+            r.subject,
+            r.gait.as_str(),
+            r.speed_m_per_s,
+            r.status,
+            if r.plausibility.plausible { "yes".to_string() } else { r.plausibility.reasons.join("; ") },
+            r.stages.iter().map(|s| s.iterations).sum::<usize>(),
+            r.time_s,
+            r.cycle_duration_s,
+            cot("CONT18"),
+            cot(&cfg.original_model)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nRecords and full-cycle trajectories: [`runs/`](runs/); subjects: [`subjects.csv`](subjects.csv), \
+         [`subject_muscles.csv`](subject_muscles.csv); summary: [`summary.json`](summary.json)."
+    );
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subjects_are_reproducible_and_vary_around_nominal() {
+        let nominal = Gait2dParams::recommended();
+        let d = SubjectDistribution::default();
+        let a = d.draw(&nominal).unwrap();
+        let b = d.draw(&nominal).unwrap();
+        assert_eq!(a.len(), 20);
+        assert!(a.iter().zip(&b).all(|(a, b)| a.params == b.params && a.height_m == b.height_m));
+        let heights: Vec<f64> = a.iter().map(|s| s.height_m).collect();
+        let mean = heights.iter().sum::<f64>() / 20.0;
+        assert!((mean - 1.76).abs() < 0.03, "mean height {mean}");
+        // F_max of the first muscle: relative spread near the 5 % asked for
+        let rel: Vec<f64> =
+            a.iter().map(|s| s.params.muscles[0].hill.fmax / nominal.muscles[0].hill.fmax - 1.0).collect();
+        let sd = (rel.iter().map(|r| r * r).sum::<f64>() / 20.0).sqrt();
+        assert!((0.025..0.08).contains(&sd), "relative SD of F_max {sd}");
+        let bad = SubjectDistribution { muscle_parameter_cv: -0.1, ..Default::default() };
+        assert!(bad.draw(&nominal).unwrap_err().contains("muscle_parameter_cv"));
+    }
+
+    #[test]
+    fn tracking_data_interpolate_periodically_with_floored_sds() {
+        let d = tracking_data(GaitKind::Running, &TrackingSettings::default()).unwrap();
+        let (m0, s0) = d.at(0.0);
+        let (m1, _) = d.at(1.0);
+        assert!(m0.iter().zip(&m1).all(|(a, b)| (a - b).abs() < 1e-12));
+        // flight at the start of the P01 running cycle: measured SD 0, floored to 0.02 BW
+        assert_eq!(s0[4], 0.02);
+        assert!(s0[0] >= 2f64.to_radians());
+        let e = TrackingData::parse("fraction,x\n0,1\n0.5,2\n", "t.csv", 0.01, 0.01).unwrap_err();
+        assert!(e.contains("missing column"), "{e}");
+    }
+
+    #[test]
+    fn foot_grf_is_the_sum_of_the_contact_points() {
+        let model = Gait2d::new(Gait2dParams::recommended());
+        let mut x = vec![0.0; 50];
+        x[1] = 0.92; // feet slightly in the ground
+        let grf = foot_grf(&model, &x);
+        let loads = crate::gait::contact_loads(&model, &x);
+        let right: f64 = loads[..2].iter().map(|l| l.0).sum();
+        assert!((grf[0][1] - right).abs() < 1e-9 * right.abs().max(1.0), "{} vs {right}", grf[0][1]);
+    }
+}

@@ -1,0 +1,68 @@
+//! The correlation study on a reduced problem: two subjects, a walking and a running
+//! condition, a coarse mesh and few iterations. It must complete, write every output, and
+//! give the same summary when rerun on the same folder (resume).
+
+use studies::batch::Shard;
+use studies::correlation::{run, Condition, CorrelationConfig, GaitKind};
+
+#[test]
+fn reduced_study_completes_writes_its_outputs_and_resumes() {
+    let dir = std::env::temp_dir().join(format!("correlation_study_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut cfg = CorrelationConfig::default();
+    cfg.subjects.subjects = 2;
+    cfg.conditions = vec![
+        Condition { gait: GaitKind::Walking, speed_m_per_s: 1.3, cycle_duration_s: 1.14 },
+        Condition { gait: GaitKind::Running, speed_m_per_s: 3.6, cycle_duration_s: 0.73 },
+    ];
+    cfg.problem.nodes = 6;
+    cfg.problem.max_iter_per_stage = 15;
+    cfg.threads = 2;
+    cfg.output = dir.clone();
+    let out = run(&cfg, Shard::default()).unwrap();
+    assert!(out.errors.is_empty(), "{:?}", out.errors);
+    assert_eq!(out.records.len(), 4);
+    for r in &out.records {
+        assert!(r.cycle_duration_s > 0.0 && r.time_s > 0.0);
+        assert!(dir.join(&r.trajectory_csv).exists(), "{}", r.trajectory_csv);
+        // an unconverged point may leave activations outside [0, 1]: then the energy models
+        // say so instead of giving a number
+        assert!(
+            r.cost_of_transport_j_per_kg_m.contains_key("CONT18") || r.energy_model_errors.contains_key("CONT18"),
+            "{r:?}"
+        );
+        assert!(r.objective_terms.contains_key("tracking") && r.objective_terms.contains_key("effort"));
+    }
+    for f in ["summary.json", "report.md", "cot_continuous_vs_original.svg", "subjects.csv", "subject_muscles.csv"] {
+        assert!(dir.join(f).exists(), "{f} missing");
+    }
+    let subjects = std::fs::read_to_string(dir.join("subjects.csv")).unwrap();
+    assert_eq!(subjects.lines().count(), 3, "{subjects}");
+    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    assert_eq!(v["study"], "correlation");
+    assert_eq!(v["simulations"], 4);
+    assert_eq!(v["runs"].as_array().unwrap().len(), 4);
+    // two subjects × two speeds leave df = 1: the correlation is reported as an error, not a number
+    assert!(v["rm_corr"].get("r").is_some() || v["rm_corr"].get("error").is_some(), "{}", v["rm_corr"]);
+    // a rerun solves nothing and rebuilds the same summary
+    let again = run(&cfg, Shard::default()).unwrap();
+    assert_eq!(again.records, out.records);
+    assert_eq!(std::fs::read_to_string(dir.join("summary.json")).unwrap(), summary);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_settings_are_errors_naming_them() {
+    let e = CorrelationConfig::from_toml("subjects = 3", "c.toml").unwrap_err();
+    assert!(e.contains("c.toml"), "{e}");
+    let e = CorrelationConfig::from_toml("[subjects]\nsubject = 3", "c.toml").unwrap_err();
+    assert!(e.contains("subject"), "{e}");
+    let mut cfg = CorrelationConfig::default();
+    cfg.conditions[1].speed_m_per_s = -1.0;
+    assert!(cfg.validate().unwrap_err().contains("speed_m_per_s"));
+    let cfg = CorrelationConfig { original_model: "UMB99".into(), ..Default::default() };
+    assert!(cfg.validate().unwrap_err().contains("original_model"));
+    let cfg = CorrelationConfig { duration_range: [1.2, 1.4], ..Default::default() };
+    assert!(cfg.validate().unwrap_err().contains("duration_range"));
+}
