@@ -391,12 +391,15 @@ pub struct CorrelationConfig {
     pub subjects: SubjectDistribution,
     /// The gait conditions solved for every subject.
     pub conditions: Vec<Condition>,
-    /// The cycle duration may range over these factors of each condition's initial one.
+    /// The cycle duration may range over these factors of each condition's initial one
+    /// (`[1, 1]`: fixed at the initial duration).
     pub duration_range: [f64; 2],
     /// Objective weights and SD floors.
     pub tracking: TrackingSettings,
-    /// The model compared with CONT18 (the paper's original: KDB18, Umberger's model with
-    /// the same ingredients as the continuous one but its discontinuities).
+    /// The model compared with CONT18: UMB10, the canonical original (Umberger 2010, as
+    /// in OpenSim; `metabolics.md` §2.10). The summary also correlates CONT18 with every
+    /// other model, KDB18 (the authors' discontinuous code, with threshold recruitment)
+    /// among them.
     pub original_model: String,
     /// Problem and solver settings shared by all simulations (speed, duration and its
     /// bounds are set per condition).
@@ -422,7 +425,7 @@ impl Default for CorrelationConfig {
             ],
             duration_range: [0.7, 1.4],
             tracking: TrackingSettings::default(),
-            original_model: "KDB18".into(),
+            original_model: "UMB10".into(),
             problem: GaitProblemConfig {
                 stages: vec![GaitStage { epsilon: 1e-3, regularization: 0.0 }],
                 max_iter_per_stage: 1000,
@@ -431,7 +434,12 @@ impl Default for CorrelationConfig {
                 bounds: crate::gait::GaitBounds { hip_x_band_m: 1.0, ..Default::default() },
                 ..Default::default()
             },
-            plausibility: PlausibilityLimits::default(),
+            // A tracked swing foot brushes the ground: the measured swing GRF is 0 with an SD
+            // floored at 0.02 BW, so 0.01–0.02 BW of toe contact costs little. Measured
+            // (subject 1, walking 1.3 m/s, 30 nodes): a clean stance of 60 % of the cycle,
+            // and 0.01–0.02 BW during late swing, which the gait study's threshold of
+            // 0.02 BW counts as a second stance phase. Touches below 0.05 BW are not stance.
+            plausibility: PlausibilityLimits { stance_threshold_bw: 0.05, ..PlausibilityLimits::default() },
             threads: 0,
             output: PathBuf::from("results/correlation"),
         }
@@ -481,7 +489,7 @@ impl CorrelationConfig {
         GaitProblemConfig {
             speed_m_per_s: c.speed_m_per_s,
             cycle_duration_s: c.cycle_duration_s,
-            cycle_duration_bounds_s: Some([lo * c.cycle_duration_s, hi * c.cycle_duration_s]),
+            cycle_duration_bounds_s: (lo < hi).then_some([lo * c.cycle_duration_s, hi * c.cycle_duration_s]),
             ..self.problem.clone()
         }
     }

@@ -157,6 +157,49 @@ fn plausibility_check_accepts_standing_and_rejects_a_pulling_ground() {
     assert!(p.reasons.iter().any(|r| r.contains("flight")), "{:?}", p.reasons);
 }
 
+/// A running pattern (right stance, flight, left stance, flight) passes when flight is
+/// allowed and fails when it is not; a foot that lands twice per cycle fails either way.
+#[test]
+fn plausibility_check_allows_flight_for_running_only() {
+    let model = Gait2d::new(Gait2dParams::recommended());
+    let upright = vec![0.0; 50];
+    let pts = model.stick_points(&upright[..9]);
+    let ground = -pts[4][1] - 0.004; // contact points 4 mm in the ground
+                                     // one leg's knee flexed 60° lifts that foot; hip up 10 cm: flight
+    let state = |phase: &str| {
+        let mut x = upright.clone();
+        x[1] = ground;
+        match phase {
+            "right" => x[7] = -60f64.to_radians(),
+            "left" => x[4] = -60f64.to_radians(),
+            _ => x[1] = ground + 0.1,
+        }
+        x
+    };
+    let cycle = |phases: &[&str]| FullCycle {
+        time: (0..phases.len()).map(|k| 0.05 * k as f64).collect(),
+        points: phases.iter().map(|p| (state(p), vec![0.0; 50], vec![0.0; 16])).collect(),
+    };
+    let running: Vec<&str> = ["right"; 4].into_iter().chain(["air"; 2]).chain(["left"; 4]).chain(["air"; 2]).collect();
+    let allow = PlausibilityLimits { allow_flight: true, ..Default::default() };
+    let p = check_plausibility(&model, &cycle(&running), &allow);
+    assert!(p.plausible, "{:?}", p.reasons);
+    assert_eq!((p.stance_phases, p.flight_nodes), ([1, 1], 4));
+    let p = check_plausibility(&model, &cycle(&running), &PlausibilityLimits::default());
+    assert!(p.reasons.iter().any(|r| r.contains("flight")), "{:?}", p.reasons);
+    // hopping on the right foot twice per cycle
+    let hopping: Vec<&str> = ["right"; 2]
+        .into_iter()
+        .chain(["air"; 2])
+        .chain(["right"; 2])
+        .chain(["air"; 2])
+        .chain(["left"; 4])
+        .chain(["air"])
+        .collect();
+    let p = check_plausibility(&model, &cycle(&hopping), &allow);
+    assert!(!p.plausible && p.reasons.iter().any(|r| r.contains("right foot has 2 stance")), "{:?}", p.reasons);
+}
+
 /// The data reader behind the data-based guess and the figures' bands.
 #[test]
 fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
@@ -174,6 +217,11 @@ fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
     assert!((d.angles_at(0.99)[0] - mid).abs() < 1e-9);
     let e = table.column("pelvis_tilt").unwrap_err();
     assert!(e.contains("winter.csv") && e.contains("pelvis_tilt"), "{e}");
+    // a right-leg-only file (the P01 running data): the left leg is the right one half a
+    // cycle later
+    let run = GaitData::parse(studies::correlation::P01_RUNNING_CSV, "p01.csv").unwrap();
+    let (now, later) = (run.angles_at(0.1), run.angles_at(0.6));
+    assert!((0..3).all(|j| (now[3 + j] - later[j]).abs() < 1e-12), "{now:?} {later:?}");
     let e = DataTable::parse("fraction,x\n0,1\n0.5,oops\n", "t.csv").err().unwrap();
     assert!(e.contains("row 3") && e.contains("`x`"), "{e}");
 }
