@@ -370,9 +370,11 @@ pub struct SqpResult {
 pub struct IterInfo {
     /// Iteration number (0 = the initial point).
     pub iter: usize,
-    /// f(x).
+    /// f(x) of the problem the iterations run on: with
+    /// [`SqpSettings::gradient_scaling`] the scaled one (the final [`SqpResult`], also
+    /// given to [`Observer::on_finish`], is the caller's).
     pub objective: f64,
-    /// Constraint violation (max norm).
+    /// Constraint violation (max norm, of the same problem).
     pub primal_inf: f64,
     /// Scaled dual infeasibility.
     pub dual_inf: f64,
@@ -875,6 +877,20 @@ impl<Q: QpSolver> Sqp<Q> {
         obs: &mut dyn Observer,
     ) -> SqpResult {
         let lambda0 = lambda0.filter(|l| l.len() == nlp.m() && l.iter().all(|v| v.is_finite()));
+        // the observer's last word is about the caller's problem (the iterations it saw
+        // were of the scaled one)
+        let r = self.solve_scaled_or_not(nlp, x0, lambda0, obs);
+        obs.on_finish(&r);
+        r
+    }
+
+    fn solve_scaled_or_not<P: Nlp>(
+        &mut self,
+        nlp: &P,
+        x0: &[f64],
+        lambda0: Option<&[f64]>,
+        obs: &mut dyn Observer,
+    ) -> SqpResult {
         if !self.settings.gradient_scaling {
             return self.solve_unscaled(nlp, x0, lambda0.map(|l| l.to_vec()), obs);
         }
@@ -1596,9 +1612,7 @@ impl<Q: QpSolver> Sqp<Q> {
         stats.time_total = start.elapsed().as_secs_f64();
         stats.penalty = penalty;
         stats.final_radius = radius;
-        let r = SqpResult { objective: pt.f, x: pt.x, lambda, z_bounds, status, stats };
-        obs.on_finish(&r);
-        r
+        SqpResult { objective: pt.f, x: pt.x, lambda, z_bounds, status, stats }
     }
 }
 

@@ -23,7 +23,7 @@ use crate::gait::{
     data_guess, evaluate, solve_stages, DataTable, GaitData, GaitProblemConfig, GaitStage, Plausibility,
     PlausibilityLimits, StageOutcome, REPORTED_MODELS, WINTER_WALKING_CSV,
 };
-use crate::gait_study::{median, StartProgress};
+use crate::gait_study::median;
 use crate::output::{ensure_dir, write_json, VERSION};
 use crate::plot::{Figure, Marker, Panel, Series};
 use crate::stats::{rm_corr, rms_difference};
@@ -553,6 +553,8 @@ pub struct RunRecord {
     pub speed_m_per_s: f64,
     /// Status of the last stage (`converged`, `acceptable`, `iteration_limit`, …).
     pub status: String,
+    /// Where the solve started: the data file, or the solution at a slower speed.
+    pub initial_guess: String,
     /// Each stage.
     pub stages: Vec<StageOutcome>,
     /// Wall time \[s\].
@@ -590,8 +592,74 @@ fn run_id(subject: usize, c: &Condition) -> String {
     format!("s{subject:02}_{}", c.label())
 }
 
-/// Solve one subject at one condition and write its trajectory (the record is written by
-/// the batch).
+fn group_id(subject: usize, gait: GaitKind) -> String {
+    format!("s{subject:02}_{}", gait.as_str())
+}
+
+/// The record of one batch job: one subject's conditions of one gait kind, solved in
+/// order of speed (`runs/s<NN>_<gait>.json`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct GroupRecord {
+    /// Subject number.
+    pub subject: usize,
+    /// Walking or running.
+    pub gait: GaitKind,
+    /// One record per speed, slowest first.
+    pub runs: Vec<RunRecord>,
+}
+
+/// Shows which speed of a job is being solved.
+struct RunProgress<'a> {
+    progress: &'a JobProgress,
+    label: String,
+}
+
+impl Observer for RunProgress<'_> {
+    fn on_iter(&mut self, i: &solvers::IterInfo) -> std::ops::ControlFlow<()> {
+        self.progress.set(&format!(
+            "{}, iteration {}, objective {:.4e}, infeasibility {:.1e}, {:.0} s",
+            self.label, i.iter, i.objective, i.primal_inf, i.time
+        ));
+        std::ops::ControlFlow::Continue(())
+    }
+}
+
+/// A solved simulation: its record and the point, to continue from at the next speed.
+pub struct Solved {
+    /// The record.
+    pub record: RunRecord,
+    transcription: transcription::Transcription<Gait2d>,
+    y: Vec<f64>,
+}
+
+/// The guess at a new speed from a solution at another: the same nodes and duration, the
+/// hip's forward position and velocity scaled by the ratio of the speeds (every other
+/// variable kept), clamped into the new bounds.
+///
+/// # Errors
+/// Problems with different variables (from `Transcription::refine_from`).
+pub fn speed_continuation_guess(
+    t: &transcription::Transcription<Gait2d>,
+    from: &transcription::Transcription<Gait2d>,
+    y_from: &[f64],
+    speed_ratio: f64,
+) -> Result<Vec<f64>, String> {
+    let mut y = t.refine_from(from, y_from).map_err(|e| e.to_string())?;
+    let nv = t.variable_names().len();
+    for k in 0..t.nodes() {
+        y[k * nv] *= speed_ratio; // trunk_x
+        y[k * nv + 9] *= speed_ratio; // its velocity
+    }
+    let b = solvers::Nlp::bounds(t);
+    for (j, v) in y.iter_mut().enumerate() {
+        *v = v.clamp(b.x_lower[j], b.x_upper[j]);
+    }
+    Ok(y)
+}
+
+/// Solve one subject at one condition and write its trajectory. With `previous` (the
+/// same subject's solution at a slower speed of the same gait), the solve starts from
+/// it ([`speed_continuation_guess`]) if it converged; otherwise from the data.
 ///
 /// # Errors
 /// A problem that cannot be built or a file that cannot be written.
@@ -599,18 +667,24 @@ pub fn run_simulation(
     cfg: &CorrelationConfig,
     subject: &Subject,
     condition: &Condition,
+    previous: Option<&Solved>,
     progress: &JobProgress,
-) -> Result<RunRecord, String> {
+) -> Result<Solved, String> {
     let problem = cfg.problem_for(condition);
     let data = guess_data(condition.gait)?;
-    let stages = problem.stages.len();
-    let mut observer = |stage: usize| -> Box<dyn Observer + '_> { Box::new(StartProgress { progress, stage, stages }) };
-    let sol = solve_stages(
-        &problem,
-        &mut |stage| build_tracking(cfg, subject, condition, stage),
-        &|t| data_guess(t, &problem, &data),
-        &mut observer,
-    )?;
+    let label = format!("{:.2} m/s", condition.speed_m_per_s);
+    let mut observer =
+        |_stage: usize| -> Box<dyn Observer + '_> { Box::new(RunProgress { progress, label: label.clone() }) };
+    let from = previous.filter(|p| p.record.converged());
+    let guess = |t: &transcription::Transcription<Gait2d>| {
+        from.and_then(|p| {
+            let ratio = condition.speed_m_per_s / p.record.speed_m_per_s;
+            speed_continuation_guess(t, &p.transcription, &p.y, ratio).ok()
+        })
+        .unwrap_or_else(|| data_guess(t, &problem, &data))
+    };
+    let sol =
+        solve_stages(&problem, &mut |stage| build_tracking(cfg, subject, condition, stage), &guess, &mut observer)?;
     let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
     let m = evaluate(&sol.transcription, &sol.y, &problem, eps, &cfg.limits_for(condition))?;
     let id = run_id(subject.id, condition);
@@ -620,11 +694,15 @@ pub fn run_simulation(
     let tmp = dir.join(format!(".{csv}.tmp"));
     m.trajectory.write_csv(&tmp).map_err(|e| e.to_string())?;
     std::fs::rename(&tmp, dir.join(&csv)).map_err(|e| format!("cannot write {csv}: {e}"))?;
-    Ok(RunRecord {
+    let record = RunRecord {
         subject: subject.id,
         gait: condition.gait,
         speed_m_per_s: condition.speed_m_per_s,
         status: sol.status.as_str().to_string(),
+        initial_guess: match from {
+            Some(p) => format!("{:.2} m/s solution", p.record.speed_m_per_s),
+            None => condition.gait.data().0.to_string(),
+        },
         objective_value: sol.stages.last().map_or(f64::NAN, |s| s.objective_value),
         objective_terms: sol.transcription.goal_values(&sol.y).into_iter().collect(),
         cycle_duration_s: 2.0 * sol.transcription.duration(&sol.y),
@@ -635,7 +713,34 @@ pub fn run_simulation(
         plausibility: m.plausibility,
         energy_model_errors: m.energy_errors.into_iter().collect(),
         trajectory_csv: format!("runs/{csv}"),
-    })
+    };
+    Ok(Solved { record, transcription: sol.transcription, y: sol.y })
+}
+
+/// One batch job: a subject's conditions of one gait kind, slowest first, each faster one
+/// continued from the one before (a speed continuation: measured, subject 3 running at
+/// 4.3 m/s from the data guess still had a violation of 9 after 328 iterations and 600 s,
+/// and subject 1 walking at 1.8 m/s one of 0.16 after 258 iterations).
+///
+/// # Errors
+/// As [`run_simulation`].
+pub fn run_group(
+    cfg: &CorrelationConfig,
+    subject: &Subject,
+    conditions: &[&Condition],
+    progress: &JobProgress,
+) -> Result<GroupRecord, String> {
+    let mut sorted = conditions.to_vec();
+    sorted.sort_by(|a, b| a.speed_m_per_s.total_cmp(&b.speed_m_per_s));
+    let mut previous: Option<Solved> = None;
+    let mut runs = Vec::new();
+    for c in sorted {
+        let solved = run_simulation(cfg, subject, c, previous.as_ref(), progress)?;
+        runs.push(solved.record.clone());
+        previous = Some(solved);
+    }
+    let gait = conditions.first().map_or(GaitKind::Walking, |c| c.gait);
+    Ok(GroupRecord { subject: subject.id, gait, runs })
 }
 
 /// Write the subjects' body sizes and muscle parameters (`subjects.csv`,
@@ -707,15 +812,26 @@ pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, 
     ensure_dir(&cfg.output)?;
     let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
     let mut files = write_subjects(&cfg.output, &subjects)?;
-    let jobs: Vec<(String, (&Subject, &Condition))> =
-        subjects.iter().flat_map(|s| cfg.conditions.iter().map(move |c| (run_id(s.id, c), (s, c)))).collect();
+    let mut kinds: Vec<GaitKind> = cfg.conditions.iter().map(|c| c.gait).collect();
+    kinds.sort();
+    kinds.dedup();
+    let jobs: Vec<(String, (&Subject, Vec<&Condition>))> = subjects
+        .iter()
+        .flat_map(|s| {
+            kinds.iter().map(move |&k| {
+                (group_id(s.id, k), (s, cfg.conditions.iter().filter(|c| c.gait == k).collect::<Vec<_>>()))
+            })
+        })
+        .collect();
     let threads =
         if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
     eprintln!(
-        "correlation: {} simulations ({} subjects × {} conditions), shard {}/{}, {threads} at a time; records in {}",
-        jobs.len(),
+        "correlation: {} simulations ({} subjects × {} conditions) in {} jobs (a subject's speeds of one gait in \
+         turn), shard {}/{}, {threads} at a time; records in {}",
+        subjects.len() * cfg.conditions.len(),
         subjects.len(),
         cfg.conditions.len(),
+        jobs.len(),
         shard.index,
         shard.count,
         cfg.output.join("runs").display()
@@ -726,12 +842,17 @@ pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, 
         &dir,
         shard,
         threads,
-        |&(s, c), p| run_simulation(cfg, s, c, p),
-        |r: &RunRecord| r.included(),
+        |(s, cs), p| run_group(cfg, s, cs, p),
+        |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
     )?;
-    let (records, unreadable) = read_records::<RunRecord>(&dir);
+    let (groups, unreadable) = read_records::<GroupRecord>(&dir);
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
-    let records: Vec<RunRecord> = records.into_iter().filter(|(id, _)| wanted.contains(id)).map(|(_, r)| r).collect();
+    let mut records: Vec<RunRecord> =
+        groups.into_iter().filter(|(id, _)| wanted.contains(id)).flat_map(|(_, g)| g.runs).collect();
+    // only this configuration's conditions, in subject then condition order
+    records.retain(|r| condition_of(cfg, r).is_some());
+    let position = |r: &RunRecord| cfg.conditions.iter().position(|c| Some(c) == condition_of(cfg, r));
+    records.sort_by_key(|r| (r.subject, position(r)));
     let path = cfg.output.join("summary.json");
     write_json(&path, &summary_json(cfg, &records))?;
     files.push(path);
@@ -1036,6 +1157,31 @@ mod tests {
         assert!(s0[0] >= 2f64.to_radians());
         let e = TrackingData::parse("fraction,x\n0,1\n0.5,2\n", "t.csv", 0.01, 0.01).unwrap_err();
         assert!(e.contains("missing column"), "{e}");
+    }
+
+    #[test]
+    fn speed_continuation_scales_the_forward_motion_and_keeps_the_rest() {
+        let cfg = CorrelationConfig {
+            problem: GaitProblemConfig { nodes: 6, ..CorrelationConfig::default().problem },
+            ..Default::default()
+        };
+        let subject = &cfg.subjects.draw(&Gait2dParams::recommended()).unwrap()[0];
+        let (slow, fast) = (&cfg.conditions[0], &cfg.conditions[1]);
+        let stage = cfg.problem.stages[0];
+        let t1 = build_tracking(&cfg, subject, slow, &stage).unwrap();
+        let t2 = build_tracking(&cfg, subject, fast, &stage).unwrap();
+        let mut y1 = data_guess(&t1, &cfg.problem_for(slow), &guess_data(GaitKind::Walking).unwrap());
+        // a solved duration other than the initial one is carried over
+        let ti = y1.len() - 1;
+        y1[ti] *= 0.95;
+        let ratio = fast.speed_m_per_s / slow.speed_m_per_s;
+        let y2 = speed_continuation_guess(&t2, &t1, &y1, ratio).unwrap();
+        let (a, b) = (t1.unpack(&y1), t2.unpack(&y2));
+        assert!((t2.duration(&y2) - t1.duration(&y1)).abs() < 1e-12);
+        for (ra, rb) in a.values.iter().zip(&b.values) {
+            assert!((rb[0] - ratio * ra[0]).abs() < 1e-9 && (rb[9] - ratio * ra[9]).abs() < 1e-9);
+            assert!((1..66).filter(|&j| j != 9).all(|j| (ra[j] - rb[j]).abs() < 1e-9));
+        }
     }
 
     #[test]

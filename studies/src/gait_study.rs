@@ -197,10 +197,10 @@ fn start_label(seed: u64) -> String {
 }
 
 /// Shows stage and iteration of a running start.
-pub(crate) struct StartProgress<'a> {
-    pub(crate) progress: &'a JobProgress,
-    pub(crate) stage: usize,
-    pub(crate) stages: usize,
+struct StartProgress<'a> {
+    progress: &'a JobProgress,
+    stage: usize,
+    stages: usize,
 }
 
 impl Observer for StartProgress<'_> {

@@ -1,5 +1,5 @@
-//! The correlation study on a reduced problem: two subjects, a walking and a running
-//! condition, a coarse mesh and few iterations. It must complete, write every output, and
+//! The correlation study on a reduced problem: two subjects, two walking speeds and a
+//! running one, a coarse mesh and few iterations. It must complete, write every output, and
 //! give the same summary when rerun on the same folder (resume).
 
 use studies::batch::Shard;
@@ -12,6 +12,7 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     let mut cfg = CorrelationConfig::default();
     cfg.subjects.subjects = 2;
     cfg.conditions = vec![
+        Condition { gait: GaitKind::Walking, speed_m_per_s: 1.8, cycle_duration_s: 1.0 },
         Condition { gait: GaitKind::Walking, speed_m_per_s: 1.3, cycle_duration_s: 1.14 },
         Condition { gait: GaitKind::Running, speed_m_per_s: 3.6, cycle_duration_s: 0.73 },
     ];
@@ -21,7 +22,9 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     cfg.output = dir.clone();
     let out = run(&cfg, Shard::default()).unwrap();
     assert!(out.errors.is_empty(), "{:?}", out.errors);
-    assert_eq!(out.records.len(), 4);
+    // subject by subject, in the configuration's order (a job solves 1.3 before 1.8)
+    let order: Vec<(usize, f64)> = out.records.iter().map(|r| (r.subject, r.speed_m_per_s)).collect();
+    assert_eq!(order, vec![(1, 1.8), (1, 1.3), (1, 3.6), (2, 1.8), (2, 1.3), (2, 3.6)]);
     for r in &out.records {
         assert!(r.cycle_duration_s > 0.0 && r.time_s > 0.0);
         assert!(dir.join(&r.trajectory_csv).exists(), "{}", r.trajectory_csv);
@@ -41,9 +44,9 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
     assert_eq!(v["study"], "correlation");
-    assert_eq!(v["simulations"], 4);
-    assert_eq!(v["runs"].as_array().unwrap().len(), 4);
-    // two subjects × two speeds leave df = 1: the correlation is reported as an error, not a number
+    assert_eq!(v["simulations"], 6);
+    assert_eq!(v["runs"].as_array().unwrap().len(), 6);
+    // unconverged runs are left out of the correlation: it is reported as an error, not a number
     assert!(v["rm_corr"].get("r").is_some() || v["rm_corr"].get("error").is_some(), "{}", v["rm_corr"]);
     // a rerun solves nothing and rebuilds the same summary
     let again = run(&cfg, Shard::default()).unwrap();
