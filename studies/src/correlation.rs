@@ -20,8 +20,8 @@
 
 use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
 use crate::gait::{
-    data_guess, evaluate, solve_stages, DataTable, GaitData, GaitProblemConfig, GaitStage, Plausibility,
-    PlausibilityLimits, StageOutcome, REPORTED_MODELS, WINTER_WALKING_CSV,
+    cycle_fraction, cycle_interpolation, data_guess, evaluate, solve_stages, DataTable, GaitData, GaitProblemConfig,
+    GaitStage, Plausibility, PlausibilityLimits, StageOutcome, REPORTED_MODELS, WINTER_WALKING_CSV,
 };
 use crate::gait_study::median;
 use crate::output::{ensure_dir, write_json, VERSION};
@@ -117,13 +117,7 @@ impl TrackingData {
             return Err(format!("{file}: the SD floors must be positive"));
         }
         let table = DataTable::parse(text, file)?;
-        let fraction = table.column("fraction")?.to_vec();
-        if fraction.len() < 2
-            || fraction.windows(2).any(|w| w[1] <= w[0])
-            || fraction[fraction.len() - 1] >= fraction[0] + 1.0
-        {
-            return Err(format!("{file}: `fraction` must increase over at least two rows within one cycle"));
-        }
+        let fraction = cycle_fraction(&table)?;
         let means: Vec<&[f64]> = TRACKED.iter().map(|c| table.column(c)).collect::<Result<_, _>>()?;
         let sds: Vec<&[f64]> =
             TRACKED.iter().map(|c| table.column(&c.replace("_mean_", "_sd_"))).collect::<Result<_, _>>()?;
@@ -137,16 +131,7 @@ impl TrackingData {
 
     /// Means and SDs at the cycle fraction `f` (period 1, linear interpolation).
     pub fn at(&self, f: f64) -> ([f64; 5], [f64; 5]) {
-        let n = self.fraction.len();
-        let f0 = self.fraction[0];
-        let x = f0 + (f - f0).rem_euclid(1.0);
-        let k = self.fraction.partition_point(|&v| v <= x);
-        let (i, j, xi, xj) = if k >= n {
-            (n - 1, 0, self.fraction[n - 1], f0 + 1.0)
-        } else {
-            (k - 1, k, self.fraction[k - 1], self.fraction[k])
-        };
-        let w = (x - xi) / (xj - xi);
+        let (i, j, w) = cycle_interpolation(&self.fraction, f);
         let lerp = |a: &[f64; 5], b: &[f64; 5]| std::array::from_fn(|c| (1.0 - w) * a[c] + w * b[c]);
         (lerp(&self.mean[i], &self.mean[j]), lerp(&self.sd[i], &self.sd[j]))
     }

@@ -653,13 +653,7 @@ impl GaitData {
     /// A missing column or a value that is not a number, naming the file and row.
     pub fn parse(text: &str, file: &str) -> Result<Self, String> {
         let table = DataTable::parse(text, file)?;
-        let fraction = table.column("fraction")?.to_vec();
-        if fraction.len() < 2
-            || fraction.windows(2).any(|w| w[1] <= w[0])
-            || fraction[fraction.len() - 1] >= fraction[0] + 1.0
-        {
-            return Err(format!("{file}: `fraction` must increase over at least two rows within one cycle"));
-        }
+        let fraction = cycle_fraction(&table)?;
         let joints = ["hip_flexion", "knee_angle", "ankle_angle"];
         let side = |s: &str| -> Result<Vec<&[f64]>, String> {
             joints.iter().map(|j| table.column(&format!("{j}_{s}_angle_mean_rad"))).collect()
@@ -690,18 +684,37 @@ impl GaitData {
     /// The six joint angles at cycle fraction `f` (period 1, linear interpolation; past
     /// the last row the curve closes onto the first row one cycle later).
     pub fn angles_at(&self, f: f64) -> [f64; 6] {
-        let n = self.fraction.len();
-        let f0 = self.fraction[0];
-        let x = f0 + (f - f0).rem_euclid(1.0);
-        let k = self.fraction.partition_point(|&v| v <= x);
-        let (i, j, xi, xj) = if k >= n {
-            (n - 1, 0, self.fraction[n - 1], f0 + 1.0)
-        } else {
-            (k - 1, k, self.fraction[k - 1], self.fraction[k])
-        };
-        let w = (x - xi) / (xj - xi);
+        let (i, j, w) = cycle_interpolation(&self.fraction, f);
         std::array::from_fn(|c| (1.0 - w) * self.angles[i][c] + w * self.angles[j][c])
     }
+}
+
+/// The `fraction` column of a data file over one cycle.
+///
+/// # Errors
+/// A missing column, or fractions that do not increase within one cycle.
+pub(crate) fn cycle_fraction(table: &DataTable) -> Result<Vec<f64>, String> {
+    let fraction = table.column("fraction")?.to_vec();
+    if fraction.len() < 2
+        || fraction.windows(2).any(|w| w[1] <= w[0])
+        || fraction[fraction.len() - 1] >= fraction[0] + 1.0
+    {
+        return Err(format!("{}: `fraction` must increase over at least two rows within one cycle", table.file));
+    }
+    Ok(fraction)
+}
+
+/// Rows i, j and weight w such that a periodic (period 1) curve sampled at `fraction` is
+/// (1 − w)·row i + w·row j at the cycle fraction `f`; past the last row it closes onto
+/// the first one a cycle later.
+pub(crate) fn cycle_interpolation(fraction: &[f64], f: f64) -> (usize, usize, f64) {
+    let n = fraction.len();
+    let f0 = fraction[0];
+    let x = f0 + (f - f0).rem_euclid(1.0);
+    let k = fraction.partition_point(|&v| v <= x);
+    let (i, j, xi, xj) =
+        if k >= n { (n - 1, 0, fraction[n - 1], f0 + 1.0) } else { (k - 1, k, fraction[k - 1], fraction[k]) };
+    (i, j, (x - xi) / (xj - xi))
 }
 
 /// A seeded random guess: every variable uniform within its bounds, except the
