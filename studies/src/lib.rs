@@ -13,3 +13,4 @@ pub mod output;
 pub mod plot;
 pub mod reaching;
 pub mod stats;
+pub mod subjects;
