@@ -598,6 +598,20 @@ pub struct CorrelationOutcome {
 /// # Errors
 /// An invalid configuration or an output folder that cannot be written.
 pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, String> {
+    run_or_report(cfg, Some(shard))
+}
+
+/// Rebuild the summary, table, figure and report from the records on disk without
+/// solving anything (e.g. after shards on several machines, or to look at a run that
+/// is still going).
+///
+/// # Errors
+/// An invalid configuration or an output folder that cannot be written.
+pub fn report(cfg: &CorrelationConfig) -> Result<CorrelationOutcome, String> {
+    run_or_report(cfg, None)
+}
+
+fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<CorrelationOutcome, String> {
     cfg.validate()?;
     ensure_dir(&cfg.output)?;
     let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
@@ -613,28 +627,36 @@ pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, 
             })
         })
         .collect();
-    let threads =
-        if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
-    eprintln!(
-        "correlation: {} simulations ({} subjects × {} conditions) in {} jobs (a subject's speeds of one gait in \
-         turn), shard {}/{}, {threads} at a time; records in {}",
-        subjects.len() * cfg.conditions.len(),
-        subjects.len(),
-        cfg.conditions.len(),
-        jobs.len(),
-        shard.index,
-        shard.count,
-        cfg.output.join("runs").display()
-    );
     let dir = cfg.output.join("runs");
-    let report = run_batch(
-        &jobs,
-        &dir,
-        shard,
-        threads,
-        |(s, cs), p| run_group(cfg, s, cs, p),
-        |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
-    )?;
+    let batch = match shard {
+        Some(shard) => {
+            let threads = if cfg.threads == 0 {
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            } else {
+                cfg.threads
+            };
+            eprintln!(
+                "correlation: {} simulations ({} subjects × {} conditions) in {} jobs (a subject's speeds of one \
+                 gait in turn), shard {}/{}, {threads} at a time; records in {}",
+                subjects.len() * cfg.conditions.len(),
+                subjects.len(),
+                cfg.conditions.len(),
+                jobs.len(),
+                shard.index,
+                shard.count,
+                dir.display()
+            );
+            run_batch(
+                &jobs,
+                &dir,
+                shard,
+                threads,
+                |(s, cs), p| run_group(cfg, s, cs, p),
+                |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
+            )?
+        }
+        None => crate::batch::BatchReport::default(),
+    };
     let (groups, unreadable) = read_records::<GroupRecord>(&dir);
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
     let mut records: Vec<RunRecord> =
@@ -653,7 +675,7 @@ pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, 
     let path = cfg.output.join("report.md");
     write_atomic(&path, report_markdown(cfg, &records, &table).as_bytes())?;
     files.push(path);
-    Ok(CorrelationOutcome { records, unreadable, errors: report.errors, files, time_s: report.time_s })
+    Ok(CorrelationOutcome { records, unreadable, errors: batch.errors, files, time_s: batch.time_s })
 }
 
 /// The repeated-measures correlation of CoT under `model` (y) on the original model (x)

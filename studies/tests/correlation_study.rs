@@ -3,7 +3,7 @@
 //! give the same summary when rerun on the same folder (resume).
 
 use studies::batch::Shard;
-use studies::correlation::{run, Condition, CorrelationConfig, GaitKind};
+use studies::correlation::{report, run, Condition, CorrelationConfig, GaitKind};
 
 #[test]
 fn reduced_study_completes_writes_its_outputs_and_resumes() {
@@ -51,6 +51,9 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     // a rerun solves nothing and rebuilds the same summary
     let again = run(&cfg, Shard::default()).unwrap();
     assert_eq!(again.records, out.records);
+    assert_eq!(std::fs::read_to_string(dir.join("summary.json")).unwrap(), summary);
+    // and so does the report from the records alone
+    assert_eq!(report(&cfg).unwrap().records, out.records);
     assert_eq!(std::fs::read_to_string(dir.join("summary.json")).unwrap(), summary);
     let _ = std::fs::remove_dir_all(&dir);
 }

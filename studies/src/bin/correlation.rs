@@ -5,7 +5,7 @@
 use clap::Parser;
 use std::path::PathBuf;
 use studies::batch::Shard;
-use studies::correlation::{run, table, CorrelationConfig};
+use studies::correlation::{report, run, table, CorrelationConfig};
 
 /// Tracking simulations of virtual subjects; the cost of transport under the continuous
 /// and the original Umberger model compared by a repeated-measures correlation. Every
@@ -43,6 +43,10 @@ struct Args {
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
+    /// Solve nothing: rebuild the summary, table, figure and report from the records on
+    /// disk (after shards, or while a run is going).
+    #[arg(long)]
+    report_only: bool,
 }
 
 fn config(a: &Args) -> Result<CorrelationConfig, String> {
@@ -94,7 +98,7 @@ fn main() {
         }
         return;
     }
-    let out = match run(&cfg, args.shard) {
+    let out = match if args.report_only { report(&cfg) } else { run(&cfg, args.shard) } {
         Ok(o) => o,
         Err(e) => {
             eprintln!("correlation: {e}");
