@@ -479,8 +479,8 @@ mod tests {
             Marker::Square,
         ));
         let svg = Figure::new("fig", 1).panel(p).to_svg();
-        // three points and one legend symbol, no polyline
-        assert_eq!(svg.matches("<rect x=").count() - svg.matches("fill=\"none\" stroke=\"#333333\"").count(), 4);
+        // three points and one legend symbol (squares of 1.7 × 4 px), no polyline
+        assert_eq!(svg.matches(r#"width="6.8" height="6.8""#).count(), 4, "{svg}");
         assert!(!svg.contains("stroke-width=\"0\""));
     }
 }
