@@ -863,9 +863,13 @@ fn subject_color(k: usize, n: usize) -> String {
 /// subject, one marker per condition, the identity line dashed.
 pub fn scatter(cfg: &CorrelationConfig, records: &[RunRecord]) -> Figure {
     let original = cfg.original_model.as_str();
+    let shown = records.iter().filter(|r| r.included()).count();
     let title = match cot_rm_corr(records, original, "CONT18") {
-        Ok((r, _)) => format!("Cost of transport, {} simulations (r_rm = {:.3})", r.observations, r.r),
-        Err(_) => "Cost of transport".to_string(),
+        Ok((r, _)) => format!(
+            "Cost of transport, {shown} simulations (r_rm = {:.3} over {} of {} subjects)",
+            r.r, r.subjects, cfg.subjects.subjects
+        ),
+        Err(_) => format!("Cost of transport, {shown} simulations"),
     };
     let mut p = Panel::new(title, format!("{original} [J/kg/m]"), "CONT18 [J/kg/m]");
     let n = cfg.subjects.subjects;
@@ -905,8 +909,15 @@ pub fn scatter(cfg: &CorrelationConfig, records: &[RunRecord]) -> Figure {
     }
     if lo < hi {
         p = p.line(Series::new("identity", vec![lo, hi], vec![lo, hi], 7).dashed());
+        // the same range on both axes, with room for the markers at the ends
+        let pad = 0.06 * (hi - lo);
+        p.xlim = Some((lo - pad, hi + pad));
+        p.ylim = Some((lo - pad, hi + pad));
     }
-    Figure::new("Continuous versus original energy model (one colour per subject)", 1).panel(p)
+    let mut fig = Figure::new("Continuous versus original energy model, one colour per subject", 1).panel(p);
+    fig.panel_w = 640.0;
+    fig.panel_h = 500.0;
+    fig
 }
 
 /// The one-page report.
