@@ -220,7 +220,11 @@ pub struct GaitProblemConfig {
     pub cycle_duration_s: f64,
     /// Make the cycle duration a variable within these bounds \[s\] (none: fixed). The
     /// speed is then imposed through the periodicity alone (the hip moves v·T/2 per half
-    /// cycle for whatever T), as the correlation study needs.
+    /// cycle for whatever T), as the correlation study needs. Note that the effort and
+    /// metabolic goals of [`build`] are integrals over the half cycle divided by the
+    /// *initial* half-cycle duration, so with a free duration they are (T/T₀) times the
+    /// mean rate, not the mean; the correlation study's goals are node means and do not
+    /// depend on T.
     pub cycle_duration_bounds_s: Option<[f64; 2]>,
     /// Backward-Euler nodes per half cycle.
     pub nodes: usize,
