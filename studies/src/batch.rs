@@ -69,6 +69,49 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     std::fs::rename(&tmp, path).map_err(|e| format!("cannot move {} to {}: {e}", tmp.display(), path.display()))
 }
 
+/// Write a trajectory as `dir/name` atomically (a temporary file, then a rename), so a
+/// job's CSV is either complete or absent.
+///
+/// # Errors
+/// The I/O error, with the file named.
+pub fn write_trajectory_atomic(dir: &Path, name: &str, t: &transcription::Trajectory) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    t.write_csv(&tmp).map_err(|e| e.to_string())?;
+    std::fs::rename(&tmp, dir.join(name)).map_err(|e| format!("cannot write {name}: {e}"))
+}
+
+/// What a whole study run produced (the gait and correlation studies alike).
+pub struct StudyOutcome<R> {
+    /// Every record of this configuration on disk.
+    pub records: Vec<R>,
+    /// Record files that could not be read.
+    pub unreadable: Vec<String>,
+    /// Jobs whose run failed with an error (no record).
+    pub errors: Vec<(String, String)>,
+    /// Files written (summary, figures, report).
+    pub files: Vec<PathBuf>,
+    /// Wall time of this run \[s\].
+    pub time_s: f64,
+}
+
+impl<R> StudyOutcome<R> {
+    /// The lines a study binary prints after its table: failed jobs, unreadable records,
+    /// the time and every file written (`records` describes the per-job folder).
+    pub fn print_files(&self, records: &str) {
+        for (id, e) in &self.errors {
+            println!("error in {id}: {e}");
+        }
+        for f in &self.unreadable {
+            println!("could not read record {f}");
+        }
+        println!("this run: {:.1} s; wrote {records} and", self.time_s);
+        for f in &self.files {
+            println!("  {}", f.display());
+        }
+    }
+}
+
 /// Every record `DIR/*.json` that parses as `R`, sorted by file name; files that do not
 /// parse are reported by name in the second list (not silently dropped).
 pub fn read_records<R: DeserializeOwned>(dir: &Path) -> (Vec<(String, R)>, Vec<String>) {

@@ -540,12 +540,8 @@ pub fn run_simulation(
     let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
     let m = evaluate(&sol.transcription, &sol.y, &problem, eps, &cfg.limits_for(condition))?;
     let id = run_id(subject.id, condition);
-    let dir = cfg.output.join("runs");
-    ensure_dir(&dir)?;
     let csv = format!("{id}.csv");
-    let tmp = dir.join(format!(".{csv}.tmp"));
-    m.trajectory.write_csv(&tmp).map_err(|e| e.to_string())?;
-    std::fs::rename(&tmp, dir.join(&csv)).map_err(|e| format!("cannot write {csv}: {e}"))?;
+    crate::batch::write_trajectory_atomic(&cfg.output.join("runs"), &csv, &m.trajectory)?;
     let record = RunRecord {
         subject: subject.id,
         gait: condition.gait,
@@ -596,18 +592,7 @@ pub fn run_group(
 }
 
 /// What a whole run produced.
-pub struct CorrelationOutcome {
-    /// Every record of this configuration on disk.
-    pub records: Vec<RunRecord>,
-    /// Record files that could not be read.
-    pub unreadable: Vec<String>,
-    /// Simulations whose run failed with an error (no record).
-    pub errors: Vec<(String, String)>,
-    /// Files written.
-    pub files: Vec<PathBuf>,
-    /// Wall time of this run \[s\].
-    pub time_s: f64,
-}
+pub type CorrelationOutcome = crate::batch::StudyOutcome<RunRecord>;
 
 /// Run this shard's simulations (skipping finished ones), then rebuild the summary, table,
 /// figure and report from all records on disk.

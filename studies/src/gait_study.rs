@@ -244,10 +244,7 @@ pub fn run_start(
     let m = evaluate(&sol.transcription, &sol.y, &cfg.problem, eps, &cfg.plausibility)?;
     let dir = cfg.output.join("starts");
     let csv = format!("{}.csv", job_id(objective, seed));
-    let tmp = dir.join(format!(".{csv}.tmp"));
-    ensure_dir(&dir)?;
-    m.trajectory.write_csv(&tmp).map_err(|e| e.to_string())?;
-    std::fs::rename(&tmp, dir.join(&csv)).map_err(|e| format!("cannot write {csv}: {e}"))?;
+    crate::batch::write_trajectory_atomic(&dir, &csv, &m.trajectory)?;
     Ok(StartRecord {
         objective,
         seed,
@@ -264,18 +261,7 @@ pub fn run_start(
 }
 
 /// What a whole run produced.
-pub struct StudyOutcome {
-    /// Every record on disk.
-    pub records: Vec<StartRecord>,
-    /// Record files that could not be read.
-    pub unreadable: Vec<String>,
-    /// Starts whose run failed with an error (no record).
-    pub errors: Vec<(String, String)>,
-    /// Files written (summary, figures, report).
-    pub files: Vec<PathBuf>,
-    /// Wall time of this run \[s\].
-    pub time_s: f64,
-}
+pub type StudyOutcome = crate::batch::StudyOutcome<StartRecord>;
 
 /// Run this shard's starts (skipping finished ones), then rebuild the summary, figures and
 /// report from all records on disk.

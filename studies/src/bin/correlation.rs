@@ -106,18 +106,8 @@ fn main() {
         }
     };
     println!("\n{}", table(&cfg, &out.records));
-    for (id, e) in &out.errors {
-        println!("error in {id}: {e}");
-    }
-    for f in &out.unreadable {
-        println!("could not read record {f}");
-    }
-    println!(
-        "this run: {:.1} s; wrote {}/runs/ (one JSON record and CSV trajectory per simulation) and",
-        out.time_s,
+    out.print_files(&format!(
+        "{}/runs/ (a JSON record per subject and gait, a CSV trajectory per simulation)",
         cfg.output.display()
-    );
-    for f in &out.files {
-        println!("  {}", f.display());
-    }
+    ));
 }

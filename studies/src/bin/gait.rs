@@ -115,18 +115,5 @@ fn main() {
         }
     };
     println!("\n{}", studies::gait_study::table(&cfg, &out.records));
-    for (id, e) in &out.errors {
-        println!("error in {id}: {e}");
-    }
-    for f in &out.unreadable {
-        println!("could not read record {f}");
-    }
-    println!(
-        "this run: {:.1} s; wrote {}/starts/ (one JSON record and CSV trajectory per start) and",
-        out.time_s,
-        cfg.output.display()
-    );
-    for f in &out.files {
-        println!("  {}", f.display());
-    }
+    out.print_files(&format!("{}/starts/ (one JSON record and CSV trajectory per start)", cfg.output.display()));
 }
