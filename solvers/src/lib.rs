@@ -64,5 +64,5 @@ pub mod sqp;
 
 pub use dense::DenseNlp;
 pub use nlp::{EvalError, Nlp, NlpBounds};
-pub use qp::{ClarabelQp, Qp, QpError, QpSolution, QpSolver};
+pub use qp::{ClarabelQp, KktFactor, Qp, QpError, QpSolution, QpSolver};
 pub use sqp::{IterInfo, NoObserver, Observer, Sqp, SqpResult, SqpSettings, SqpStats, SqpStatus, TablePrinter};

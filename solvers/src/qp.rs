@@ -110,6 +110,29 @@ pub trait QpSolver {
     fn solve(&mut self, qp: &Qp<'_>) -> Result<QpSolution, QpError>;
 }
 
+/// The sparse LDLᵀ that factorises clarabel's KKT system in every interior-point iteration.
+///
+/// Measured on the 30-node gait tracking problem (30 SQP iterations, the same 54 QPs and
+/// ~1 080 interior-point iterations either way): 36.6 ms per interior-point iteration with
+/// QDLDL, 20.6 ms with faer. Half of faer's time is the factorisation, a third the
+/// solves of clarabel's iterative refinement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KktFactor {
+    /// clarabel's own QDLDL (simplicial, one column at a time).
+    Qdldl,
+    /// faer's sparse LDLᵀ (supernodal where the factor is dense enough, dense kernels inside).
+    Faer,
+}
+
+impl KktFactor {
+    fn clarabel_name(self) -> &'static str {
+        match self {
+            KktFactor::Qdldl => "qdldl",
+            KktFactor::Faer => "faer",
+        }
+    }
+}
+
 /// clarabel's interior-point solver with quiet, accurate settings. Each QP is solved
 /// cold (clarabel takes no starting point).
 #[derive(Clone, Debug)]
@@ -118,11 +141,13 @@ pub struct ClarabelQp {
     pub max_iter: u32,
     /// Absolute and relative tolerances.
     pub tol: f64,
+    /// The KKT factorisation.
+    pub factor: KktFactor,
 }
 
 impl Default for ClarabelQp {
     fn default() -> Self {
-        Self { max_iter: 200, tol: 1e-9 }
+        Self { max_iter: 200, tol: 1e-9, factor: KktFactor::Faer }
     }
 }
 
@@ -143,6 +168,11 @@ impl QpSolver for ClarabelQp {
             .tol_gap_rel(self.tol)
             .tol_feas(self.tol)
             .presolve_enable(false)
+            .direct_solve_method(self.factor.clarabel_name().to_string())
+            // one thread: measured on the 30-node gait tracking problem, faer's parallel
+            // kernels made an interior-point iteration 1.6× dearer (36.5 vs 22.9 ms), and
+            // the studies run their starts in parallel anyway
+            .max_threads(1)
             .build()
             .map_err(|e| QpError::Failed(format!("settings: {e:?}")))?;
         let mut solver = DefaultSolver::new(&qp.p.to_clarabel(), qp.q, &qp.a.to_clarabel(), qp.b, &cones, settings)
