@@ -143,6 +143,11 @@ pub struct JobProgress {
 }
 
 impl JobProgress {
+    /// Progress of a job run outside a batch (e.g. one simulation from library code):
+    /// printed to stderr at most every 30 s under `label`.
+    pub fn quiet(label: &str) -> Self {
+        Self { bar: None, label: label.to_string(), last_print: Mutex::new(Instant::now()) }
+    }
     /// Show `status` (e.g. "stage 2/3, iteration 140, inf 3e-4") for this job. Without a
     /// terminal it is printed at most every 30 s.
     pub fn set(&self, status: &str) {

@@ -247,6 +247,12 @@ pub struct CorrelationConfig {
     /// subject 3 (3.6 and 4.3 m/s, peak vertical force ~2.4 BW) reach 20.5 and 22.5 mm,
     /// the walking limit being 20 mm. Deeper is still a contact exploit.
     pub running_max_penetration_m: f64,
+    /// Start every subject from the reference subject's solution at the same condition
+    /// (mean height and mass, nominal muscles; solved first from the data, its faster
+    /// speeds continued from its slower ones) instead of from the data. Measured (walking
+    /// 1.3 m/s, 30 nodes): subject 1 from the reference in 119 iterations and 126 s, to
+    /// the same minimum (objective 0.4653) as from the data in 181 iterations.
+    pub reference_start: bool,
     /// Simulations solved at once (0: one per core).
     pub threads: usize,
     /// Output folder.
@@ -282,6 +288,7 @@ impl Default for CorrelationConfig {
             // 0.02 BW counts as a second stance phase. Touches below 0.05 BW are not stance.
             plausibility: PlausibilityLimits { stance_threshold_bw: 0.05, ..PlausibilityLimits::default() },
             running_max_penetration_m: 0.03,
+            reference_start: true,
             threads: 0,
             output: PathBuf::from("results/correlation"),
         }
@@ -427,6 +434,10 @@ pub struct RunRecord {
     pub energy_model_errors: BTreeMap<String, String>,
     /// The full-cycle trajectory, relative to the output folder.
     pub trajectory_csv: String,
+    /// The NLP solution (kept for the reference subject only, whose solutions start the
+    /// other subjects).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub solution: Vec<f64>,
 }
 
 impl RunRecord {
@@ -509,9 +520,60 @@ pub fn speed_continuation_guess(
     Ok(y)
 }
 
-/// Solve one subject at one condition and write its trajectory. With `previous` (the
-/// same subject's solution at a slower speed of the same gait), the solve starts from
-/// it ([`speed_continuation_guess`]) if it converged; otherwise from the data.
+/// Where a simulation starts.
+#[derive(Clone, Copy)]
+pub enum Start<'a> {
+    /// From the tracked data ([`data_guess`]).
+    Data,
+    /// From the same subject's solution at a slower speed of the same gait
+    /// ([`speed_continuation_guess`]).
+    SlowerSpeed(&'a Solved),
+    /// From the reference subject's solution at the same condition ([`reference_guess`]).
+    Reference(&'a RunRecord),
+}
+
+/// The reference subject: mean height and mass of the distribution, segments scaled,
+/// nominal muscles (number 0).
+///
+/// # Errors
+/// A distribution whose mean height or mass is not positive.
+pub fn reference_subject(cfg: &CorrelationConfig) -> Result<Subject, String> {
+    let (height_m, mass_kg) = (cfg.subjects.height_m[0], cfg.subjects.mass_kg[0]);
+    let params =
+        Gait2dParams::recommended().scaled(height_m, mass_kg).map_err(|e| format!("reference subject: {e}"))?;
+    Ok(Subject { id: 0, height_m, mass_kg, params })
+}
+
+/// The guess for a subject from the reference subject's solution `y_ref` of the same
+/// problem: every variable kept but the hip height, which is scaled by the ratio of the
+/// heights, clamped into the subject's bounds.
+///
+/// # Errors
+/// A solution of another size than the problem's.
+pub fn reference_guess(
+    t: &transcription::Transcription<Gait2d>,
+    y_ref: &[f64],
+    height_ratio: f64,
+) -> Result<Vec<f64>, String> {
+    let n = solvers::Nlp::n(t);
+    if y_ref.len() != n {
+        return Err(format!("reference solution has {} variables, the problem {n}", y_ref.len()));
+    }
+    let mut y = y_ref.to_vec();
+    let nv = t.variable_names().len();
+    for k in 0..t.nodes() {
+        y[k * nv + 1] *= height_ratio; // trunk_y
+    }
+    let b = solvers::Nlp::bounds(t);
+    for (j, v) in y.iter_mut().enumerate() {
+        *v = v.clamp(b.x_lower[j], b.x_upper[j]);
+    }
+    Ok(y)
+}
+
+/// Solve one subject at one condition from `start` (from the data when that start did
+/// not converge or does not fit) and write its trajectory. `keep_solution` stores the
+/// NLP solution in the record (for the reference subject).
 ///
 /// # Errors
 /// A problem that cannot be built or a file that cannot be written.
@@ -519,7 +581,8 @@ pub fn run_simulation(
     cfg: &CorrelationConfig,
     subject: &Subject,
     condition: &Condition,
-    previous: Option<&Solved>,
+    start: Start<'_>,
+    keep_solution: bool,
     progress: &JobProgress,
 ) -> Result<Solved, String> {
     let problem = cfg.problem_for(condition);
@@ -527,13 +590,30 @@ pub fn run_simulation(
     let label = format!("{:.2} m/s", condition.speed_m_per_s);
     let mut observer =
         |_stage: usize| -> Box<dyn Observer + '_> { Box::new(RunProgress { progress, label: label.clone() }) };
-    let from = previous.filter(|p| p.record.converged());
+    let used = std::cell::RefCell::new(condition.gait.data().0.to_string());
     let guess = |t: &transcription::Transcription<Gait2d>| {
-        from.and_then(|p| {
-            let ratio = condition.speed_m_per_s / p.record.speed_m_per_s;
-            speed_continuation_guess(t, &p.transcription, &p.y, ratio).ok()
-        })
-        .unwrap_or_else(|| data_guess(t, &problem, &data))
+        let from = match start {
+            Start::Data => None,
+            Start::SlowerSpeed(p) if p.record.converged() => {
+                let ratio = condition.speed_m_per_s / p.record.speed_m_per_s;
+                speed_continuation_guess(t, &p.transcription, &p.y, ratio)
+                    .ok()
+                    .map(|y| (y, format!("{:.2} m/s solution", p.record.speed_m_per_s)))
+            }
+            Start::Reference(r) if r.converged() => {
+                reference_guess(t, &r.solution, subject.height_m / cfg.subjects.height_m[0])
+                    .ok()
+                    .map(|y| (y, format!("reference subject's {:.2} m/s solution", r.speed_m_per_s)))
+            }
+            _ => None,
+        };
+        match from {
+            Some((y, what)) => {
+                *used.borrow_mut() = what;
+                y
+            }
+            None => data_guess(t, &problem, &data),
+        }
     };
     let sol =
         solve_stages(&problem, &mut |stage| build_tracking(cfg, subject, condition, stage), &guess, &mut observer)?;
@@ -547,10 +627,7 @@ pub fn run_simulation(
         gait: condition.gait,
         speed_m_per_s: condition.speed_m_per_s,
         status: sol.status.as_str().to_string(),
-        initial_guess: match from {
-            Some(p) => format!("{:.2} m/s solution", p.record.speed_m_per_s),
-            None => condition.gait.data().0.to_string(),
-        },
+        initial_guess: used.into_inner(),
         objective_value: sol.stages.last().map_or(f64::NAN, |s| s.objective_value),
         objective_terms: sol.transcription.goal_values(&sol.y).into_iter().collect(),
         cycle_duration_s: 2.0 * sol.transcription.duration(&sol.y),
@@ -561,6 +638,7 @@ pub fn run_simulation(
         plausibility: m.plausibility,
         energy_model_errors: m.energy_errors.into_iter().collect(),
         trajectory_csv: format!("runs/{csv}"),
+        solution: if keep_solution { sol.y.clone() } else { Vec::new() },
     };
     Ok(Solved { record, transcription: sol.transcription, y: sol.y })
 }
@@ -576,6 +654,7 @@ pub fn run_group(
     cfg: &CorrelationConfig,
     subject: &Subject,
     conditions: &[&Condition],
+    keep_solutions: bool,
     progress: &JobProgress,
 ) -> Result<GroupRecord, String> {
     let mut sorted = conditions.to_vec();
@@ -583,7 +662,8 @@ pub fn run_group(
     let mut previous: Option<Solved> = None;
     let mut runs = Vec::new();
     for c in sorted {
-        let solved = run_simulation(cfg, subject, c, previous.as_ref(), progress)?;
+        let start = previous.as_ref().map_or(Start::Data, Start::SlowerSpeed);
+        let solved = run_simulation(cfg, subject, c, start, keep_solutions, progress)?;
         runs.push(solved.record.clone());
         previous = Some(solved);
     }
@@ -621,44 +701,93 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     let mut kinds: Vec<GaitKind> = cfg.conditions.iter().map(|c| c.gait).collect();
     kinds.sort();
     kinds.dedup();
+    let of_kind = |k: GaitKind| cfg.conditions.iter().filter(|c| c.gait == k).collect::<Vec<_>>();
+    // with reference starts a job is one simulation; otherwise a subject's speeds of one gait
     let jobs: Vec<(String, (&Subject, Vec<&Condition>))> = subjects
         .iter()
         .flat_map(|s| {
-            kinds.iter().map(move |&k| {
-                (group_id(s.id, k), (s, cfg.conditions.iter().filter(|c| c.gait == k).collect::<Vec<_>>()))
-            })
+            if cfg.reference_start {
+                cfg.conditions.iter().map(|c| (run_id(s.id, c), (s, vec![c]))).collect::<Vec<_>>()
+            } else {
+                kinds.iter().map(|&k| (group_id(s.id, k), (s, of_kind(k)))).collect()
+            }
         })
         .collect();
     let dir = cfg.output.join("runs");
-    let batch = match shard {
-        Some(shard) => {
-            let threads = if cfg.threads == 0 {
-                std::thread::available_parallelism().map_or(1, |n| n.get())
-            } else {
-                cfg.threads
-            };
-            eprintln!(
-                "correlation: {} simulations ({} subjects × {} conditions) in {} jobs (a subject's speeds of one \
-                 gait in turn), shard {}/{}, {threads} at a time; records in {}",
-                subjects.len() * cfg.conditions.len(),
-                subjects.len(),
-                cfg.conditions.len(),
-                jobs.len(),
-                shard.index,
-                shard.count,
-                dir.display()
-            );
-            run_batch(
-                &jobs,
-                &dir,
-                shard,
-                threads,
-                |(s, cs), p| run_group(cfg, s, cs, p),
-                |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
-            )?
-        }
-        None => crate::batch::BatchReport::default(),
+    let reference = reference_subject(cfg)?;
+    let reference_jobs: Vec<(String, (&Subject, Vec<&Condition>))> = if cfg.reference_start {
+        kinds.iter().map(|&k| (format!("reference_{}", k.as_str()), (&reference, of_kind(k)))).collect()
+    } else {
+        Vec::new()
     };
+    let threads =
+        if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
+    let mut batch = crate::batch::BatchReport::default();
+    if shard.is_some() && !reference_jobs.is_empty() {
+        // every shard needs the references; one that finds them on disk skips them
+        eprintln!(
+            "correlation: the reference subject (height {:.3} m, mass {:.1} kg, nominal muscles) first, {} jobs",
+            reference.height_m,
+            reference.mass_kg,
+            reference_jobs.len()
+        );
+        let r = run_batch(
+            &reference_jobs,
+            &dir,
+            Shard::default(),
+            threads,
+            |(s, cs), p| run_group(cfg, s, cs, true, p),
+            |g: &GroupRecord| g.runs.iter().all(RunRecord::converged),
+        )?;
+        batch.errors.extend(r.errors);
+        batch.time_s += r.time_s;
+    }
+    let reference_ids: std::collections::HashSet<&String> = reference_jobs.iter().map(|j| &j.0).collect();
+    let references: Vec<RunRecord> = read_records::<GroupRecord>(&dir)
+        .0
+        .into_iter()
+        .filter(|(id, _)| reference_ids.contains(id))
+        .flat_map(|(_, g)| g.runs)
+        .collect();
+    let reference_for = |c: &Condition| {
+        references.iter().find(|r| r.gait == c.gait && r.speed_m_per_s == c.speed_m_per_s && !r.solution.is_empty())
+    };
+    if let Some(shard) = shard {
+        eprintln!(
+            "correlation: {} simulations ({} subjects × {} conditions) in {} jobs ({}), shard {}/{}, {threads} at \
+             a time; records in {}",
+            subjects.len() * cfg.conditions.len(),
+            subjects.len(),
+            cfg.conditions.len(),
+            jobs.len(),
+            if cfg.reference_start {
+                "one simulation each, from the reference subject's solution"
+            } else {
+                "a subject's speeds of one gait in turn"
+            },
+            shard.index,
+            shard.count,
+            dir.display()
+        );
+        let r = run_batch(
+            &jobs,
+            &dir,
+            shard,
+            threads,
+            |(s, cs), p| {
+                if cfg.reference_start && cs.len() == 1 {
+                    let start = reference_for(cs[0]).map_or(Start::Data, Start::Reference);
+                    let solved = run_simulation(cfg, s, cs[0], start, false, p)?;
+                    Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![solved.record] })
+                } else {
+                    run_group(cfg, s, cs, false, p)
+                }
+            },
+            |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
+        )?;
+        batch.errors.extend(r.errors);
+        batch.time_s += r.time_s;
+    }
     let (groups, unreadable) = read_records::<GroupRecord>(&dir);
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
     let mut records: Vec<RunRecord> =
@@ -994,6 +1123,59 @@ mod tests {
             assert!((rb[0] - ratio * ra[0]).abs() < 1e-9 && (rb[9] - ratio * ra[9]).abs() < 1e-9);
             assert!((1..66).filter(|&j| j != 9).all(|j| (ra[j] - rb[j]).abs() < 1e-9));
         }
+    }
+
+    #[test]
+    fn reference_guess_scales_the_hip_height_and_keeps_the_rest() {
+        let cfg = CorrelationConfig {
+            problem: GaitProblemConfig { nodes: 6, ..CorrelationConfig::default().problem },
+            ..Default::default()
+        };
+        let reference = reference_subject(&cfg).unwrap();
+        assert_eq!((reference.id, reference.height_m, reference.mass_kg), (0, 1.76, 73.5));
+        let subject = &cfg.subjects.draw(&Gait2dParams::recommended()).unwrap()[0];
+        let (c, stage) = (&cfg.conditions[0], cfg.problem.stages[0]);
+        let t0 = build_tracking(&cfg, &reference, c, &stage).unwrap();
+        let t1 = build_tracking(&cfg, subject, c, &stage).unwrap();
+        let y0 = data_guess(&t0, &cfg.problem_for(c), &guess_data(GaitKind::Walking).unwrap());
+        let ratio = subject.height_m / reference.height_m;
+        let y1 = reference_guess(&t1, &y0, ratio).unwrap();
+        let (a, b) = (t0.unpack(&y0), t1.unpack(&y1));
+        assert_eq!(t1.duration(&y1), t0.duration(&y0));
+        for (ra, rb) in a.values.iter().zip(&b.values) {
+            assert!((rb[1] - ratio * ra[1]).abs() < 1e-12, "hip height {} from {}", rb[1], ra[1]);
+            assert!((0..66).filter(|&j| j != 1).all(|j| ra[j] == rb[j]));
+        }
+        // a solution of another problem is an error, not a guess
+        let e = reference_guess(&t1, &y0[1..], ratio).unwrap_err();
+        assert!(e.contains("variables"), "{e}");
+    }
+
+    #[test]
+    fn a_subject_starts_from_a_converged_reference_and_else_from_the_data() {
+        let dir = std::env::temp_dir().join(format!("correlation_reference_{}", std::process::id()));
+        let mut cfg = CorrelationConfig {
+            problem: GaitProblemConfig { nodes: 6, max_iter_per_stage: 2, ..CorrelationConfig::default().problem },
+            output: dir.clone(),
+            ..Default::default()
+        };
+        cfg.problem.max_iter_per_stage = 2;
+        let progress = crate::batch::JobProgress::quiet("test");
+        let c = &cfg.conditions[0];
+        let reference = reference_subject(&cfg).unwrap();
+        let solved = run_simulation(&cfg, &reference, c, Start::Data, true, &progress).unwrap();
+        let mut r = solved.record;
+        assert_eq!(r.solution, solved.y);
+        assert_eq!(r.initial_guess, "winter_normal_walking.csv");
+        let subject = &cfg.subjects.draw(&Gait2dParams::recommended()).unwrap()[0];
+        // two iterations do not converge: the subject starts from the data
+        let s = run_simulation(&cfg, subject, c, Start::Reference(&r), false, &progress).unwrap();
+        assert_eq!(s.record.initial_guess, "winter_normal_walking.csv");
+        assert!(s.record.solution.is_empty());
+        r.status = "converged".into();
+        let s = run_simulation(&cfg, subject, c, Start::Reference(&r), false, &progress).unwrap();
+        assert_eq!(s.record.initial_guess, "reference subject's 1.30 m/s solution");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     fn record(subject: usize, speed: f64, original: f64, cont: f64, plausible: bool) -> RunRecord {

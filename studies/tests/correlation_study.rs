@@ -22,7 +22,24 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     cfg.output = dir.clone();
     let out = run(&cfg, Shard::default()).unwrap();
     assert!(out.errors.is_empty(), "{:?}", out.errors);
-    // subject by subject, in the configuration's order (a job solves 1.3 before 1.8)
+    // the reference subject was solved first, its solutions kept to start the subjects
+    let refs: Vec<studies::correlation::GroupRecord> = ["walking", "running"]
+        .iter()
+        .map(|g| {
+            let text = std::fs::read_to_string(dir.join(format!("runs/reference_{g}.json"))).unwrap();
+            serde_json::from_str(&text).unwrap()
+        })
+        .collect();
+    assert_eq!(refs[0].runs.len(), 2);
+    assert_eq!(refs[0].runs[0].speed_m_per_s, 1.3, "the reference's slower speed first");
+    assert!(refs.iter().flat_map(|g| &g.runs).all(|r| r.subject == 0 && r.solution.len() == 6 * 66 + 1));
+    for r in &out.records {
+        let reference = refs.iter().flat_map(|g| &g.runs).find(|q| q.speed_m_per_s == r.speed_m_per_s).unwrap();
+        // from the reference's solution where it converged, else from the data
+        assert_eq!(r.initial_guess.starts_with("reference"), reference.converged(), "{}", r.initial_guess);
+        assert!(r.solution.is_empty());
+    }
+    // subject by subject, in the configuration's order
     let order: Vec<(usize, f64)> = out.records.iter().map(|r| (r.subject, r.speed_m_per_s)).collect();
     assert_eq!(order, vec![(1, 1.8), (1, 1.3), (1, 3.6), (2, 1.8), (2, 1.3), (2, 3.6)]);
     for r in &out.records {

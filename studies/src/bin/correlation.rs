@@ -107,7 +107,7 @@ fn main() {
     };
     println!("\n{}", table(&cfg, &out.records));
     out.print_files(&format!(
-        "{}/runs/ (a JSON record per subject and gait, a CSV trajectory per simulation)",
+        "{}/runs/ (a JSON record per job, the reference subject's included, and a CSV trajectory per simulation)",
         cfg.output.display()
     ));
 }
