@@ -17,6 +17,12 @@
 //! the right leg's data half a cycle later (the data files of the running condition have
 //! the right leg only). Node k of the half cycle sits at the fraction k/(2N) of the
 //! measured cycle whatever the duration, so the tracking does not depend on T.
+//!
+//! Where the solves start: a reference subject (the distribution's mean height and mass,
+//! nominal muscles) is solved first from the data, its faster speeds from its slower
+//! solutions; then each subject at each condition starts from the reference's solution
+//! there ([`reference_guess`]), one batch job per simulation. The subjects differ by a few
+//! per cent, so these starts are close, and all subjects start alike.
 
 use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
 use crate::gait::{
