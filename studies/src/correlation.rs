@@ -550,9 +550,11 @@ pub fn reference_subject(cfg: &CorrelationConfig) -> Result<Subject, String> {
     Ok(Subject { id: 0, height_m, mass_kg, params })
 }
 
-/// The guess for a subject from the reference subject's solution `y_ref` of the same
-/// problem: every variable kept but the hip height, which is scaled by the ratio of the
-/// heights, clamped into the subject's bounds.
+/// The guess for a subject from the reference subject's solution `y_ref` of a problem
+/// with the same variables: the hip height scaled by the ratio of the heights, the hip's
+/// forward position and velocity by the ratio of the speeds (when the reference's
+/// solution is of another speed of the same gait), every other variable kept, clamped into
+/// the subject's bounds.
 ///
 /// # Errors
 /// A solution of another size than the problem's.
@@ -560,6 +562,7 @@ pub fn reference_guess(
     t: &transcription::Transcription<Gait2d>,
     y_ref: &[f64],
     height_ratio: f64,
+    speed_ratio: f64,
 ) -> Result<Vec<f64>, String> {
     let n = solvers::Nlp::n(t);
     if y_ref.len() != n {
@@ -568,7 +571,9 @@ pub fn reference_guess(
     let mut y = y_ref.to_vec();
     let nv = t.variable_names().len();
     for k in 0..t.nodes() {
+        y[k * nv] *= speed_ratio; // trunk_x
         y[k * nv + 1] *= height_ratio; // trunk_y
+        y[k * nv + 9] *= speed_ratio; // trunk_x velocity
     }
     let b = solvers::Nlp::bounds(t);
     for (j, v) in y.iter_mut().enumerate() {
@@ -607,7 +612,9 @@ pub fn run_simulation(
                     .map(|y| (y, format!("{:.2} m/s solution", p.record.speed_m_per_s)))
             }
             Start::Reference(r) if r.converged() => {
-                reference_guess(t, &r.solution, subject.height_m / cfg.subjects.height_m[0])
+                let (height_ratio, speed_ratio) =
+                    (subject.height_m / cfg.subjects.height_m[0], condition.speed_m_per_s / r.speed_m_per_s);
+                reference_guess(t, &r.solution, height_ratio, speed_ratio)
                     .ok()
                     .map(|y| (y, format!("reference subject's {:.2} m/s solution", r.speed_m_per_s)))
             }
@@ -755,8 +762,12 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         .filter(|(id, _)| reference_ids.contains(id))
         .flat_map(|(_, g)| g.runs)
         .collect();
+    // the reference's converged solution of the same gait nearest in speed (measured: its
+    // running at 3.6 m/s from the data ended at the iteration limit, at 4.3 m/s it converged)
     let reference_for = |c: &Condition| {
-        references.iter().find(|r| r.gait == c.gait && r.speed_m_per_s == c.speed_m_per_s && !r.solution.is_empty())
+        references.iter().filter(|r| r.gait == c.gait && r.converged() && !r.solution.is_empty()).min_by(|a, b| {
+            (a.speed_m_per_s - c.speed_m_per_s).abs().total_cmp(&(b.speed_m_per_s - c.speed_m_per_s).abs())
+        })
     };
     if let Some(shard) = shard {
         eprintln!(
@@ -1145,27 +1156,31 @@ mod tests {
         let t1 = build_tracking(&cfg, subject, c, &stage).unwrap();
         let y0 = data_guess(&t0, &cfg.problem_for(c), &guess_data(GaitKind::Walking).unwrap());
         let ratio = subject.height_m / reference.height_m;
-        let y1 = reference_guess(&t1, &y0, ratio).unwrap();
+        let y1 = reference_guess(&t1, &y0, ratio, 1.0).unwrap();
         let (a, b) = (t0.unpack(&y0), t1.unpack(&y1));
         assert_eq!(t1.duration(&y1), t0.duration(&y0));
         for (ra, rb) in a.values.iter().zip(&b.values) {
             assert!((rb[1] - ratio * ra[1]).abs() < 1e-12, "hip height {} from {}", rb[1], ra[1]);
             assert!((0..66).filter(|&j| j != 1).all(|j| ra[j] == rb[j]));
         }
+        // from another speed the forward motion is scaled too
+        let y2 = reference_guess(&t1, &y0, ratio, 1.25).unwrap();
+        for (ra, rb) in a.values.iter().zip(&t1.unpack(&y2).values) {
+            assert!((rb[0] - 1.25 * ra[0]).abs() < 1e-12 && (rb[9] - 1.25 * ra[9]).abs() < 1e-12);
+        }
         // a solution of another problem is an error, not a guess
-        let e = reference_guess(&t1, &y0[1..], ratio).unwrap_err();
+        let e = reference_guess(&t1, &y0[1..], ratio, 1.0).unwrap_err();
         assert!(e.contains("variables"), "{e}");
     }
 
     #[test]
     fn a_subject_starts_from_a_converged_reference_and_else_from_the_data() {
         let dir = std::env::temp_dir().join(format!("correlation_reference_{}", std::process::id()));
-        let mut cfg = CorrelationConfig {
+        let cfg = CorrelationConfig {
             problem: GaitProblemConfig { nodes: 6, max_iter_per_stage: 2, ..CorrelationConfig::default().problem },
             output: dir.clone(),
             ..Default::default()
         };
-        cfg.problem.max_iter_per_stage = 2;
         let progress = crate::batch::JobProgress::quiet("test");
         let c = &cfg.conditions[0];
         let reference = reference_subject(&cfg).unwrap();
