@@ -290,9 +290,9 @@ impl Default for CorrelationConfig {
             // A tracked swing foot brushes the ground: the measured swing GRF is 0 with an SD
             // floored at 0.02 BW, so 0.01–0.02 BW of toe contact costs little. Measured
             // (subject 1, walking 1.3 m/s, 30 nodes): a clean stance of 60 % of the cycle,
-            // and 0.01–0.02 BW during late swing, which the gait study's threshold of
-            // 0.02 BW counts as a second stance phase. Touches below 0.05 BW are not stance.
-            plausibility: PlausibilityLimits { stance_threshold_bw: 0.05, ..PlausibilityLimits::default() },
+            // and 0.01–0.02 BW during late swing, which a threshold of 0.02 BW counted as a
+            // second stance phase; the gait study's default of 0.05 BW does not.
+            plausibility: PlausibilityLimits::default(),
             running_max_penetration_m: 0.03,
             reference_start: true,
             threads: 0,

@@ -853,7 +853,11 @@ pub struct Plausibility {
 pub struct PlausibilityLimits {
     /// A contact point's vertical force below −this × body weight is a pulling ground.
     pub max_pull_bw: f64,
-    /// A foot is in stance where its vertical force exceeds this × body weight.
+    /// A foot is in stance where its vertical force exceeds this × body weight (0.05, i.e.
+    /// ~36 N for 73.5 kg, within the 10–50 N thresholds of force-plate gait analysis).
+    /// Measured: an effort gait from the Winter guess (stage 1, 30 nodes) with one clear
+    /// stance per foot whose swing foot brushes the ground at 0.020–0.022 BW for three
+    /// nodes of mid-swing, which a threshold of 0.02 counted as a second stance phase.
     pub stance_threshold_bw: f64,
     /// A contact point deeper than this is "deep in the ground" \[m\].
     pub max_penetration_m: f64,
@@ -864,7 +868,7 @@ pub struct PlausibilityLimits {
 impl Default for PlausibilityLimits {
     fn default() -> Self {
         // quiet standing compresses the ground by ~4 mm per foot (k = 1e5 N/m)
-        Self { max_pull_bw: 0.05, stance_threshold_bw: 0.02, max_penetration_m: 0.02, allow_flight: false }
+        Self { max_pull_bw: 0.05, stance_threshold_bw: 0.05, max_penetration_m: 0.02, allow_flight: false }
     }
 }
 

@@ -3,7 +3,10 @@
 //!
 //! Reduced: the first homotopy stage only (ε = 1e-2, regularisation 0.012), effort, from
 //! the Winter data, tolerances 1e-3, on the study's 30 nodes per half cycle. Measured
-//! (release, 2026-12-18): 507 iterations, 211 s. 10 nodes did not converge in 1500
+//! (release, 2026-12-18): 507 iterations, 211 s; with clarabel's KKT systems factorised by
+//! faer, 309 iterations, 268 s (two other processes on the two cores), objective 0.5452,
+//! its swing foot brushing the ground at up to 0.022 body weights (not a stance phase at
+//! the check's 0.05). 10 nodes did not converge in 1500
 //! iterations (violation 9e-3): the coarse mesh is the harder problem.
 
 use models::gait2d::Gait2dParams;
