@@ -859,6 +859,12 @@ pub struct PlausibilityLimits {
     /// stance per foot whose swing foot brushes the ground at 0.020–0.022 BW for three
     /// nodes of mid-swing, which a threshold of 0.02 counted as a second stance phase.
     pub stance_threshold_bw: f64,
+    /// A stance phase ends only where the foot's force falls below this × body weight
+    /// (0.025; hysteresis, so that a force flickering about the threshold is one stance
+    /// phase). Measured: subject 2 of the correlation study walking at 1.8 m/s lands with
+    /// 40 N, 30 N, then 419 N (threshold 36 N), one landing that a single threshold
+    /// counted as two stance phases.
+    pub stance_release_bw: f64,
     /// A contact point deeper than this is "deep in the ground" \[m\].
     pub max_penetration_m: f64,
     /// Whether flight phases are allowed (running).
@@ -868,7 +874,13 @@ pub struct PlausibilityLimits {
 impl Default for PlausibilityLimits {
     fn default() -> Self {
         // quiet standing compresses the ground by ~4 mm per foot (k = 1e5 N/m)
-        Self { max_pull_bw: 0.05, stance_threshold_bw: 0.05, max_penetration_m: 0.02, allow_flight: false }
+        Self {
+            max_pull_bw: 0.05,
+            stance_threshold_bw: 0.05,
+            stance_release_bw: 0.025,
+            max_penetration_m: 0.02,
+            allow_flight: false,
+        }
     }
 }
 
@@ -884,23 +896,53 @@ pub fn contact_loads(model: &Gait2d, x: &[f64]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// Which nodes of a periodic force sequence are in stance: a stance phase starts where
+/// the force exceeds `on` and lasts until it falls below `off` (≤ `on`); in between a node
+/// keeps its predecessor's state, around the cycle.
+pub fn stance_nodes(force: &[f64], on: f64, off: f64) -> Vec<bool> {
+    let n = force.len();
+    let decided = |f: f64| {
+        if f > on {
+            Some(true)
+        } else if f < off {
+            Some(false)
+        } else {
+            None
+        }
+    };
+    let Some(k0) = (0..n).find(|&k| decided(force[k]).is_some()) else {
+        return vec![false; n];
+    };
+    let mut state = vec![false; n];
+    let mut current = decided(force[k0]).unwrap_or(false);
+    for j in 0..n {
+        let k = (k0 + j) % n;
+        current = decided(force[k]).unwrap_or(current);
+        state[k] = current;
+    }
+    state
+}
+
 /// Check a full cycle.
 pub fn check_plausibility(model: &Gait2d, cycle: &FullCycle, limits: &PlausibilityLimits) -> Plausibility {
     let bw = model.params.body.1 * model.params.gravity;
     let mut min_point = f64::INFINITY;
     let mut max_pen = f64::NEG_INFINITY;
-    let mut on: [Vec<bool>; 2] = [Vec::new(), Vec::new()];
+    let mut force: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     for (x, _, _) in &cycle.points {
         let mut foot = [0.0; 2];
-        for (i, (force, depth)) in contact_loads(model, x).into_iter().enumerate() {
-            min_point = min_point.min(force / bw);
+        for (i, (f, depth)) in contact_loads(model, x).into_iter().enumerate() {
+            min_point = min_point.min(f / bw);
             max_pen = max_pen.max(depth);
-            foot[i / 2] += force;
+            foot[i / 2] += f;
         }
         for s in 0..2 {
-            on[s].push(foot[s] > limits.stance_threshold_bw * bw);
+            force[s].push(foot[s]);
         }
     }
+    let (on_n, off_n) =
+        (limits.stance_threshold_bw * bw, limits.stance_release_bw.min(limits.stance_threshold_bw) * bw);
+    let on = [stance_nodes(&force[0], on_n, off_n), stance_nodes(&force[1], on_n, off_n)];
     let runs = |v: &[bool]| {
         let n = v.len();
         if v.iter().all(|&b| b) {

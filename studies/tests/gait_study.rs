@@ -277,3 +277,20 @@ fn random_guess_draws_activations_in_the_unit_interval() {
     // the same seed gives the same guess
     assert_eq!(studies::gait::random_guess(&t, &cfg, 7), y);
 }
+
+#[test]
+fn a_force_flickering_about_the_stance_threshold_is_one_stance_phase() {
+    use studies::gait::stance_nodes;
+    // the landing of subject 2 at 1.8 m/s (N; threshold 36, release 18): 25, 40, 30, 419
+    let landing = [17.0, 25.0, 40.0, 30.0, 419.0, 900.0, 600.0, 84.0, 30.0, 10.0, 0.0, 5.0];
+    let on = stance_nodes(&landing, 36.0, 18.0);
+    assert_eq!(on, [false, false, true, true, true, true, true, true, true, false, false, false]);
+    // around the cycle: a stance that spans the cycle's end keeps its state across it
+    let wrapped = [30.0, 500.0, 10.0, 0.0, 0.0, 40.0];
+    assert_eq!(stance_nodes(&wrapped, 36.0, 18.0), [true, true, false, false, false, true]);
+    // a real second stance (the force down to zero in between) stays two
+    let two = [0.0, 100.0, 100.0, 0.0, 100.0, 0.0];
+    assert_eq!(stance_nodes(&two, 36.0, 18.0), [false, true, true, false, true, false]);
+    // a swing foot brushing the ground below the threshold is never in stance
+    assert!(stance_nodes(&[16.0, 16.0, 10.0], 36.0, 18.0).iter().all(|&s| !s));
+}
