@@ -253,9 +253,9 @@ pub struct CorrelationConfig {
     /// subject 3 (3.6 and 4.3 m/s, peak vertical force ~2.4 BW) reach 20.5 and 22.5 mm,
     /// the walking limit being 20 mm. Deeper is still a contact exploit.
     pub running_max_penetration_m: f64,
-    /// Start every subject from the reference subject's solution at the same condition
-    /// (mean height and mass, nominal muscles; solved first from the data, its faster
-    /// speeds continued from its slower ones) instead of from the data. Measured (walking
+    /// Start every subject from the reference subject's converged solution of the same
+    /// gait nearest in speed (mean height and mass, nominal muscles; solved first from the
+    /// data, its faster speeds continued from its slower ones) instead of from the data. Measured (walking
     /// 1.3 m/s, 30 nodes): subject 1 from the reference in 119 iterations and 126 s, to
     /// the same minimum (objective 0.4653) as from the data in 181 iterations.
     pub reference_start: bool,
@@ -333,6 +333,7 @@ impl CorrelationConfig {
         if !(t.angle_sd_floor_deg > 0.0 && t.grf_sd_floor_bw > 0.0) {
             return Err("tracking: the SD floors must be positive".into());
         }
+        self.plausibility.validate()?;
         if !(self.running_max_penetration_m.is_finite() && self.running_max_penetration_m > 0.0) {
             return Err(format!("running_max_penetration_m must be positive, got {}", self.running_max_penetration_m));
         }
@@ -513,17 +514,29 @@ pub fn speed_continuation_guess(
     y_from: &[f64],
     speed_ratio: f64,
 ) -> Result<Vec<f64>, String> {
-    let mut y = t.refine_from(from, y_from).map_err(|e| e.to_string())?;
+    let y = t.refine_from(from, y_from).map_err(|e| e.to_string())?;
+    Ok(scaled_hip_motion(t, y, speed_ratio, 1.0))
+}
+
+/// `y` with the hip's forward position and velocity × `speed_ratio` and its height ×
+/// `height_ratio` at every node, clamped into `t`'s bounds.
+fn scaled_hip_motion(
+    t: &transcription::Transcription<Gait2d>,
+    mut y: Vec<f64>,
+    speed_ratio: f64,
+    height_ratio: f64,
+) -> Vec<f64> {
     let nv = t.variable_names().len();
     for k in 0..t.nodes() {
         y[k * nv] *= speed_ratio; // trunk_x
-        y[k * nv + 9] *= speed_ratio; // its velocity
+        y[k * nv + 1] *= height_ratio; // trunk_y
+        y[k * nv + 9] *= speed_ratio; // trunk_x velocity
     }
     let b = solvers::Nlp::bounds(t);
     for (j, v) in y.iter_mut().enumerate() {
         *v = v.clamp(b.x_lower[j], b.x_upper[j]);
     }
-    Ok(y)
+    y
 }
 
 /// Where a simulation starts.
@@ -534,7 +547,8 @@ pub enum Start<'a> {
     /// From the same subject's solution at a slower speed of the same gait
     /// ([`speed_continuation_guess`]).
     SlowerSpeed(&'a Solved),
-    /// From the reference subject's solution at the same condition ([`reference_guess`]).
+    /// From the reference subject's solution of the same gait, at this or another speed
+    /// ([`reference_guess`]).
     Reference(&'a RunRecord),
 }
 
@@ -568,18 +582,7 @@ pub fn reference_guess(
     if y_ref.len() != n {
         return Err(format!("reference solution has {} variables, the problem {n}", y_ref.len()));
     }
-    let mut y = y_ref.to_vec();
-    let nv = t.variable_names().len();
-    for k in 0..t.nodes() {
-        y[k * nv] *= speed_ratio; // trunk_x
-        y[k * nv + 1] *= height_ratio; // trunk_y
-        y[k * nv + 9] *= speed_ratio; // trunk_x velocity
-    }
-    let b = solvers::Nlp::bounds(t);
-    for (j, v) in y.iter_mut().enumerate() {
-        *v = v.clamp(b.x_lower[j], b.x_upper[j]);
-    }
-    Ok(y)
+    Ok(scaled_hip_motion(t, y_ref.to_vec(), speed_ratio, height_ratio))
 }
 
 /// Solve one subject at one condition from `start` (from the data when that start did
@@ -792,7 +795,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
             shard,
             threads,
             |(s, cs), p| {
-                if cfg.reference_start && cs.len() == 1 {
+                if cfg.reference_start {
                     let start = reference_for(cs[0]).map_or(Start::Data, Start::Reference);
                     let solved = run_simulation(cfg, s, cs[0], start, false, p)?;
                     Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![solved.record] })

@@ -871,6 +871,39 @@ pub struct PlausibilityLimits {
     pub allow_flight: bool,
 }
 
+impl PlausibilityLimits {
+    /// Check the thresholds.
+    ///
+    /// # Errors
+    /// A message naming the bad threshold.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("plausibility.{name} must be positive, got {v}"))
+            }
+        };
+        positive("max_pull_bw", self.max_pull_bw)?;
+        positive("stance_threshold_bw", self.stance_threshold_bw)?;
+        positive("stance_release_bw", self.stance_release_bw)?;
+        positive("max_penetration_m", self.max_penetration_m)?;
+        if self.stance_release_bw > self.stance_threshold_bw {
+            return Err(format!(
+                "plausibility.stance_release_bw ({}) must not exceed stance_threshold_bw ({})",
+                self.stance_release_bw, self.stance_threshold_bw
+            ));
+        }
+        Ok(())
+    }
+
+    /// Stance nodes of a foot's periodic vertical force [N] for a body weight `bw` [N]
+    /// ([`stance_nodes`] with these thresholds).
+    pub fn stance(&self, force: &[f64], bw: f64) -> Vec<bool> {
+        stance_nodes(force, self.stance_threshold_bw * bw, self.stance_release_bw * bw)
+    }
+}
+
 impl Default for PlausibilityLimits {
     fn default() -> Self {
         // quiet standing compresses the ground by ~4 mm per foot (k = 1e5 N/m)
@@ -940,9 +973,7 @@ pub fn check_plausibility(model: &Gait2d, cycle: &FullCycle, limits: &Plausibili
             force[s].push(foot[s]);
         }
     }
-    let (on_n, off_n) =
-        (limits.stance_threshold_bw * bw, limits.stance_release_bw.min(limits.stance_threshold_bw) * bw);
-    let on = [stance_nodes(&force[0], on_n, off_n), stance_nodes(&force[1], on_n, off_n)];
+    let on = [limits.stance(&force[0], bw), limits.stance(&force[1], bw)];
     let runs = |v: &[bool]| {
         let n = v.len();
         if v.iter().all(|&b| b) {

@@ -134,6 +134,7 @@ impl GaitStudyConfig {
         if self.objectives.is_empty() {
             return Err("objectives: at least one of effort, metabolic".into());
         }
+        self.plausibility.validate()?;
         self.problem.validate()
     }
 }
@@ -514,16 +515,16 @@ fn read_trajectory(cfg: &GaitStudyConfig, r: &StartRecord) -> Option<transcripti
 }
 
 /// Stance phases of the right foot (cyclic runs above the threshold) in percent of the cycle.
-fn stance_spans(t: &transcription::Trajectory, threshold_n: f64) -> Vec<(f64, f64)> {
+fn stance_spans(t: &transcription::Trajectory, limits: &PlausibilityLimits, bw: f64) -> Vec<(f64, f64)> {
     let Some(c) = t.column("grf_y_r_N") else { return Vec::new() };
-    let v = t.column_values(c);
-    let n = v.len();
+    let on = limits.stance(&t.column_values(c), bw);
+    let n = on.len();
     let period = cycle_period(t);
     let pct = |k: usize| 100.0 * t.time[k.min(n - 1)] / period;
     let mut spans = Vec::new();
     let mut start = None;
-    for (k, &f) in v.iter().enumerate() {
-        match (f > threshold_n, start) {
+    for (k, &s) in on.iter().enumerate() {
+        match (s, start) {
             (true, None) => start = Some(k),
             (false, Some(s)) => {
                 spans.push((pct(s), pct(k)));
@@ -559,7 +560,7 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
         t.time.iter().map(|x| 100.0 * x / period).collect::<Vec<f64>>()
     };
     let col = |t: &transcription::Trajectory, name: &str| t.column(name).map(|c| t.column_values(c));
-    let spans = stance_spans(&shown[0].3, cfg.plausibility.stance_threshold_bw * bw);
+    let spans = stance_spans(&shown[0].3, &cfg.plausibility, bw);
     let mut fig = Figure::new("Predicted gait (right leg) against measured data (mean ± SD)", 3);
     let deg = 180.0 / std::f64::consts::PI;
     let kinematics = [

@@ -124,6 +124,11 @@ fn bad_configuration_is_a_clear_error() {
     assert!(cfg.validate().unwrap_err().contains("first_seed"));
     assert!(GaitStudyConfig::from_toml("initial_guess = \"data\"", "c.toml").unwrap_err().contains("initial_guess"));
     assert!(GuessKind::parse("data").unwrap_err().contains("auto, random or winter"));
+    // a stance cannot end above the force that starts it
+    let e = GaitStudyConfig::from_toml("[plausibility]\nstance_release_bw = 0.2", "c.toml").unwrap().validate();
+    assert!(e.unwrap_err().contains("stance_release_bw"));
+    let e = GaitStudyConfig::from_toml("[plausibility]\nmax_penetration_m = -1", "c.toml").unwrap().validate();
+    assert!(e.unwrap_err().contains("max_penetration_m"));
 }
 
 /// Standing still with both feet flat on the ground: one (whole-cycle) stance per foot,
