@@ -198,12 +198,37 @@ where
     J: Sync,
     R: Serialize + DeserializeOwned + Send,
 {
+    run_batch_redoing(jobs, dir, shard, threads, run, success, |_| false)
+}
+
+/// [`run_batch`], which also runs again the jobs whose record on disk `redo` rejects
+/// (e.g. simulations that did not converge, after the way they start has changed); the
+/// new record replaces the old one only once it is complete.
+///
+/// # Errors
+/// As [`run_batch`].
+pub fn run_batch_redoing<J, R>(
+    jobs: &[(String, J)],
+    dir: &Path,
+    shard: Shard,
+    threads: usize,
+    run: impl Fn(&J, &JobProgress) -> Result<R, String> + Sync,
+    success: impl Fn(&R) -> bool + Sync,
+    redo: impl Fn(&R) -> bool,
+) -> Result<BatchReport, String>
+where
+    J: Sync,
+    R: Serialize + DeserializeOwned + Send,
+{
     let start = Instant::now();
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let record_path = |id: &str| dir.join(format!("{id}.json"));
     let mine: Vec<&(String, J)> = jobs.iter().enumerate().filter(|(k, _)| shard.contains(*k)).map(|(_, j)| j).collect();
     let done = |id: &str| {
-        std::fs::read_to_string(record_path(id)).ok().and_then(|t| serde_json::from_str::<R>(&t).ok()).is_some()
+        std::fs::read_to_string(record_path(id))
+            .ok()
+            .and_then(|t| serde_json::from_str::<R>(&t).ok())
+            .is_some_and(|r| !redo(&r))
     };
     let todo: Vec<&(String, J)> = mine.iter().copied().filter(|(id, _)| !done(id)).collect();
     let resumed = mine.len() - todo.len();
@@ -318,6 +343,12 @@ mod tests {
         assert!(bad.is_empty());
         let values: Vec<u32> = records.iter().map(|(_, v)| *v).collect();
         assert_eq!(values, vec![0, 1, 4, 9, 16, 36]);
+        // records the caller rejects are run again, the others kept
+        let plus_one = |j: &u32, _: &JobProgress| Ok(j * j + 1);
+        let r4 = run_batch_redoing(&jobs, &dir, Shard::default(), 2, plus_one, |_| true, |v: &u32| *v >= 16).unwrap();
+        assert_eq!((r4.resumed, r4.ran), (4, 3));
+        let values: Vec<u32> = read_records::<u32>(&dir).0.iter().map(|(_, v)| *v).collect();
+        assert_eq!(values, vec![0, 1, 4, 9, 17, 26, 37]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

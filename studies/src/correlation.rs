@@ -24,7 +24,7 @@
 //! there ([`reference_guess`]), one batch job per simulation. The subjects differ by a few
 //! per cent, so these starts are close, and all subjects start alike.
 
-use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
+use crate::batch::{read_records, run_batch_redoing, write_atomic, JobProgress, Shard};
 use crate::gait::{
     cycle_fraction, cycle_interpolation, data_guess, evaluate, solve_stages, DataTable, GaitData, GaitProblemConfig,
     GaitStage, Plausibility, PlausibilityLimits, StageOutcome, REPORTED_MODELS, WINTER_WALKING_CSV,
@@ -259,6 +259,19 @@ pub struct CorrelationConfig {
     /// 1.3 m/s, 30 nodes): subject 1 from the reference in 119 iterations and 126 s, to
     /// the same minimum (objective 0.4653) as from the data in 181 iterations.
     pub reference_start: bool,
+    /// Iteration limit of a solve from the reference's solution, at most `problem`'s
+    /// `max_iter_per_stage` (0: that one). Measured: from the reference, converged subjects took 82–275
+    /// iterations; the one that did not (subject 20, running 4.3 m/s) ended at the limit of
+    /// 1000 after 32 min at an objective of 60.8 (subject 1: 7.86).
+    pub reference_start_max_iter: usize,
+    /// Solve a subject again from the data when its solve from the reference's solution
+    /// does not converge (the record lists the earlier attempt).
+    pub retry_from_data: bool,
+    /// Solve again from the data the simulations on disk that started from the
+    /// reference's solution and did not converge to a plausible gait, unless already
+    /// retried (records of a run before `retry_from_data` existed).
+    #[serde(skip)]
+    pub retry_failed: bool,
     /// Simulations solved at once (0: one per core).
     pub threads: usize,
     /// Output folder.
@@ -295,6 +308,9 @@ impl Default for CorrelationConfig {
             plausibility: PlausibilityLimits::default(),
             running_max_penetration_m: 0.03,
             reference_start: true,
+            reference_start_max_iter: 500,
+            retry_from_data: true,
+            retry_failed: false,
             threads: 0,
             output: PathBuf::from("results/correlation"),
         }
@@ -423,7 +439,7 @@ pub struct RunRecord {
     pub initial_guess: String,
     /// Each stage.
     pub stages: Vec<StageOutcome>,
-    /// Wall time \[s\].
+    /// Wall time \[s\], earlier attempts included.
     pub time_s: f64,
     /// Objective value.
     pub objective_value: f64,
@@ -445,6 +461,41 @@ pub struct RunRecord {
     /// other subjects).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub solution: Vec<f64>,
+    /// Solves of this simulation that did not converge before the one recorded (a start
+    /// from the reference's solution, then one from the data); `time_s` includes them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub earlier_attempts: Vec<Attempt>,
+}
+
+/// A solve that did not converge and was followed by another from a different start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Attempt {
+    /// Where it started.
+    pub initial_guess: String,
+    /// Its final status.
+    pub status: String,
+    /// SQP iterations over its stages.
+    pub iterations: usize,
+    /// Its final objective value.
+    pub objective_value: f64,
+    /// Its final constraint violation.
+    pub primal_infeasibility: f64,
+    /// Its wall time \[s\].
+    pub time_s: f64,
+}
+
+impl Attempt {
+    /// The attempt a record describes.
+    pub fn of(r: &RunRecord) -> Self {
+        Attempt {
+            initial_guess: r.initial_guess.clone(),
+            status: r.status.clone(),
+            iterations: r.stages.iter().map(|s| s.iterations).sum(),
+            objective_value: r.objective_value,
+            primal_infeasibility: r.stages.last().map_or(f64::NAN, |s| s.primal_infeasibility),
+            time_s: r.time_s,
+        }
+    }
 }
 
 impl RunRecord {
@@ -544,9 +595,9 @@ fn scaled_hip_motion(
 pub enum Start<'a> {
     /// From the tracked data ([`data_guess`]).
     Data,
-    /// From the same subject's solution at a slower speed of the same gait
+    /// From the same subject's solution at another speed of the same gait
     /// ([`speed_continuation_guess`]).
-    SlowerSpeed(&'a Solved),
+    OtherSpeed(&'a Solved),
     /// From the reference subject's solution of the same gait, at this or another speed
     /// ([`reference_guess`]).
     Reference(&'a RunRecord),
@@ -608,7 +659,7 @@ pub fn run_simulation(
     let guess = |t: &transcription::Transcription<Gait2d>| {
         let from = match start {
             Start::Data => None,
-            Start::SlowerSpeed(p) if p.record.converged() => {
+            Start::OtherSpeed(p) if p.record.converged() => {
                 let ratio = condition.speed_m_per_s / p.record.speed_m_per_s;
                 speed_continuation_guess(t, &p.transcription, &p.y, ratio)
                     .ok()
@@ -655,14 +706,54 @@ pub fn run_simulation(
         energy_model_errors: m.energy_errors.into_iter().collect(),
         trajectory_csv: format!("runs/{csv}"),
         solution: if keep_solution { sol.y.clone() } else { Vec::new() },
+        earlier_attempts: Vec::new(),
     };
     Ok(Solved { record, transcription: sol.transcription, y: sol.y })
+}
+
+/// One simulation started from the reference's solution `reference` (from the data when
+/// there is none), within [`CorrelationConfig::reference_start_max_iter`] iterations, and
+/// solved again from the data when that does not converge to a plausible gait and
+/// [`CorrelationConfig::retry_from_data`] is set. The record is of the last solve (its
+/// trajectory is the one on disk), listing the earlier one.
+///
+/// # Errors
+/// As [`run_simulation`].
+pub fn solve_from_reference(
+    cfg: &CorrelationConfig,
+    subject: &Subject,
+    condition: &Condition,
+    reference: Option<&RunRecord>,
+    progress: &JobProgress,
+) -> Result<RunRecord, String> {
+    let Some(r) = reference else {
+        return Ok(run_simulation(cfg, subject, condition, Start::Data, false, progress)?.record);
+    };
+    let mut capped = cfg.clone();
+    if cfg.reference_start_max_iter > 0 {
+        capped.problem.max_iter_per_stage = cfg.reference_start_max_iter.min(cfg.problem.max_iter_per_stage);
+    }
+    let first = run_simulation(&capped, subject, condition, Start::Reference(r), false, progress)?.record;
+    if first.included() || !cfg.retry_from_data {
+        return Ok(first);
+    }
+    let mut retry = run_simulation(cfg, subject, condition, Start::Data, false, progress)?.record;
+    retry.time_s += first.time_s;
+    retry.earlier_attempts.push(Attempt::of(&first));
+    Ok(retry)
 }
 
 /// One batch job: a subject's conditions of one gait kind, slowest first, each faster one
 /// continued from the one before (a speed continuation: measured, subject 3 running at
 /// 4.3 m/s from the data guess still had a violation of 9 after 328 iterations and 600 s,
-/// and subject 1 walking at 1.8 m/s one of 0.16 after 258 iterations).
+/// and subject 1 walking at 1.8 m/s one of 0.16 after 258 iterations); then each speed
+/// that did not converge is solved once more from the converged one nearest in speed
+/// (measured: the reference's running at 3.6 m/s from the data ended at the iteration
+/// limit, at 4.3 m/s it converged).
+///
+/// `earlier`: this group's record from an earlier run. Its runs with a stored solution,
+/// and those that did not converge, are kept instead of solved again, so a rerun only
+/// adds the second pass.
 ///
 /// # Errors
 /// As [`run_simulation`].
@@ -671,20 +762,56 @@ pub fn run_group(
     subject: &Subject,
     conditions: &[&Condition],
     keep_solutions: bool,
+    earlier: Option<&GroupRecord>,
     progress: &JobProgress,
 ) -> Result<GroupRecord, String> {
     let mut sorted = conditions.to_vec();
     sorted.sort_by(|a, b| a.speed_m_per_s.total_cmp(&b.speed_m_per_s));
-    let mut previous: Option<Solved> = None;
-    let mut runs = Vec::new();
-    for c in sorted {
-        let start = previous.as_ref().map_or(Start::Data, Start::SlowerSpeed);
-        let solved = run_simulation(cfg, subject, c, start, keep_solutions, progress)?;
-        runs.push(solved.record.clone());
-        previous = Some(solved);
+    let stage = cfg.problem.stages.last().copied().unwrap_or(GaitStage { epsilon: 1e-3, regularization: 0.0 });
+    let mut solved: Vec<Solved> = Vec::new();
+    for c in &sorted {
+        let kept = earlier.and_then(|g| {
+            g.runs.iter().find(|r| condition_of(cfg, r) == Some(*c) && (!r.solution.is_empty() || !r.converged()))
+        });
+        if let Some(r) = kept {
+            let transcription = build_tracking(cfg, subject, c, &stage)?;
+            solved.push(Solved { record: r.clone(), transcription, y: r.solution.clone() });
+            continue;
+        }
+        let start = solved.last().map_or(Start::Data, Start::OtherSpeed);
+        solved.push(run_simulation(cfg, subject, c, start, keep_solutions, progress)?);
+    }
+    for i in 0..solved.len() {
+        let r = &solved[i].record;
+        if r.converged() || !r.earlier_attempts.is_empty() {
+            continue;
+        }
+        let speed = r.speed_m_per_s;
+        let nearest = (0..solved.len())
+            .filter(|&j| j != i && solved[j].record.converged() && !solved[j].y.is_empty())
+            .min_by(|&a, &b| {
+                (solved[a].record.speed_m_per_s - speed)
+                    .abs()
+                    .total_cmp(&(solved[b].record.speed_m_per_s - speed).abs())
+            });
+        let Some(j) = nearest else { continue };
+        let mut again =
+            run_simulation(cfg, subject, sorted[i], Start::OtherSpeed(&solved[j]), keep_solutions, progress)?;
+        let first = &solved[i].record;
+        again.record.time_s += first.time_s;
+        again.record.earlier_attempts = first.earlier_attempts.clone();
+        again.record.earlier_attempts.push(Attempt::of(first));
+        solved[i] = again;
     }
     let gait = conditions.first().map_or(GaitKind::Walking, |c| c.gait);
-    Ok(GroupRecord { subject: subject.id, gait, runs })
+    Ok(GroupRecord { subject: subject.id, gait, runs: solved.into_iter().map(|s| s.record).collect() })
+}
+
+/// A group whose second pass is still to do: a speed that did not converge and was not
+/// retried, beside one that converged with its solution stored.
+fn group_needs_second_pass(g: &GroupRecord) -> bool {
+    g.runs.iter().any(|r| !r.converged() && r.earlier_attempts.is_empty())
+        && g.runs.iter().any(|r| r.converged() && !r.solution.is_empty())
 }
 
 /// What a whole run produced.
@@ -747,13 +874,20 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
             reference.mass_kg,
             reference_jobs.len()
         );
-        let r = run_batch(
+        let earlier = |cs: &[&Condition]| {
+            let id = format!("reference_{}", cs.first().map_or(GaitKind::Walking, |c| c.gait).as_str());
+            std::fs::read_to_string(dir.join(format!("{id}.json")))
+                .ok()
+                .and_then(|t| serde_json::from_str::<GroupRecord>(&t).ok())
+        };
+        let r = run_batch_redoing(
             &reference_jobs,
             &dir,
             Shard::default(),
             threads,
-            |(s, cs), p| run_group(cfg, s, cs, true, p),
+            |(s, cs), p| run_group(cfg, s, cs, true, earlier(cs).as_ref(), p),
             |g: &GroupRecord| g.runs.iter().all(RunRecord::converged),
+            group_needs_second_pass,
         )?;
         batch.errors.extend(r.errors);
         batch.time_s += r.time_s;
@@ -789,21 +923,27 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
             shard.count,
             dir.display()
         );
-        let r = run_batch(
+        let r = run_batch_redoing(
             &jobs,
             &dir,
             shard,
             threads,
             |(s, cs), p| {
                 if cfg.reference_start {
-                    let start = reference_for(cs[0]).map_or(Start::Data, Start::Reference);
-                    let solved = run_simulation(cfg, s, cs[0], start, false, p)?;
-                    Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![solved.record] })
+                    let record = solve_from_reference(cfg, s, cs[0], reference_for(cs[0]), p)?;
+                    Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![record] })
                 } else {
-                    run_group(cfg, s, cs, false, p)
+                    run_group(cfg, s, cs, false, None, p)
                 }
             },
             |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
+            // solved again: a record started from the reference that failed and was not retried
+            |g: &GroupRecord| {
+                cfg.retry_failed
+                    && g.runs
+                        .iter()
+                        .any(|r| !r.included() && r.earlier_attempts.is_empty() && r.initial_guess != r.gait.data().0)
+            },
         )?;
         batch.errors.extend(r.errors);
         batch.time_s += r.time_s;
@@ -888,6 +1028,7 @@ pub fn summary_json(cfg: &CorrelationConfig, records: &[RunRecord]) -> serde_jso
                 "iterations": r.stages.iter().map(|s| s.iterations).sum::<usize>(),
                 "objective_value": r.objective_value, "objective_terms": r.objective_terms,
                 "cost_of_transport_J_per_kg_m": r.cost_of_transport_j_per_kg_m,
+                "initial_guess": r.initial_guess, "earlier_attempts": r.earlier_attempts,
                 "trajectory_csv": r.trajectory_csv,
             })
         })
@@ -900,6 +1041,7 @@ pub fn summary_json(cfg: &CorrelationConfig, records: &[RunRecord]) -> serde_jso
         "simulations": records.len(),
         "converged": records.iter().filter(|r| r.converged()).count(),
         "converged_plausible": records.iter().filter(|r| r.included()).count(),
+        "solved_again_from_data": records.iter().filter(|r| !r.earlier_attempts.is_empty()).count(),
         "median_time_per_simulation_s": median(records.iter().map(|r| r.time_s).collect()),
         "total_solve_time_s": records.iter().map(|r| r.time_s).sum::<f64>(),
         "continuous_model": "CONT18", "original_model": original,
@@ -1074,18 +1216,23 @@ fn report_markdown(cfg: &CorrelationConfig, records: &[RunRecord], table: &str) 
     let _ = writeln!(s, "![cost of transport](cot_continuous_vs_original.svg)\n");
     let _ = writeln!(
         s,
-        "## Simulations\n\n| subject | condition | status | plausible | iterations | time [s] | T [s] | CoT CONT18 | CoT {} |",
+        "## Simulations\n\n| subject | condition | start | status | plausible | iterations | time [s] | T [s] | CoT CONT18 \
+         | CoT {} |",
         cfg.original_model
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     for r in records {
         let cot = |k: &str| r.cost_of_transport_j_per_kg_m.get(k).map_or("—".into(), |v| format!("{v:.3}"));
         let _ = writeln!(
             s,
-            "| {} | {} {:.2} | {} | {} | {} | {:.1} | {:.3} | {} | {} |",
+            "| {} | {} {:.2} | {} | {} | {} | {} | {:.1} | {:.3} | {} | {} |",
             r.subject,
             r.gait.as_str(),
             r.speed_m_per_s,
+            r.earlier_attempts.iter().fold(r.initial_guess.clone(), |s, a| format!(
+                "{s} (after {} from the {} after {} iterations)",
+                a.status, a.initial_guess, a.iterations
+            )),
             r.status,
             if r.plausibility.plausible { "yes".to_string() } else { r.plausibility.reasons.join("; ") },
             r.stages.iter().map(|s| s.iterations).sum::<usize>(),
@@ -1199,6 +1346,52 @@ mod tests {
         r.status = "converged".into();
         let s = run_simulation(&cfg, subject, c, Start::Reference(&r), false, &progress).unwrap();
         assert_eq!(s.record.initial_guess, "reference subject's 1.30 m/s solution");
+        // a start from the reference that does not converge is followed by one from the data
+        let first = s.record;
+        let retried = solve_from_reference(&cfg, subject, c, Some(&r), &progress).unwrap();
+        assert_eq!(retried.initial_guess, "winter_normal_walking.csv");
+        assert_eq!(retried.earlier_attempts.len(), 1, "{:?}", retried.earlier_attempts);
+        let a = &retried.earlier_attempts[0];
+        assert_eq!(
+            (a.initial_guess.as_str(), a.status.as_str()),
+            (first.initial_guess.as_str(), first.status.as_str())
+        );
+        assert_eq!(a.iterations, 2);
+        assert!(retried.time_s > a.time_s);
+        let once = CorrelationConfig { retry_from_data: false, ..cfg.clone() };
+        let kept = solve_from_reference(&once, subject, c, Some(&r), &progress).unwrap();
+        assert!(kept.earlier_attempts.is_empty() && kept.initial_guess == first.initial_guess);
+        // the first attempt's own iteration limit
+        let capped = CorrelationConfig { reference_start_max_iter: 1, retry_from_data: false, ..cfg.clone() };
+        let one = solve_from_reference(&capped, subject, c, Some(&r), &progress).unwrap();
+        assert_eq!(one.stages.iter().map(|s| s.iterations).sum::<usize>(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_speed_that_failed_is_solved_again_from_the_nearest_converged_one() {
+        let dir = std::env::temp_dir().join(format!("correlation_second_pass_{}", std::process::id()));
+        let cfg = CorrelationConfig {
+            problem: GaitProblemConfig { nodes: 6, max_iter_per_stage: 2, ..CorrelationConfig::default().problem },
+            output: dir.clone(),
+            ..Default::default()
+        };
+        let progress = crate::batch::JobProgress::quiet("test");
+        let (slow, fast) = (&cfg.conditions[0], &cfg.conditions[1]);
+        let reference = reference_subject(&cfg).unwrap();
+        let mut done = run_simulation(&cfg, &reference, slow, Start::Data, true, &progress).unwrap().record;
+        done.status = "converged".into();
+        let failed = run_simulation(&cfg, &reference, fast, Start::Data, true, &progress).unwrap().record;
+        assert!(!failed.converged());
+        let earlier = GroupRecord { subject: 0, gait: GaitKind::Walking, runs: vec![done.clone(), failed.clone()] };
+        assert!(group_needs_second_pass(&earlier));
+        let g = run_group(&cfg, &reference, &[fast, slow], true, Some(&earlier), &progress).unwrap();
+        // the converged speed is kept as it was, the failed one solved from it
+        assert_eq!(g.runs[0], done);
+        let again = &g.runs[1];
+        assert_eq!(again.initial_guess, "1.30 m/s solution");
+        assert_eq!(again.earlier_attempts, vec![Attempt::of(&failed)]);
+        assert!(!group_needs_second_pass(&g), "a speed is retried once");
         let _ = std::fs::remove_dir_all(&dir);
     }
 

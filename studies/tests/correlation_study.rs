@@ -35,8 +35,13 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     assert!(refs.iter().flat_map(|g| &g.runs).all(|r| r.subject == 0 && r.solution.len() == 6 * 66 + 1));
     for r in &out.records {
         let reference = refs.iter().flat_map(|g| &g.runs).find(|q| q.speed_m_per_s == r.speed_m_per_s).unwrap();
-        // from the reference's solution where it converged, else from the data
-        assert_eq!(r.initial_guess.starts_with("reference"), reference.converged(), "{}", r.initial_guess);
+        // from the reference's solution where it converged, else from the data; a start
+        // from the reference that fails is followed by one from the data
+        let first = r.earlier_attempts.first().map_or(&r.initial_guess, |a| &a.initial_guess);
+        assert_eq!(first.starts_with("reference"), reference.converged(), "{first}");
+        if !r.earlier_attempts.is_empty() {
+            assert!(!r.initial_guess.starts_with("reference") && r.earlier_attempts.len() == 1, "{r:?}");
+        }
         assert!(r.solution.is_empty());
     }
     // subject by subject, in the configuration's order

@@ -43,6 +43,10 @@ struct Args {
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
+    /// Solve again from the data the simulations on disk that started from the reference
+    /// subject's solution and did not converge to a plausible gait (unless already retried).
+    #[arg(long)]
+    retry_failed: bool,
     /// Solve nothing: rebuild the summary, table, figure and report from the records on
     /// disk (after shards, or while a run is going).
     #[arg(long)]
@@ -78,6 +82,7 @@ fn config(a: &Args) -> Result<CorrelationConfig, String> {
     if let Some(v) = &a.output {
         cfg.output = v.clone();
     }
+    cfg.retry_failed = a.retry_failed;
     cfg.validate()?;
     Ok(cfg)
 }
