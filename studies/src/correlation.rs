@@ -737,8 +737,23 @@ pub fn solve_from_reference(
     if first.included() || !cfg.retry_from_data {
         return Ok(first);
     }
+    retry_from_data(cfg, subject, condition, first, progress)
+}
+
+/// Solve a simulation from the data after `first` failed; the record lists `first`.
+///
+/// # Errors
+/// As [`run_simulation`].
+fn retry_from_data(
+    cfg: &CorrelationConfig,
+    subject: &Subject,
+    condition: &Condition,
+    first: RunRecord,
+    progress: &JobProgress,
+) -> Result<RunRecord, String> {
     let mut retry = run_simulation(cfg, subject, condition, Start::Data, false, progress)?.record;
     retry.time_s += first.time_s;
+    retry.earlier_attempts = first.earlier_attempts.clone();
     retry.earlier_attempts.push(Attempt::of(&first));
     Ok(retry)
 }
@@ -930,7 +945,17 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
             threads,
             |(s, cs), p| {
                 if cfg.reference_start {
-                    let record = solve_from_reference(cfg, s, cs[0], reference_for(cs[0]), p)?;
+                    // a record from the reference that failed (what --retry-failed reruns):
+                    // its start is not tried again
+                    let failed = std::fs::read_to_string(dir.join(format!("{}.json", run_id(s.id, cs[0]))))
+                        .ok()
+                        .and_then(|t| serde_json::from_str::<GroupRecord>(&t).ok())
+                        .and_then(|g| g.runs.into_iter().next())
+                        .filter(|r| !r.included() && r.earlier_attempts.is_empty());
+                    let record = match failed {
+                        Some(first) => retry_from_data(cfg, s, cs[0], first, p)?,
+                        None => solve_from_reference(cfg, s, cs[0], reference_for(cs[0]), p)?,
+                    };
                     Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![record] })
                 } else {
                     run_group(cfg, s, cs, false, None, p)

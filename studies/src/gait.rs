@@ -897,7 +897,7 @@ impl PlausibilityLimits {
         Ok(())
     }
 
-    /// Stance nodes of a foot's periodic vertical force [N] for a body weight `bw` [N]
+    /// Stance nodes of a foot's periodic vertical force \[N\] for a body weight `bw` \[N\]
     /// ([`stance_nodes`] with these thresholds).
     pub fn stance(&self, force: &[f64], bw: f64) -> Vec<bool> {
         stance_nodes(force, self.stance_threshold_bw * bw, self.stance_release_bw * bw)

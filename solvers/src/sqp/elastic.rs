@@ -1,0 +1,264 @@
+//! The elastic QP subproblem: its fixed structure (built once per solve) and the
+//! pieces that change per iteration (Jacobian values, right-hand side, linear cost).
+
+use crate::newton::ActiveSet;
+use crate::qp::Csc;
+use ad::Pattern;
+
+/// Kind of a constraint row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum RowKind {
+    Equality,
+    Inequality { lower: bool, upper: bool },
+    Free,
+}
+
+/// The elastic QP's fixed structure: variables z = [d, slacks], rows
+/// [equalities | inequality lower | inequality upper | d ≤ hi | −d ≤ −lo | −slack ≤ 0].
+pub(super) struct ElasticStructure {
+    n: usize,
+    nz: usize,
+    /// QP row of each constraint's equality / lower / upper row.
+    eq_row: Vec<usize>,
+    lo_row: Vec<usize>,
+    up_row: Vec<usize>,
+    pub(super) n_eq: usize,
+    n_rows: usize,
+    pub(super) a: Csc,
+    /// For each Jacobian value k: the A value slots and signs it goes to.
+    jmap: Vec<[(usize, f64); 2]>,
+    /// First row of the d-bound block.
+    bound_row: usize,
+}
+
+const NONE: usize = usize::MAX;
+
+impl ElasticStructure {
+    pub(super) fn new(n: usize, g_lower: &[f64], g_upper: &[f64], jac: &Pattern) -> Self {
+        let m = g_lower.len();
+        let kinds: Vec<RowKind> = (0..m)
+            .map(|i| {
+                let (l, u) = (g_lower[i], g_upper[i]);
+                if l == u {
+                    RowKind::Equality
+                } else if l.is_finite() || u.is_finite() {
+                    RowKind::Inequality { lower: l.is_finite(), upper: u.is_finite() }
+                } else {
+                    RowKind::Free
+                }
+            })
+            .collect();
+        let mut row = 0;
+        let (mut eq_row, mut lo_row, mut up_row) = (vec![NONE; m], vec![NONE; m], vec![NONE; m]);
+        for i in 0..m {
+            if kinds[i] == RowKind::Equality {
+                eq_row[i] = row;
+                row += 1;
+            }
+        }
+        let n_eq = row;
+        for i in 0..m {
+            if let RowKind::Inequality { lower: true, .. } = kinds[i] {
+                lo_row[i] = row;
+                row += 1;
+            }
+        }
+        for i in 0..m {
+            if let RowKind::Inequality { upper: true, .. } = kinds[i] {
+                up_row[i] = row;
+                row += 1;
+            }
+        }
+        // slack columns
+        let mut slack_entries: Vec<(usize, usize, f64)> = Vec::new(); // (row, col, value)
+        let mut col = n;
+        for i in 0..m {
+            match kinds[i] {
+                RowKind::Equality => {
+                    slack_entries.push((eq_row[i], col, -1.0));
+                    slack_entries.push((eq_row[i], col + 1, 1.0));
+                    col += 2;
+                }
+                RowKind::Inequality { lower, upper } => {
+                    if lower {
+                        slack_entries.push((lo_row[i], col, -1.0));
+                    }
+                    if upper {
+                        slack_entries.push((up_row[i], col, -1.0));
+                    }
+                    col += 1;
+                }
+                RowKind::Free => {}
+            }
+        }
+        let nz = col;
+        let bound_row = row;
+        let mut entries: Vec<(usize, usize, f64)> = Vec::new();
+        for j in 0..n {
+            entries.push((bound_row + j, j, 1.0));
+            entries.push((bound_row + n + j, j, -1.0));
+        }
+        let slack_row = bound_row + 2 * n;
+        for s in n..nz {
+            entries.push((slack_row + s - n, s, -1.0));
+        }
+        let n_rows = slack_row + nz - n;
+        entries.extend(slack_entries);
+        let jac_entries: Vec<(usize, usize)> = jac.entries().collect();
+        let mut all: Vec<(usize, usize)> = entries.iter().map(|&(r, c, _)| (r, c)).collect();
+        for &(i, j) in &jac_entries {
+            for r in [eq_row[i], lo_row[i], up_row[i]] {
+                if r != NONE {
+                    all.push((r, j));
+                }
+            }
+        }
+        let pat = Pattern::from_entries(n_rows, nz, all);
+        let mut values = vec![0.0; pat.nnz()];
+        for &(r, c, v) in &entries {
+            values[pat.find(r, c).expect("entry")] = v;
+        }
+        let jmap = jac_entries
+            .iter()
+            .map(|&(i, j)| {
+                let mut slots = [(NONE, 0.0); 2];
+                let mut t = 0;
+                if eq_row[i] != NONE {
+                    slots[t] = (pat.find(eq_row[i], j).expect("eq"), 1.0);
+                    t += 1;
+                }
+                if lo_row[i] != NONE {
+                    slots[t] = (pat.find(lo_row[i], j).expect("lo"), -1.0);
+                    t += 1;
+                }
+                if up_row[i] != NONE {
+                    slots[t] = (pat.find(up_row[i], j).expect("up"), 1.0);
+                }
+                slots
+            })
+            .collect();
+        let a =
+            Csc { nrows: n_rows, ncols: nz, colptr: pat.col_ptr().to_vec(), rowidx: pat.row_idx().to_vec(), values };
+        Self { n, nz, eq_row, lo_row, up_row, n_eq, n_rows, a, jmap, bound_row }
+    }
+
+    pub(super) fn set_jacobian(&mut self, jv: &[f64]) {
+        for (k, slots) in self.jmap.iter().enumerate() {
+            for &(s, sign) in slots {
+                if s != NONE {
+                    self.a.values[s] = sign * jv[k];
+                }
+            }
+        }
+    }
+
+    /// Right-hand side for constraint values `c` and the step box [lo, hi].
+    pub(super) fn rhs(&self, c: &[f64], gl: &[f64], gu: &[f64], lo: &[f64], hi: &[f64]) -> Vec<f64> {
+        let mut b = vec![0.0; self.n_rows];
+        for i in 0..c.len() {
+            if self.eq_row[i] != NONE {
+                b[self.eq_row[i]] = gl[i] - c[i];
+            }
+            if self.lo_row[i] != NONE {
+                b[self.lo_row[i]] = c[i] - gl[i];
+            }
+            if self.up_row[i] != NONE {
+                b[self.up_row[i]] = gu[i] - c[i];
+            }
+        }
+        for j in 0..self.n {
+            b[self.bound_row + j] = hi[j];
+            b[self.bound_row + self.n + j] = -lo[j];
+        }
+        b
+    }
+
+    /// Objective vector: `g` (or zero) for d, `penalty` for every slack.
+    pub(super) fn linear_cost(&self, g: Option<&[f64]>, penalty: f64) -> Vec<f64> {
+        let mut q = vec![penalty; self.nz];
+        match g {
+            Some(g) => q[..self.n].copy_from_slice(g),
+            None => q[..self.n].fill(0.0),
+        }
+        q
+    }
+
+    /// P over z from the convexified Hessian over d (optionally scaled).
+    pub(super) fn quad(&self, h: &Csc, scale: f64) -> Csc {
+        let mut colptr = h.colptr.clone();
+        let last = *colptr.last().unwrap_or(&0);
+        colptr.resize(self.nz + 1, last);
+        Csc {
+            nrows: self.nz,
+            ncols: self.nz,
+            colptr,
+            rowidx: h.rowidx.clone(),
+            values: h.values.iter().map(|v| v * scale).collect(),
+        }
+    }
+
+    /// The active set a QP solution shows: bounds (not trust-region sides) and
+    /// inequality sides with a positive multiplier.
+    pub(super) fn active_set(&self, y: &[f64], lo: &[f64], hi: &[f64], xl: &[f64], xu: &[f64], x: &[f64]) -> ActiveSet {
+        let n = self.n;
+        let ymax = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let tol = 1e-6 * (1.0 + ymax);
+        let var = (0..n)
+            .map(|j| {
+                if xl[j] == xu[j] {
+                    -1
+                } else if y[self.bound_row + j] > tol && hi[j] == xu[j] - x[j] {
+                    1
+                } else if y[self.bound_row + n + j] > tol && lo[j] == xl[j] - x[j] {
+                    -1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let row = (0..self.eq_row.len())
+            .map(|i| {
+                if self.eq_row[i] != NONE {
+                    2
+                } else if self.lo_row[i] != NONE && y[self.lo_row[i]] > tol {
+                    -1
+                } else if self.up_row[i] != NONE && y[self.up_row[i]] > tol {
+                    1
+                } else {
+                    0
+                }
+            })
+            .collect();
+        ActiveSet { var, row }
+    }
+
+    /// Constraint multipliers from the QP duals.
+    pub(super) fn multipliers(&self, y: &[f64], m: usize) -> Vec<f64> {
+        (0..m)
+            .map(|i| {
+                let mut l = 0.0;
+                if self.eq_row[i] != NONE {
+                    l += y[self.eq_row[i]];
+                }
+                if self.lo_row[i] != NONE {
+                    l -= y[self.lo_row[i]];
+                }
+                if self.up_row[i] != NONE {
+                    l += y[self.up_row[i]];
+                }
+                l
+            })
+            .collect()
+    }
+}
+
+/// ℓ1 violation of g_L ≤ c ≤ g_U, and its max norm.
+pub(crate) fn violation(c: &[f64], gl: &[f64], gu: &[f64]) -> (f64, f64) {
+    let (mut l1, mut inf) = (0.0f64, 0.0f64);
+    for i in 0..c.len() {
+        let v = (gl[i] - c[i]).max(c[i] - gu[i]).max(0.0);
+        l1 += v;
+        inf = inf.max(v);
+    }
+    (l1, inf)
+}

@@ -1,0 +1,141 @@
+//! The trust-region Sℓ1QP solver (see the crate docs for the method and references).
+//!
+//! One file per part of the method:
+//! - [`settings`]: every option with its default;
+//! - [`report`]: statuses, counters and timings, and the observer interface;
+//! - `scaling`: gradient-based scaling of the problem;
+//! - `elastic`: the elastic QP subproblem's structure;
+//! - `globalisation`: the filter, the trust-region update and the penalty watchdog;
+//! - `termination`: the scaled KKT errors of the termination test;
+//! - `iteration`: one solve, phase by phase;
+//! - this file: the solver's entry points and the iterate's evaluation.
+
+mod elastic;
+mod globalisation;
+mod iteration;
+pub mod report;
+mod scaling;
+pub mod settings;
+mod termination;
+
+pub use report::{IterInfo, NoObserver, Observer, SqpResult, SqpStats, SqpStatus, TablePrinter};
+pub use settings::SqpSettings;
+
+use crate::nlp::{finite, EvalError, Nlp};
+use crate::qp::{ClarabelQp, QpSolver};
+pub(crate) use elastic::violation;
+use elastic::ElasticStructure;
+use globalisation::{stalled_penalty, update_radius, Filter, StepKind};
+use scaling::GradientScaled;
+use termination::kkt_errors;
+
+/// A variable within this (relative to its scale) of a bound, or an inequality row
+/// within this of a side, counts as active for the Newton steps: the interior-point QP
+/// leaves strongly active bounds ~1e-9–1e-7 inside.
+const ACTIVE_TOL: f64 = 1e-6;
+
+/// The SQP solver; `Sqp::default()` uses clarabel for the subproblems.
+#[derive(Clone, Debug, Default)]
+pub struct Sqp<Q: QpSolver = ClarabelQp> {
+    /// Settings.
+    pub settings: SqpSettings,
+    /// The QP solver.
+    pub qp: Q,
+}
+
+/// Current-iterate data.
+struct Point {
+    x: Vec<f64>,
+    f: f64,
+    c: Vec<f64>,
+}
+
+fn eval_point<P: Nlp>(nlp: &P, x: Vec<f64>) -> Result<Point, EvalError> {
+    let f = nlp.objective(&x)?;
+    if !f.is_finite() {
+        return Err(EvalError(format!("objective = {f}")));
+    }
+    let mut c = vec![0.0; nlp.m()];
+    nlp.constraints(&x, &mut c)?;
+    finite("constraint", &c)?;
+    Ok(Point { x, f, c })
+}
+
+/// Whether `SQP_DEBUG` is set: the solver then prints to standard error why Newton
+/// attempts are given up, the reductions of every QP trial step and the largest dual
+/// residuals (read once per process).
+pub(crate) fn debug_enabled() -> bool {
+    static DEBUG: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *DEBUG.get_or_init(|| std::env::var_os("SQP_DEBUG").is_some())
+}
+
+impl Sqp<ClarabelQp> {
+    /// A solver with these settings and clarabel for the subproblems.
+    pub fn new(settings: SqpSettings) -> Self {
+        Self { settings, qp: ClarabelQp::default() }
+    }
+}
+
+impl<Q: QpSolver> Sqp<Q> {
+    /// Solve `nlp` from `x0` (projected into the bounds), reporting to `obs`.
+    pub fn solve<P: Nlp>(&mut self, nlp: &P, x0: &[f64], obs: &mut dyn Observer) -> SqpResult {
+        self.solve_warm(nlp, x0, None, obs)
+    }
+
+    /// [`Sqp::solve`] with initial constraint multipliers (e.g. the previous stage's of a
+    /// continuation, whose constraints are the same): the first Hessian then carries the
+    /// constraint curvature and the penalty starts above ‖λ‖∞.
+    pub fn solve_warm<P: Nlp>(
+        &mut self,
+        nlp: &P,
+        x0: &[f64],
+        lambda0: Option<&[f64]>,
+        obs: &mut dyn Observer,
+    ) -> SqpResult {
+        let lambda0 = lambda0.filter(|l| l.len() == nlp.m() && l.iter().all(|v| v.is_finite()));
+        // the observer's last word is about the caller's problem (the iterations it saw
+        // were of the scaled one)
+        let r = self.solve_scaled_or_not(nlp, x0, lambda0, obs);
+        obs.on_finish(&r);
+        r
+    }
+
+    fn solve_scaled_or_not<P: Nlp>(
+        &mut self,
+        nlp: &P,
+        x0: &[f64],
+        lambda0: Option<&[f64]>,
+        obs: &mut dyn Observer,
+    ) -> SqpResult {
+        if !self.settings.gradient_scaling {
+            return iteration::solve(&self.settings, &mut self.qp, nlp, x0, lambda0.map(|l| l.to_vec()), obs);
+        }
+        match GradientScaled::new(nlp, x0, self.settings.scaling_max_gradient) {
+            Ok(scaled) => {
+                // λ̃ = λ·s_f/s_c in the scaled problem
+                let l0 = lambda0.map(|l| l.iter().zip(&scaled.sc).map(|(l, sc)| l * scaled.sf / sc).collect());
+                let mut r = iteration::solve(&self.settings, &mut self.qp, &scaled, x0, l0, obs);
+                // back to the original problem: λ = λ̃·s_c/s_f, z = z̃/s_f
+                for (l, sc) in r.lambda.iter_mut().zip(&scaled.sc) {
+                    *l *= sc / scaled.sf;
+                }
+                r.z_bounds.iter_mut().for_each(|z| *z /= scaled.sf);
+                r.objective = nlp.objective(&r.x).unwrap_or(f64::NAN);
+                // report the violation of the caller's problem (termination used the scaled one)
+                let mut c = vec![0.0; nlp.m()];
+                if nlp.constraints(&r.x, &mut c).is_ok() {
+                    let b = nlp.bounds();
+                    r.stats.primal_infeasibility = violation(&c, b.g_lower, b.g_upper).1;
+                }
+                r
+            }
+            // evaluation failed at x0: let the unscaled solve report it as a status
+            Err(_) => iteration::solve(&self.settings, &mut self.qp, nlp, x0, None, obs),
+        }
+    }
+}
+
+/// A copy of the current point (used when the model predicts no decrease at a tiny radius).
+fn pt_trial(p: &Point) -> Point {
+    Point { x: p.x.clone(), f: p.f, c: p.c.clone() }
+}
