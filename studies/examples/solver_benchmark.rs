@@ -4,12 +4,13 @@
 //! iterations, QPs, interior-point iterations and the time split into derivatives, trial
 //! functions, QP assembly, clarabel, faer (the Newton steps' factorisations) and the rest.
 //!
-//! `cargo run --release -p studies --example solver_benchmark [-- --gait-seeds 3 --gait-iter 100 --no-newton]`
-//! (`--no-newton`: without the SQP's Newton steps, for a same-run comparison)
+//! `cargo run --release -p studies --example solver_benchmark [-- --gait-seeds 3 --gait-iter 100 --no-newton --gait-qdldl --no-reaching]`
+//! (`--no-newton`: without the SQP's Newton steps, for a same-run comparison;
+//! `--gait-qdldl`: every gait row also with clarabel's QDLDL factorisation instead of faer)
 //! (a benchmark, not a test: nothing here asserts a time).
 
 use models::gait2d::Gait2dParams;
-use solvers::{NoObserver, Sqp, SqpSettings, SqpStats};
+use solvers::{KktFactor, NoObserver, Sqp, SqpSettings, SqpStats};
 use studies::gait::{build, GaitObjective, GaitProblemConfig};
 use studies::reaching::{solve, ReachingConfig};
 
@@ -42,7 +43,8 @@ fn main() {
             .unwrap_or(default)
     };
     let (gait_seeds, gait_iter) = (arg("--gait-seeds", 3), arg("--gait-iter", 100));
-    let newton = !args.iter().any(|a| a == "--no-newton");
+    let flag = |name: &str| args.iter().any(|a| a == name);
+    let newton = !flag("--no-newton");
     println!(
         "{:<26} {:<16} {:>6} {:>6} {:>7} {:>6} {:>6} {:>9} {:>8} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8}  result",
         "solve",
@@ -62,7 +64,8 @@ fn main() {
         "ms/iter"
     );
     let cfg = ReachingConfig { newton_steps: newton, ..ReachingConfig::default() };
-    for nodes in [50, 100, 200] {
+    let reaching_nodes: &[usize] = if flag("--no-reaching") { &[] } else { &[50, 100, 200] };
+    for &nodes in reaching_nodes {
         for objective in ["effort", "metabolic"] {
             let name = format!("reaching {objective} {nodes}");
             match solve(&cfg, objective, nodes, &name) {
@@ -86,10 +89,21 @@ fn main() {
                 continue;
             }
         };
-        let settings = SqpSettings { max_iter: gait_iter, newton_steps: newton, ..Default::default() };
-        let r = Sqp::new(settings).solve(&t, &t.random_guess(seed), &mut NoObserver);
-        let extra = format!("violation {:.2e}, objective {:.4e}", r.stats.primal_infeasibility, r.objective);
-        row(&name, r.status.as_str(), &r.stats, &extra);
+        let factors: &[KktFactor] =
+            if flag("--gait-qdldl") { &[KktFactor::Faer, KktFactor::Qdldl] } else { &[KktFactor::Faer] };
+        for &factor in factors {
+            let settings = SqpSettings { max_iter: gait_iter, newton_steps: newton, ..Default::default() };
+            let mut sqp = Sqp::new(settings);
+            sqp.qp.factor = factor;
+            let r = sqp.solve(&t, &t.random_guess(seed), &mut NoObserver);
+            let extra = format!(
+                "violation {:.2e}, objective {:.4e}, {:.1} ms per IP iteration ({factor:?})",
+                r.stats.primal_infeasibility,
+                r.objective,
+                1e3 * r.stats.time_qp_solve / r.stats.qp_iterations.max(1) as f64
+            );
+            row(&name, r.status.as_str(), &r.stats, &extra);
+        }
     }
     println!(
         "(deriv = gradient, Jacobian and Hessians; funcs = trial-point evaluations; Newton = steps without a QP; LDLᵀ = faer factorisations of Newton systems, their time under faer)"
