@@ -442,10 +442,12 @@ pub struct RunRecord {
     /// Wall time \[s\], earlier attempts included.
     pub time_s: f64,
     /// Objective value.
+    #[serde(deserialize_with = "crate::output::f64_or_nan")]
     pub objective_value: f64,
     /// The objective's terms (tracking, effort).
     pub objective_terms: BTreeMap<String, f64>,
     /// The solved cycle duration \[s\].
+    #[serde(deserialize_with = "crate::output::f64_or_nan")]
     pub cycle_duration_s: f64,
     /// Metabolic rate [W/kg] under each energy model.
     pub metabolic_rate_w_per_kg: BTreeMap<String, f64>,
@@ -457,8 +459,8 @@ pub struct RunRecord {
     pub energy_model_errors: BTreeMap<String, String>,
     /// The full-cycle trajectory, relative to the output folder.
     pub trajectory_csv: String,
-    /// The NLP solution (kept for the reference subject only, whose solutions start the
-    /// other subjects).
+    /// The NLP solution: the reference subject's start the other subjects, a subject's
+    /// start its own speeds that failed from the reference and from the data.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub solution: Vec<f64>,
     /// Solves of this simulation that did not converge before the one recorded (a start
@@ -477,10 +479,13 @@ pub struct Attempt {
     /// SQP iterations over its stages.
     pub iterations: usize,
     /// Its final objective value.
+    #[serde(deserialize_with = "crate::output::f64_or_nan")]
     pub objective_value: f64,
     /// Its final constraint violation.
+    #[serde(deserialize_with = "crate::output::f64_or_nan")]
     pub primal_infeasibility: f64,
     /// Its wall time \[s\].
+    #[serde(deserialize_with = "crate::output::f64_or_nan")]
     pub time_s: f64,
 }
 
@@ -601,6 +606,8 @@ pub enum Start<'a> {
     /// From the reference subject's solution of the same gait, at this or another speed
     /// ([`reference_guess`]).
     Reference(&'a RunRecord),
+    /// From the same subject's stored solution at another speed of the same gait.
+    OwnSpeed(&'a RunRecord),
 }
 
 /// The reference subject: mean height and mass of the distribution, segments scaled,
@@ -672,6 +679,11 @@ pub fn run_simulation(
                     .ok()
                     .map(|y| (y, format!("reference subject's {:.2} m/s solution", r.speed_m_per_s)))
             }
+            Start::OwnSpeed(r) if r.converged() => {
+                reference_guess(t, &r.solution, 1.0, condition.speed_m_per_s / r.speed_m_per_s)
+                    .ok()
+                    .map(|y| (y, format!("{:.2} m/s solution {OWN_SOLUTION}", r.speed_m_per_s)))
+            }
             _ => None,
         };
         match from {
@@ -711,6 +723,9 @@ pub fn run_simulation(
     Ok(Solved { record, transcription: sol.transcription, y: sol.y })
 }
 
+/// How a start from the subject's own solution at another speed is labelled.
+const OWN_SOLUTION: &str = "of this subject";
+
 /// One simulation started from the reference's solution `reference` (from the data when
 /// there is none), within [`CorrelationConfig::reference_start_max_iter`] iterations, and
 /// solved again from the data when that does not converge to a plausible gait and
@@ -727,13 +742,14 @@ pub fn solve_from_reference(
     progress: &JobProgress,
 ) -> Result<RunRecord, String> {
     let Some(r) = reference else {
-        return Ok(run_simulation(cfg, subject, condition, Start::Data, false, progress)?.record);
+        return Ok(run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record);
     };
     let mut capped = cfg.clone();
     if cfg.reference_start_max_iter > 0 {
         capped.problem.max_iter_per_stage = cfg.reference_start_max_iter.min(cfg.problem.max_iter_per_stage);
     }
-    let first = run_simulation(&capped, subject, condition, Start::Reference(r), false, progress)?.record;
+    // solutions are kept: a failed speed of the same subject may start from them
+    let first = run_simulation(&capped, subject, condition, Start::Reference(r), true, progress)?.record;
     if first.included() || !cfg.retry_from_data {
         return Ok(first);
     }
@@ -751,7 +767,7 @@ fn retry_from_data(
     first: RunRecord,
     progress: &JobProgress,
 ) -> Result<RunRecord, String> {
-    let mut retry = run_simulation(cfg, subject, condition, Start::Data, false, progress)?.record;
+    let mut retry = run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record;
     retry.time_s += first.time_s;
     retry.earlier_attempts = first.earlier_attempts.clone();
     retry.earlier_attempts.push(Attempt::of(&first));
@@ -973,6 +989,11 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         batch.errors.extend(r.errors);
         batch.time_s += r.time_s;
     }
+    if let (Some(shard), true) = (shard, cfg.reference_start && cfg.retry_from_data) {
+        let r = solve_failed_from_own_speeds(cfg, &jobs, &dir, shard, threads)?;
+        batch.errors.extend(r.errors);
+        batch.time_s += r.time_s;
+    }
     let (groups, unreadable) = read_records::<GroupRecord>(&dir);
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
     let mut records: Vec<RunRecord> =
@@ -992,6 +1013,77 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     write_atomic(&path, report_markdown(cfg, &records, &table).as_bytes())?;
     files.push(path);
     Ok(CorrelationOutcome { records, unreadable, errors: batch.errors, files, time_s: batch.time_s })
+}
+
+/// A simulation that failed from the reference and from the data, and was not yet started
+/// from the subject's own solution at another speed.
+fn failed_twice(r: &RunRecord) -> bool {
+    !r.included()
+        && !r.earlier_attempts.is_empty()
+        && !r.initial_guess.contains(OWN_SOLUTION)
+        && !r.earlier_attempts.iter().any(|a| a.initial_guess.contains(OWN_SOLUTION))
+}
+
+/// The last pass of a run: each simulation of this shard that failed from both starts is
+/// solved once more from the same subject's plausible solution of the same gait nearest in
+/// speed (the speed continuation of the per-subject path), where there is one on disk.
+fn solve_failed_from_own_speeds(
+    cfg: &CorrelationConfig,
+    jobs: &[(String, (&Subject, Vec<&Condition>))],
+    dir: &std::path::Path,
+    shard: Shard,
+    threads: usize,
+) -> Result<crate::batch::BatchReport, String> {
+    let on_disk: BTreeMap<String, RunRecord> = read_records::<GroupRecord>(dir)
+        .0
+        .into_iter()
+        .filter_map(|(id, g)| g.runs.into_iter().next().map(|r| (id, r)))
+        .collect();
+    let own = |s: &Subject, c: &Condition| {
+        on_disk
+            .values()
+            .filter(|r| r.subject == s.id && r.gait == c.gait && r.speed_m_per_s != c.speed_m_per_s)
+            .filter(|r| r.included() && !r.solution.is_empty())
+            .min_by(|a, b| {
+                (a.speed_m_per_s - c.speed_m_per_s).abs().total_cmp(&(b.speed_m_per_s - c.speed_m_per_s).abs())
+            })
+    };
+    // this shard's jobs, chosen by their position in the whole list like the main pass
+    let todo: Vec<(String, (&Subject, Vec<&Condition>))> = jobs
+        .iter()
+        .enumerate()
+        .filter(|(k, (id, (s, cs)))| {
+            shard.contains(*k) && on_disk.get(id).is_some_and(failed_twice) && own(s, cs[0]).is_some()
+        })
+        .map(|(_, j)| j.clone())
+        .collect();
+    if todo.is_empty() {
+        return Ok(crate::batch::BatchReport::default());
+    }
+    eprintln!(
+        "correlation: {} simulations failed from the reference and from the data; solving them from the same \
+         subject's solution at another speed",
+        todo.len()
+    );
+    run_batch_redoing(
+        &todo,
+        dir,
+        Shard::default(),
+        threads,
+        |(s, cs), p| {
+            let id = run_id(s.id, cs[0]);
+            let (Some(first), Some(from)) = (on_disk.get(&id), own(s, cs[0])) else {
+                return Err(format!("{id}: its record or its neighbour's changed during the run"));
+            };
+            let mut again = run_simulation(cfg, s, cs[0], Start::OwnSpeed(from), true, p)?.record;
+            again.time_s += first.time_s;
+            again.earlier_attempts = first.earlier_attempts.clone();
+            again.earlier_attempts.push(Attempt::of(first));
+            Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![again] })
+        },
+        |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
+        |g: &GroupRecord| g.runs.iter().any(failed_twice),
+    )
 }
 
 /// The repeated-measures correlation of CoT under `model` (y) on the original model (x)
@@ -1417,6 +1509,56 @@ mod tests {
         assert_eq!(again.initial_guess, "1.30 m/s solution");
         assert_eq!(again.earlier_attempts, vec![Attempt::of(&failed)]);
         assert!(!group_needs_second_pass(&g), "a speed is retried once");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_simulation_that_failed_twice_starts_from_the_subjects_own_solution() {
+        let dir = std::env::temp_dir().join(format!("correlation_own_speed_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let cfg = CorrelationConfig {
+            problem: GaitProblemConfig { nodes: 6, max_iter_per_stage: 2, ..CorrelationConfig::default().problem },
+            output: dir.clone(),
+            ..Default::default()
+        };
+        let subjects = cfg.subjects.draw(&Gait2dParams::recommended()).unwrap();
+        let s = &subjects[0];
+        let (slow, fast) = (&cfg.conditions[0], &cfg.conditions[1]);
+        let t = build_tracking(&cfg, s, fast, &cfg.problem.stages[0]).unwrap();
+        let mut plausible = record(s.id, fast.speed_m_per_s, 4.0, 4.0, true);
+        plausible.solution = data_guess(&t, &cfg.problem_for(fast), &guess_data(GaitKind::Walking).unwrap());
+        let mut failed = record(s.id, slow.speed_m_per_s, 4.0, 4.0, false);
+        failed.status = "iteration_limit".into();
+        let data = Attempt {
+            initial_guess: "reference".into(),
+            status: "iteration_limit".into(),
+            iterations: 2,
+            objective_value: 1.0,
+            primal_infeasibility: 1.0,
+            time_s: 1.0,
+        };
+        failed.earlier_attempts = vec![data];
+        assert!(failed_twice(&failed) && !failed_twice(&plausible));
+        let runs = dir.join("runs");
+        std::fs::create_dir_all(&runs).unwrap();
+        for r in [&plausible, &failed] {
+            let g = GroupRecord { subject: s.id, gait: GaitKind::Walking, runs: vec![r.clone()] };
+            let c = condition_of(&cfg, r).unwrap();
+            std::fs::write(runs.join(format!("{}.json", run_id(s.id, c))), serde_json::to_string(&g).unwrap()).unwrap();
+        }
+        let jobs = vec![(run_id(s.id, slow), (s, vec![slow])), (run_id(s.id, fast), (s, vec![fast]))];
+        let report = solve_failed_from_own_speeds(&cfg, &jobs, &runs, Shard::default(), 1).unwrap();
+        assert_eq!((report.ran, report.errors.len()), (1, 0));
+        let g: GroupRecord =
+            serde_json::from_str(&std::fs::read_to_string(runs.join(format!("{}.json", run_id(s.id, slow)))).unwrap())
+                .unwrap();
+        let again = &g.runs[0];
+        assert_eq!(again.initial_guess, "1.80 m/s solution of this subject");
+        assert_eq!(again.earlier_attempts.len(), 2);
+        assert!(!again.solution.is_empty() && !failed_twice(again), "tried once");
+        // nothing left to do on a second pass
+        let report = solve_failed_from_own_speeds(&cfg, &jobs, &runs, Shard::default(), 1).unwrap();
+        assert_eq!(report.ran, 0);
         let _ = std::fs::remove_dir_all(&dir);
     }
 

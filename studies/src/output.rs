@@ -49,3 +49,14 @@ pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), String> 
     let text = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
     std::fs::write(path, text + "\n").map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
+
+/// Deserialize a number that JSON holds as `null` when it was not finite (serde_json writes
+/// NaN and ±∞ as `null`) back into NaN, so that a record with an undefined value (e.g. the
+/// violation of a solve without stages) reads back instead of making the record unreadable.
+///
+/// # Errors
+/// A value that is neither a number nor `null`.
+pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    use serde::Deserialize as _;
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}

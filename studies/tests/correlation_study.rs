@@ -42,7 +42,8 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
         if !r.earlier_attempts.is_empty() {
             assert!(!r.initial_guess.starts_with("reference") && r.earlier_attempts.len() == 1, "{r:?}");
         }
-        assert!(r.solution.is_empty());
+        // kept: a failed speed of the same subject may start from it
+        assert_eq!(r.solution.len(), 6 * 66 + 1);
     }
     // subject by subject, in the configuration's order
     let order: Vec<(usize, f64)> = out.records.iter().map(|r| (r.subject, r.speed_m_per_s)).collect();
