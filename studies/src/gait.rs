@@ -251,6 +251,11 @@ pub struct GaitProblemConfig {
     /// the Winter guess stage 1 ends its 200 iterations at violations between 2e-5 and 1e-3
     /// with the objective still falling; 1e-6 would end the start there.
     pub stage_continue_violation: f64,
+    /// Factorisation of clarabel's KKT systems: `faer` or `qdldl`. Measured per
+    /// interior-point iteration: on this problem's stage 1 (40 iterations) faer 18.0–19.2 ms,
+    /// QDLDL 15.9–18.1 ms; on the correlation study's tracking problem faer 20.6 ms, QDLDL
+    /// 36.6 ms. Either changes the path the solves take (rounding), so results depend on it.
+    pub qp_factor: String,
     /// Variable bounds.
     pub bounds: GaitBounds,
 }
@@ -274,12 +279,25 @@ impl Default for GaitProblemConfig {
             intermediate_tolerance: 1e-3,
             restore_at_start: false,
             stage_continue_violation: 1e-2,
+            qp_factor: "faer".into(),
             bounds: GaitBounds::default(),
         }
     }
 }
 
 impl GaitProblemConfig {
+    /// The QP factorisation `qp_factor` names.
+    ///
+    /// # Errors
+    /// A name other than `faer` or `qdldl`.
+    pub fn kkt_factor(&self) -> Result<solvers::KktFactor, String> {
+        match self.qp_factor.as_str() {
+            "faer" => Ok(solvers::KktFactor::Faer),
+            "qdldl" => Ok(solvers::KktFactor::Qdldl),
+            other => Err(format!("qp_factor must be faer or qdldl, got {other:?}")),
+        }
+    }
+
     /// Check every setting before work starts.
     ///
     /// # Errors
@@ -331,6 +349,7 @@ impl GaitProblemConfig {
         if !(self.stage_continue_violation.is_finite() && self.stage_continue_violation >= 0.0) {
             return Err(format!("stage_continue_violation must be ≥ 0, got {}", self.stage_continue_violation));
         }
+        self.kkt_factor()?;
         if !(self.max_time_per_stage_s.is_finite() && self.max_time_per_stage_s >= 0.0) {
             return Err(format!("max_time_per_stage_s must be ≥ 0, got {}", self.max_time_per_stage_s));
         }
@@ -562,7 +581,9 @@ pub fn solve_stages<'o>(
             ..Default::default()
         };
         let mut obs = observer(s);
-        let r = Sqp::new(settings.clone()).solve_warm(&t, &y0, lambda.as_deref(), obs.as_mut());
+        let mut sqp = Sqp::new(settings.clone());
+        sqp.qp.factor = cfg.kkt_factor()?;
+        let r = sqp.solve_warm(&t, &y0, lambda.as_deref(), obs.as_mut());
         let message = match &r.status {
             SqpStatus::QpFailed(m) | SqpStatus::EvaluationError(m) => Some(m.clone()),
             _ => None,

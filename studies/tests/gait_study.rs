@@ -111,6 +111,12 @@ fn bad_configuration_is_a_clear_error() {
     cfg.problem.intermediate_tolerance = 1e-3;
     cfg.problem.bounds.knee_deg = [10.0, -10.0];
     assert!(cfg.validate().unwrap_err().contains("knee_deg"));
+    cfg.problem.bounds.knee_deg = GaitStudyConfig::default().problem.bounds.knee_deg;
+    cfg.problem.qp_factor = "mumps".into();
+    assert!(cfg.validate().unwrap_err().contains("qp_factor"));
+    cfg.problem.qp_factor = "qdldl".into();
+    assert!(cfg.validate().is_ok());
+    assert_eq!(cfg.problem.kkt_factor().unwrap(), solvers::KktFactor::Qdldl);
     assert!(GaitObjective::parse("speed").unwrap_err().contains("effort, metabolic"));
     // the Winter guess is one deterministic start; seed 0 is its name
     let mut cfg = GaitStudyConfig::from_toml("initial_guess = \"winter\"\nstarts = 3", "c.toml").unwrap();
