@@ -179,6 +179,11 @@ pub struct BatchReport {
     pub time_s: f64,
 }
 
+/// The record `DIR/<id>.json`, if it exists and parses.
+pub fn read_record<R: DeserializeOwned>(dir: &Path, id: &str) -> Option<R> {
+    std::fs::read_to_string(dir.join(format!("{id}.json"))).ok().and_then(|t| serde_json::from_str(&t).ok())
+}
+
 /// Run `jobs` (id, job) of this shard on `threads` threads, skipping those whose record
 /// `DIR/<id>.json` exists. `run` does the work and returns the record, which is then
 /// written atomically; `success` says whether a record counts as a success for the
@@ -224,12 +229,7 @@ where
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let record_path = |id: &str| dir.join(format!("{id}.json"));
     let mine: Vec<&(String, J)> = jobs.iter().enumerate().filter(|(k, _)| shard.contains(*k)).map(|(_, j)| j).collect();
-    let done = |id: &str| {
-        std::fs::read_to_string(record_path(id))
-            .ok()
-            .and_then(|t| serde_json::from_str::<R>(&t).ok())
-            .is_some_and(|r| !redo(&r))
-    };
+    let done = |id: &str| read_record::<R>(dir, id).is_some_and(|r| !redo(&r));
     let todo: Vec<&(String, J)> = mine.iter().copied().filter(|(id, _)| !done(id)).collect();
     let resumed = mine.len() - todo.len();
     let mut report = BatchReport { in_shard: mine.len(), resumed, ..Default::default() };

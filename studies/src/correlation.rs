@@ -24,7 +24,7 @@
 //! there ([`reference_guess`]), one batch job per simulation. The subjects differ by a few
 //! per cent, so these starts are close, and all subjects start alike.
 
-use crate::batch::{read_records, run_batch_redoing, write_atomic, JobProgress, Shard};
+use crate::batch::{read_record, read_records, run_batch_redoing, write_atomic, JobProgress, Shard};
 use crate::gait::{
     cycle_fraction, cycle_interpolation, data_guess, evaluate, solve_stages, DataTable, GaitData, GaitProblemConfig,
     GaitStage, Plausibility, PlausibilityLimits, StageOutcome, REPORTED_MODELS, WINTER_WALKING_CSV,
@@ -504,6 +504,17 @@ impl Attempt {
 }
 
 impl RunRecord {
+    /// This record as the solve that followed `first`: `first` and its own earlier
+    /// attempts listed, their time added.
+    pub fn after(mut self, first: &RunRecord) -> Self {
+        self.time_s += first.time_s;
+        let mut earlier = first.earlier_attempts.clone();
+        earlier.push(Attempt::of(first));
+        earlier.append(&mut self.earlier_attempts);
+        self.earlier_attempts = earlier;
+        self
+    }
+
     /// Converged (to the tolerances or the acceptable level).
     pub fn converged(&self) -> bool {
         self.status == "converged" || self.status == "acceptable"
@@ -767,11 +778,7 @@ fn retry_from_data(
     first: RunRecord,
     progress: &JobProgress,
 ) -> Result<RunRecord, String> {
-    let mut retry = run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record;
-    retry.time_s += first.time_s;
-    retry.earlier_attempts = first.earlier_attempts.clone();
-    retry.earlier_attempts.push(Attempt::of(&first));
-    Ok(retry)
+    Ok(run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record.after(&first))
 }
 
 /// One batch job: a subject's conditions of one gait kind, slowest first, each faster one
@@ -828,10 +835,7 @@ pub fn run_group(
         let Some(j) = nearest else { continue };
         let mut again =
             run_simulation(cfg, subject, sorted[i], Start::OtherSpeed(&solved[j]), keep_solutions, progress)?;
-        let first = &solved[i].record;
-        again.record.time_s += first.time_s;
-        again.record.earlier_attempts = first.earlier_attempts.clone();
-        again.record.earlier_attempts.push(Attempt::of(first));
+        again.record = again.record.after(&solved[i].record);
         solved[i] = again;
     }
     let gait = conditions.first().map_or(GaitKind::Walking, |c| c.gait);
@@ -907,9 +911,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         );
         let earlier = |cs: &[&Condition]| {
             let id = format!("reference_{}", cs.first().map_or(GaitKind::Walking, |c| c.gait).as_str());
-            std::fs::read_to_string(dir.join(format!("{id}.json")))
-                .ok()
-                .and_then(|t| serde_json::from_str::<GroupRecord>(&t).ok())
+            read_record::<GroupRecord>(&dir, &id)
         };
         let r = run_batch_redoing(
             &reference_jobs,
@@ -963,9 +965,10 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
                 if cfg.reference_start {
                     // a record from the reference that failed (what --retry-failed reruns):
                     // its start is not tried again
-                    let failed = std::fs::read_to_string(dir.join(format!("{}.json", run_id(s.id, cs[0]))))
-                        .ok()
-                        .and_then(|t| serde_json::from_str::<GroupRecord>(&t).ok())
+                    let failed = cfg
+                        .retry_failed
+                        .then(|| read_record::<GroupRecord>(&dir, &run_id(s.id, cs[0])))
+                        .flatten()
                         .and_then(|g| g.runs.into_iter().next())
                         .filter(|r| !r.included() && r.earlier_attempts.is_empty());
                     let record = match failed {
@@ -1075,10 +1078,7 @@ fn solve_failed_from_own_speeds(
             let (Some(first), Some(from)) = (on_disk.get(&id), own(s, cs[0])) else {
                 return Err(format!("{id}: its record or its neighbour's changed during the run"));
             };
-            let mut again = run_simulation(cfg, s, cs[0], Start::OwnSpeed(from), true, p)?.record;
-            again.time_s += first.time_s;
-            again.earlier_attempts = first.earlier_attempts.clone();
-            again.earlier_attempts.push(Attempt::of(first));
+            let again = run_simulation(cfg, s, cs[0], Start::OwnSpeed(from), true, p)?.record.after(first);
             Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![again] })
         },
         |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
