@@ -457,6 +457,8 @@ pub(crate) struct Accepted {
     /// Taken although its active set did not settle: its multipliers belong to an active
     /// set that is not the solution's, and the next iteration takes a QP step.
     pub unsettled: bool,
+    /// The active set the step settled on (`None` when unsettled).
+    pub active: Option<ActiveSet>,
 }
 
 /// Counters the SQP statistics take over.
@@ -674,7 +676,19 @@ pub(crate) fn newton_iteration(
                     *prox = if *prox > PROX_FIRST * 1e-6 { *prox / PROX_GROWTH } else { 0.0 };
                 }
                 let step = step_of(&(0..n).map(|j| xs[j] - it.x[j]).collect::<Vec<_>>());
-                return Ok(Accepted { x: xs, f, c, lambda, step, alpha, penalty: nu, soc: projection > 0, unsettled });
+                let active = (!unsettled).then(|| active.clone());
+                return Ok(Accepted {
+                    x: xs,
+                    f,
+                    c,
+                    lambda,
+                    step,
+                    alpha,
+                    penalty: nu,
+                    soc: projection > 0,
+                    unsettled,
+                    active,
+                });
             }
             if projection == MAX_PROJECTIONS || l1 <= l0 {
                 break;

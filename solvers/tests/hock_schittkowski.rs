@@ -519,6 +519,20 @@ fn newton_steps_are_taken_and_cut_iterations() {
     assert!(with_total < without_total, "{with_total} iterations with Newton steps, {without_total} without");
 }
 
+/// A Newton step starts from the active set the one before it settled on, so on HS106
+/// (three bounds and the three inequalities active at the solution) the Newton steps follow
+/// each other to the solution: 8 iterations. With the set estimated again from each new
+/// point it took 44, a fallback QP step after every other Newton step.
+#[test]
+fn consecutive_newton_steps_keep_their_active_set() {
+    let (_, _, _, _, fstar, _) = spec(106);
+    let (nlp, x0) = nlp_for(106);
+    let r = Sqp::new(SqpSettings { max_iter: 1000, ..Default::default() }).solve(&nlp, &x0, &mut NoObserver);
+    let err = (r.objective - fstar).abs() / fstar;
+    assert!(r.status.is_converged() && err <= 1e-6, "{:?}, objective {}", r.status, r.objective);
+    assert!(r.stats.iterations <= 15 && r.stats.newton_fallbacks <= 5, "{:?}", r.stats);
+}
+
 /// HS106 without Newton steps converges linearly (the convexified Hessian has lost the
 /// curvature): it stops at the acceptable level, earlier than at the tolerances, and
 /// near the solution.

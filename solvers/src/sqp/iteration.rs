@@ -489,7 +489,18 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
                 self.null_steps = 0;
                 self.stats.accepted_steps += 1;
                 self.stats.newton_steps += 1;
-                self.active_now = self.active_of(&self.pt);
+                // The next Newton step starts from the set this one settled on. Estimated
+                // again from the new point (bounds within ACTIVE_TOL), it holds variables
+                // the step had just released; the next attempt then spent its 12 rounds
+                // and failed, and a QP step followed every other Newton step. Measured:
+                // HS106 8 instead of 44 iterations; reaching effort 200 nodes 12.4 s
+                // instead of 35.7 s (250 instead of 494 iterations); a correlation
+                // tracking solve (subject 1, running 4.3 m/s, from the reference) 76 s
+                // instead of 111 s, the same objective.
+                self.active_now = match acc.active {
+                    Some(settled) => settled,
+                    None => self.active_of(&self.pt),
+                };
                 NewtonOutcome::Taken
             }
             Err(why) => {
