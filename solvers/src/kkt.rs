@@ -121,7 +121,8 @@ impl KktMatrix {
         }
         let nnz = up_idx.len();
         let (mut perm, mut perm_inv) = (vec![0usize; dim], vec![0usize; dim]);
-        {
+        // (the rows-before-variables order runs its own AMD, on the primal Schur pattern)
+        if order != KktOrder::RowsBeforeVariables {
             let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(dim, nnz))
                 .map_err(|e| KktError(format!("AMD workspace: {e:?}")))?;
             let a = SymbolicSparseColMatRef::new_checked(dim, dim, &up_ptr, None, &up_idx);
@@ -370,26 +371,32 @@ fn rows_before_variables(cols: &[Vec<usize>], n_primal: usize) -> Result<Vec<usi
             vars_of_row[r - n_primal].push(j);
         }
     }
-    // AMD over the pattern of the primal Schur complement: W and each row's clique
-    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    // AMD over the pattern of the primal Schur complement: W and each row's clique, built
+    // column by column with a marker (upper triangle, rows sorted): a list of all clique
+    // pairs, sorted, took most of the symbolic setup of the gait NLP's Newton systems
+    let mut mark = vec![usize::MAX; n_primal];
+    let mut s_ptr = Vec::with_capacity(n_primal + 1);
+    let mut s_idx: Vec<usize> = Vec::new();
+    s_ptr.push(0);
     for (c, rows) in cols.iter().enumerate().take(n_primal) {
-        pairs.extend(rows.iter().filter(|&&r| r < n_primal).map(|&r| (r, c)));
-    }
-    for vars in &vars_of_row {
-        for (a, &va) in vars.iter().enumerate() {
-            pairs.extend(vars[a..].iter().map(|&vb| (va.min(vb), va.max(vb))));
+        let start = s_idx.len();
+        let mut add = |v: usize, s_idx: &mut Vec<usize>| {
+            if mark[v] != c {
+                mark[v] = c;
+                s_idx.push(v);
+            }
+        };
+        for &r in rows.iter().filter(|&&r| r < n_primal) {
+            add(r, &mut s_idx);
         }
+        for &row in &rows_of[c] {
+            for &v in vars_of_row[row - n_primal].iter().filter(|&&v| v <= c) {
+                add(v, &mut s_idx);
+            }
+        }
+        s_idx[start..].sort_unstable();
+        s_ptr.push(s_idx.len());
     }
-    pairs.sort_unstable_by_key(|&(r, c)| (c, r));
-    pairs.dedup();
-    let mut s_ptr = vec![0usize; n_primal + 1];
-    for &(_, c) in &pairs {
-        s_ptr[c + 1] += 1;
-    }
-    for c in 0..n_primal {
-        s_ptr[c + 1] += s_ptr[c];
-    }
-    let s_idx: Vec<usize> = pairs.iter().map(|&(r, _)| r).collect();
     let (mut primal_order, mut primal_inv) = (vec![0usize; n_primal], vec![0usize; n_primal]);
     let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(n_primal, s_idx.len()))
         .map_err(|e| KktError(format!("AMD workspace: {e:?}")))?;
