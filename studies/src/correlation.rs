@@ -224,6 +224,17 @@ impl Default for TrackingSettings {
     }
 }
 
+/// A checkpoint of [`CorrelationConfig::give_up`]: by `iteration`, a solve must have
+/// reached a constraint violation (max norm) of at most `violation`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GiveUp {
+    /// SQP iteration of the check.
+    pub iteration: usize,
+    /// Largest smallest-violation-so-far that goes on.
+    pub violation: f64,
+}
+
 /// Every setting of the study (TOML config; the command line overrides it).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -267,6 +278,15 @@ pub struct CorrelationConfig {
     /// Solve a subject again from the data when its solve from the reference's solution
     /// does not converge (the record lists the earlier attempt).
     pub retry_from_data: bool,
+    /// Checkpoints at which a solve is given up (status `interrupted`, the reason in its
+    /// stage's message) when the smallest constraint violation (max norm) it has reached
+    /// is still above the checkpoint's: it goes on to the next start. Default: above 1 by
+    /// iteration 150 or above 0.1 by iteration 300. Measured on the full run's first 24
+    /// simulations (progress lines of every attempt): every attempt that converged was
+    /// below 0.37 at iteration 150 and below 0.012 at 300; 11 of the 15 that ended at
+    /// their iteration limit (500 from the reference, 1000 from the data, 10–60 min each)
+    /// were above 1 at 150 and 13 above 0.15 at 300. Empty: never.
+    pub give_up: Vec<GiveUp>,
     /// Solve again from the data the simulations on disk that started from the
     /// reference's solution and did not converge to a plausible gait, unless already
     /// retried (records of a run before `retry_from_data` existed).
@@ -310,6 +330,7 @@ impl Default for CorrelationConfig {
             reference_start: true,
             reference_start_max_iter: 500,
             retry_from_data: true,
+            give_up: vec![GiveUp { iteration: 150, violation: 1.0 }, GiveUp { iteration: 300, violation: 0.1 }],
             retry_failed: false,
             threads: 0,
             output: PathBuf::from("results/correlation"),
@@ -355,6 +376,14 @@ impl CorrelationConfig {
         }
         models::metabolics::AnyEnergyModel::from_name(&self.original_model, 1e-3)
             .map_err(|e| format!("original_model: {e}"))?;
+        for (k, g) in self.give_up.iter().enumerate() {
+            if g.iteration == 0 || !(g.violation.is_finite() && g.violation > 0.0) {
+                return Err(format!(
+                    "give_up[{k}]: iteration must be positive and violation a positive number, got iteration {} and violation {}",
+                    g.iteration, g.violation
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -545,10 +574,14 @@ pub struct GroupRecord {
     pub runs: Vec<RunRecord>,
 }
 
-/// Shows which speed of a job is being solved.
+/// Shows which speed of a job is being solved, and gives the solve up at a
+/// [`GiveUp`] checkpoint it misses (the reason goes to `gave_up`).
 struct RunProgress<'a> {
     progress: &'a JobProgress,
     label: String,
+    give_up: &'a [GiveUp],
+    best_violation: f64,
+    gave_up: &'a std::cell::RefCell<Option<String>>,
 }
 
 impl Observer for RunProgress<'_> {
@@ -557,8 +590,23 @@ impl Observer for RunProgress<'_> {
             "{}, iteration {}, objective {:.4e}, infeasibility {:.1e}, {:.0} s",
             self.label, i.iter, i.objective, i.primal_inf, i.time
         ));
-        std::ops::ControlFlow::Continue(())
+        self.best_violation = self.best_violation.min(i.primal_inf);
+        match missed_checkpoint(self.give_up, i.iter, self.best_violation) {
+            Some(reason) => {
+                *self.gave_up.borrow_mut() = Some(reason);
+                std::ops::ControlFlow::Break(())
+            }
+            None => std::ops::ControlFlow::Continue(()),
+        }
     }
+}
+
+/// Why a solve at `iter` whose smallest violation so far is `best` misses a checkpoint
+/// (`None`: it goes on).
+fn missed_checkpoint(give_up: &[GiveUp], iter: usize, best: f64) -> Option<String> {
+    give_up.iter().find(|g| iter == g.iteration && !(best <= g.violation)).map(|g| {
+        format!("given up at iteration {iter}: smallest constraint violation {best:.2e} > {:e} (give_up)", g.violation)
+    })
 }
 
 /// A solved simulation: its record and the point, to continue from at the next speed.
@@ -671,8 +719,16 @@ pub fn run_simulation(
     let problem = cfg.problem_for(condition);
     let data = guess_data(condition.gait)?;
     let label = format!("{:.2} m/s", condition.speed_m_per_s);
-    let mut observer =
-        |_stage: usize| -> Box<dyn Observer + '_> { Box::new(RunProgress { progress, label: label.clone() }) };
+    let gave_up = std::cell::RefCell::new(None);
+    let mut observer = |_stage: usize| -> Box<dyn Observer + '_> {
+        Box::new(RunProgress {
+            progress,
+            label: label.clone(),
+            give_up: &cfg.give_up,
+            best_violation: f64::INFINITY,
+            gave_up: &gave_up,
+        })
+    };
     let used = std::cell::RefCell::new(condition.gait.data().0.to_string());
     let guess = |t: &transcription::Transcription<Gait2d>| {
         let from = match start {
@@ -705,8 +761,11 @@ pub fn run_simulation(
             None => data_guess(t, &problem, &data),
         }
     };
-    let sol =
+    let mut sol =
         solve_stages(&problem, &mut |stage| build_tracking(cfg, subject, condition, stage), &guess, &mut observer)?;
+    if let (Some(reason), Some(stage)) = (gave_up.into_inner(), sol.stages.last_mut()) {
+        stage.message = Some(reason);
+    }
     let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
     let m = evaluate(&sol.transcription, &sol.y, &problem, eps, &cfg.limits_for(condition))?;
     let id = run_id(subject.id, condition);
@@ -1370,6 +1429,60 @@ fn report_markdown(cfg: &CorrelationConfig, records: &[RunRecord], table: &str) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_solve_that_misses_a_checkpoint_is_given_up_there() {
+        let checks = CorrelationConfig::default().give_up;
+        // converging: below 1 by iteration 150, below 0.1 by 300
+        assert_eq!(missed_checkpoint(&checks, 150, 0.37), None);
+        assert_eq!(missed_checkpoint(&checks, 300, 0.012), None);
+        // the checks apply at their iteration only, to the smallest violation so far
+        assert_eq!(missed_checkpoint(&checks, 149, 5.0), None);
+        let r = missed_checkpoint(&checks, 150, 1.3).expect("above 1 at 150");
+        assert!(r.contains("iteration 150") && r.contains("1.30e0"), "{r}");
+        assert!(missed_checkpoint(&checks, 300, 0.15).is_some());
+        assert!(missed_checkpoint(&checks, 300, f64::NAN).is_some(), "a NaN violation is not progress");
+        assert_eq!(missed_checkpoint(&[], 300, 10.0), None);
+        // the observer stops the solve and keeps the reason
+        let progress = JobProgress::quiet("t");
+        let gave_up = std::cell::RefCell::new(None);
+        let mut obs = RunProgress {
+            progress: &progress,
+            label: "t".into(),
+            give_up: &checks,
+            best_violation: f64::INFINITY,
+            gave_up: &gave_up,
+        };
+        let info = |iter, primal_inf| solvers::IterInfo {
+            iter,
+            objective: 1.0,
+            primal_inf,
+            dual_inf: 1.0,
+            penalty: 10.0,
+            radius: 1.0,
+            step: 0.1,
+            ratio: 1.0,
+            qp_solves: 1,
+            qp_iterations: 20,
+            rejected: 0,
+            soc: false,
+            newton: false,
+            time: 1.0,
+        };
+        assert!(obs.on_iter(&info(100, 0.5)).is_continue());
+        // a spike after the violation was low does not count
+        assert!(obs.on_iter(&info(150, 3.0)).is_continue());
+        assert!(obs.on_iter(&info(300, 0.5)).is_break());
+        assert!(gave_up.borrow().as_deref().is_some_and(|r| r.contains("iteration 300")));
+        // a config with a bad checkpoint is refused, naming it
+        let cfg = CorrelationConfig { give_up: vec![GiveUp { iteration: 0, violation: 1.0 }], ..Default::default() };
+        assert!(cfg.validate().unwrap_err().contains("give_up[0]"));
+        let cfg = CorrelationConfig { give_up: vec![GiveUp { iteration: 10, violation: -1.0 }], ..Default::default() };
+        assert!(cfg.validate().unwrap_err().contains("give_up[0]"));
+        let toml = "give_up = [{ iteration = 200, violation = 0.5 }]";
+        let cfg = CorrelationConfig::from_toml(toml, "t.toml").unwrap();
+        assert_eq!(cfg.give_up, vec![GiveUp { iteration: 200, violation: 0.5 }]);
+    }
 
     #[test]
     fn tracking_data_interpolate_periodically_with_floored_sds() {
