@@ -604,7 +604,7 @@ impl Observer for RunProgress<'_> {
 /// Why a solve at `iter` whose smallest violation so far is `best` misses a checkpoint
 /// (`None`: it goes on).
 fn missed_checkpoint(give_up: &[GiveUp], iter: usize, best: f64) -> Option<String> {
-    give_up.iter().find(|g| iter == g.iteration && !(best <= g.violation)).map(|g| {
+    give_up.iter().find(|g| iter == g.iteration && (best > g.violation || best.is_nan())).map(|g| {
         format!("given up at iteration {iter}: smallest constraint violation {best:.2e} > {:e} (give_up)", g.violation)
     })
 }
