@@ -224,14 +224,14 @@ impl Default for TrackingSettings {
     }
 }
 
-/// A checkpoint of [`CorrelationConfig::give_up`]: by `iteration`, a solve must have
-/// reached a constraint violation (max norm) of at most `violation`.
+/// A checkpoint of [`CorrelationConfig::give_up`]: at `iteration`, a solve must have had a
+/// constraint violation (max norm) of at most `violation` within its last 50 iterations.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GiveUp {
     /// SQP iteration of the check.
     pub iteration: usize,
-    /// Largest smallest-violation-so-far that goes on.
+    /// Largest violation that goes on.
     pub violation: f64,
 }
 
@@ -279,8 +279,8 @@ pub struct CorrelationConfig {
     /// does not converge (the record lists the earlier attempt).
     pub retry_from_data: bool,
     /// Checkpoints at which a solve is given up (status `interrupted`, the reason in its
-    /// stage's message) when the smallest constraint violation (max norm) it has reached
-    /// is still above the checkpoint's: it goes on to the next start. Default: above 1 by
+    /// stage's message) when the smallest constraint violation (max norm) of its last 50
+    /// iterations is still above the checkpoint's: it goes on to the next start. Default: above 1 by
     /// iteration 150 or above 0.1 by iteration 300. Measured on the full run's first 24
     /// simulations (progress lines of every attempt): every attempt that converged was
     /// below 0.37 at iteration 150 and below 0.012 at 300; 11 of the 15 that ended at
@@ -580,7 +580,8 @@ struct RunProgress<'a> {
     progress: &'a JobProgress,
     label: String,
     give_up: &'a [GiveUp],
-    best_violation: f64,
+    /// (iteration, violation) of this stage's iterations so far.
+    history: Vec<(usize, f64)>,
     gave_up: &'a std::cell::RefCell<Option<String>>,
 }
 
@@ -590,8 +591,10 @@ impl Observer for RunProgress<'_> {
             "{}, iteration {}, objective {:.4e}, infeasibility {:.1e}, {:.0} s",
             self.label, i.iter, i.objective, i.primal_inf, i.time
         ));
-        self.best_violation = self.best_violation.min(i.primal_inf);
-        match missed_checkpoint(self.give_up, i.iter, self.best_violation) {
+        self.history.push((i.iter, i.primal_inf));
+        let recent =
+            self.history.iter().filter(|(k, _)| k + GIVE_UP_WINDOW > i.iter).fold(f64::INFINITY, |m, &(_, v)| m.min(v));
+        match missed_checkpoint(self.give_up, i.iter, recent) {
             Some(reason) => {
                 *self.gave_up.borrow_mut() = Some(reason);
                 std::ops::ControlFlow::Break(())
@@ -601,11 +604,21 @@ impl Observer for RunProgress<'_> {
     }
 }
 
-/// Why a solve at `iter` whose smallest violation so far is `best` misses a checkpoint
-/// (`None`: it goes on).
-fn missed_checkpoint(give_up: &[GiveUp], iter: usize, best: f64) -> Option<String> {
-    give_up.iter().find(|g| iter == g.iteration && (best > g.violation || best.is_nan())).map(|g| {
-        format!("given up at iteration {iter}: smallest constraint violation {best:.2e} > {:e} (give_up)", g.violation)
+/// A [`GiveUp`] checkpoint compares the smallest violation of the last this many
+/// iterations: near convergence the violation can jump for a few iterations (measured:
+/// 1.3e-5 at iteration 150, 0.33 at 170, converged at 181), and a solve that was nearly
+/// feasible once and has diverged since must not pass on that (measured: 0.075 at
+/// iteration 62, 21 from iteration 95 on).
+const GIVE_UP_WINDOW: usize = 50;
+
+/// Why a solve at `iter` whose smallest violation over the last [`GIVE_UP_WINDOW`]
+/// iterations is `recent` misses a checkpoint (`None`: it goes on).
+fn missed_checkpoint(give_up: &[GiveUp], iter: usize, recent: f64) -> Option<String> {
+    give_up.iter().find(|g| iter == g.iteration && (recent > g.violation || recent.is_nan())).map(|g| {
+        format!(
+            "given up at iteration {iter}: smallest constraint violation of the last {GIVE_UP_WINDOW} iterations {recent:.2e} > {:e} (give_up)",
+            g.violation
+        )
     })
 }
 
@@ -725,7 +738,7 @@ pub fn run_simulation(
             progress,
             label: label.clone(),
             give_up: &cfg.give_up,
-            best_violation: f64::INFINITY,
+            history: Vec::new(),
             gave_up: &gave_up,
         })
     };
@@ -1450,7 +1463,7 @@ mod tests {
             progress: &progress,
             label: "t".into(),
             give_up: &checks,
-            best_violation: f64::INFINITY,
+            history: Vec::new(),
             gave_up: &gave_up,
         };
         let info = |iter, primal_inf| solvers::IterInfo {
@@ -1469,9 +1482,11 @@ mod tests {
             newton: false,
             time: 1.0,
         };
-        assert!(obs.on_iter(&info(100, 0.5)).is_continue());
-        // a spike after the violation was low does not count
+        assert!(obs.on_iter(&info(60, 0.05)).is_continue());
+        assert!(obs.on_iter(&info(140, 0.5)).is_continue());
+        // a jump within the last 50 iterations after a low violation does not count
         assert!(obs.on_iter(&info(150, 3.0)).is_continue());
+        // the 0.05 of iteration 60 is too long ago
         assert!(obs.on_iter(&info(300, 0.5)).is_break());
         assert!(gave_up.borrow().as_deref().is_some_and(|r| r.contains("iteration 300")));
         // a config with a bad checkpoint is refused, naming it
