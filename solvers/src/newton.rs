@@ -676,7 +676,7 @@ pub(crate) fn newton_iteration(
                     *prox = if *prox > PROX_FIRST * 1e-6 { *prox / PROX_GROWTH } else { 0.0 };
                 }
                 let step = step_of(&(0..n).map(|j| xs[j] - it.x[j]).collect::<Vec<_>>());
-                let active = (!unsettled).then(|| active.clone());
+                let active = (!unsettled).then_some(active);
                 return Ok(Accepted {
                     x: xs,
                     f,

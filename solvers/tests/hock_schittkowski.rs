@@ -519,9 +519,8 @@ fn newton_steps_are_taken_and_cut_iterations() {
     assert!(with_total < without_total, "{with_total} iterations with Newton steps, {without_total} without");
 }
 
-/// A Newton step starts from the active set the one before it settled on, so on HS106
-/// (three bounds and the three inequalities active at the solution) the Newton steps follow
-/// each other to the solution: 8 iterations. With the set estimated again from each new
+/// A Newton step starts from the active set the one before it settled on, so on HS106 the
+/// Newton steps follow each other to the solution: 8 iterations. With the set estimated again from each new
 /// point it took 44, a fallback QP step after every other Newton step.
 #[test]
 fn consecutive_newton_steps_keep_their_active_set() {

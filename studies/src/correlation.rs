@@ -580,8 +580,8 @@ struct RunProgress<'a> {
     progress: &'a JobProgress,
     label: String,
     give_up: &'a [GiveUp],
-    /// (iteration, violation) of this stage's iterations so far.
-    history: Vec<(usize, f64)>,
+    /// (iteration, violation) of this stage's last [`GIVE_UP_WINDOW`] iterations.
+    recent: Vec<(usize, f64)>,
     gave_up: &'a std::cell::RefCell<Option<String>>,
 }
 
@@ -591,9 +591,9 @@ impl Observer for RunProgress<'_> {
             "{}, iteration {}, objective {:.4e}, infeasibility {:.1e}, {:.0} s",
             self.label, i.iter, i.objective, i.primal_inf, i.time
         ));
-        self.history.push((i.iter, i.primal_inf));
-        let recent =
-            self.history.iter().filter(|(k, _)| k + GIVE_UP_WINDOW > i.iter).fold(f64::INFINITY, |m, &(_, v)| m.min(v));
+        self.recent.retain(|(k, _)| k + GIVE_UP_WINDOW > i.iter);
+        self.recent.push((i.iter, i.primal_inf));
+        let recent = self.recent.iter().fold(f64::INFINITY, |m, &(_, v)| m.min(v));
         match missed_checkpoint(self.give_up, i.iter, recent) {
             Some(reason) => {
                 *self.gave_up.borrow_mut() = Some(reason);
@@ -738,7 +738,7 @@ pub fn run_simulation(
             progress,
             label: label.clone(),
             give_up: &cfg.give_up,
-            history: Vec::new(),
+            recent: Vec::new(),
             gave_up: &gave_up,
         })
     };
@@ -1449,7 +1449,7 @@ mod tests {
         // converging: below 1 by iteration 150, below 0.1 by 300
         assert_eq!(missed_checkpoint(&checks, 150, 0.37), None);
         assert_eq!(missed_checkpoint(&checks, 300, 0.012), None);
-        // the checks apply at their iteration only, to the smallest violation so far
+        // the checks apply at their iteration only, to the smallest recent violation
         assert_eq!(missed_checkpoint(&checks, 149, 5.0), None);
         let r = missed_checkpoint(&checks, 150, 1.3).expect("above 1 at 150");
         assert!(r.contains("iteration 150") && r.contains("1.30e0"), "{r}");
@@ -1463,7 +1463,7 @@ mod tests {
             progress: &progress,
             label: "t".into(),
             give_up: &checks,
-            history: Vec::new(),
+            recent: Vec::new(),
             gave_up: &gave_up,
         };
         let info = |iter, primal_inf| solvers::IterInfo {
