@@ -143,11 +143,20 @@ pub struct ClarabelQp {
     pub tol: f64,
     /// The KKT factorisation.
     pub factor: KktFactor,
+    /// Largest cost coefficient clarabel is given (10): a QP whose ‖q‖∞ is larger has its
+    /// cost (P and q) divided by ‖q‖∞ / `max_cost` first, and the duals are scaled back.
+    /// The solution is the same; the point is clarabel's own cost scaling, which stops at
+    /// a factor of 1e-4 (its `equilibrate_min_scaling`), so that an elastic QP with a
+    /// penalty of 1e8 still reached it with costs of ~1e4. Measured on the reaching
+    /// problem's 20-node effort stage from the specified guess (the penalty rises to 1e8
+    /// there): 45 interior-point iterations per QP and 6.9 s without, 17 and 2.1 s with;
+    /// the whole 200-node effort solve 12.6 → 3.3 s. `f64::INFINITY`: never.
+    pub max_cost: f64,
 }
 
 impl Default for ClarabelQp {
     fn default() -> Self {
-        Self { max_iter: 200, tol: 1e-9, factor: KktFactor::Faer }
+        Self { max_iter: 200, tol: 1e-9, factor: KktFactor::Faer, max_cost: 10.0 }
     }
 }
 
@@ -175,7 +184,14 @@ impl QpSolver for ClarabelQp {
             .max_threads(1)
             .build()
             .map_err(|e| QpError::Failed(format!("settings: {e:?}")))?;
-        let mut solver = DefaultSolver::new(&qp.p.to_clarabel(), qp.q, &qp.a.to_clarabel(), qp.b, &cones, settings)
+        let q_max = qp.q.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let cost_scale = if q_max > self.max_cost { self.max_cost / q_max } else { 1.0 };
+        let mut p = qp.p.to_clarabel();
+        let mut q = qp.q.to_vec();
+        if cost_scale != 1.0 {
+            p.nzval.iter_mut().chain(q.iter_mut()).for_each(|v| *v *= cost_scale);
+        }
+        let mut solver = DefaultSolver::new(&p, &q, &qp.a.to_clarabel(), qp.b, &cones, settings)
             .map_err(|e| QpError::Failed(format!("setup: {e}")))?;
         solver.solve();
         let full = match solver.solution.status {
@@ -187,7 +203,7 @@ impl QpSolver for ClarabelQp {
         };
         Ok(QpSolution {
             z: solver.solution.x.clone(),
-            y: solver.solution.z.clone(),
+            y: solver.solution.z.iter().map(|y| y / cost_scale).collect(),
             iterations: solver.solution.iterations,
             full_accuracy: full,
         })
@@ -213,5 +229,27 @@ mod tests {
         let a2 = Csc { nrows: 3, ncols: 2, colptr: vec![0, 2, 4], rowidx: vec![0, 1, 0, 2], values: vec![1.0; 4] };
         let r = ClarabelQp::default().solve(&Qp { p: &p, q: &[0.0, 0.0], a: &a2, b: &[1.0, 0.0, 0.0], n_eq: 1 });
         assert_eq!(r.unwrap_err(), QpError::Infeasible);
+    }
+
+    #[test]
+    fn a_large_cost_is_scaled_down_for_clarabel_and_the_duals_back() {
+        // min ½·1e6(z0² + z1²) − 1e8 z0 s.t. z0 + z1 = 1, z0 ≤ 0.3 → z = (0.3, 0.7), as above
+        // with the cost times 1e6 (and −1e8 for −1 to make ‖q‖∞ large): the duals scale by 1e6
+        let p = Csc { nrows: 2, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 1], values: vec![1e6, 1e6] };
+        let a = Csc { nrows: 2, ncols: 2, colptr: vec![0, 2, 3], rowidx: vec![0, 1, 0], values: vec![1.0, 1.0, 1.0] };
+        let q = [-1e8, 0.0];
+        let qp = Qp { p: &p, q: &q, a: &a, b: &[1.0, 0.3], n_eq: 1 };
+        let scaled = ClarabelQp::default().solve(&qp).unwrap();
+        let unscaled = ClarabelQp { max_cost: f64::INFINITY, ..ClarabelQp::default() }.solve(&qp).unwrap();
+        for s in [&scaled, &unscaled] {
+            assert!((s.z[0] - 0.3).abs() < 1e-6 && (s.z[1] - 0.7).abs() < 1e-6, "{:?}", s.z);
+            // KKT: P z + q + Aᵀ y = 0
+            let r0 = 1e6 * s.z[0] - 1e8 + s.y[0] + s.y[1];
+            let r1 = 1e6 * s.z[1] + s.y[0];
+            assert!(r0.abs() < 1e-3 * 1e8 && r1.abs() < 1e-3 * 1e8, "{:?}", s.y);
+        }
+        for (ys, yu) in scaled.y.iter().zip(&unscaled.y) {
+            assert!((ys - yu).abs() <= 1e-6 * yu.abs().max(1.0), "{:?} vs {:?}", scaled.y, unscaled.y);
+        }
     }
 }
