@@ -144,9 +144,10 @@ impl NewtonSystem {
         })
     }
 
-    /// Fills the matrix with W + δ_w I and J and factorises it, raising δ_w (IPOPT's
-    /// rule: start from a third of the last successful shift, grow ×8, or ×100 the first
-    /// time) until the inertia is right. `delta_w_last` is updated.
+    /// Fills the matrix with W + δ_w I and J and factorises it, raising δ_w until the
+    /// inertia is right (IPOPT's rule): first δ_w = `delta_min`, then a third of the last
+    /// successful shift `delta_w_last` (at least 8 `delta_min`), then ×8 (×100 while no
+    /// shift has succeeded yet). `delta_w_last` is updated.
     pub fn factorise(
         &mut self,
         hvals: &[f64],
@@ -188,12 +189,12 @@ impl NewtonSystem {
                 }
                 return Ok((delta_w, factorisations));
             }
-            delta_w = if delta_w == 0.0 {
-                if *delta_w_last == 0.0 {
-                    1e-4
-                } else {
-                    (*delta_w_last / 3.0).max(1e-20)
-                }
+            delta_w = if delta_w == delta_min && *delta_w_last > 0.0 {
+                // from a third of the last successful shift (a larger proximal shift
+                // alone used to start the ladder from itself, 4 factorisations a round)
+                (*delta_w_last / 3.0).max(8.0 * delta_min).max(1e-20)
+            } else if delta_w == 0.0 {
+                1e-4
             } else if *delta_w_last == 0.0 {
                 delta_w * 100.0
             } else {
@@ -518,6 +519,7 @@ pub(crate) fn newton_iteration(
     let gmax = it.grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let mult_tol = 1e-8 * (1.0 + gmax);
     let mut rounds = 0;
+    let mut round_shift = 0.0;
     let mut unsettled = false;
     let (mut released_var, mut released_row) = (vec![false; n], vec![false; m]);
     let (d, lambda, wd) = loop {
@@ -533,7 +535,13 @@ pub(crate) fn newton_iteration(
         }
         let sys = cache.as_mut().expect("just built");
         let t0 = Instant::now();
-        let fact = sys.factorise(it.hvals, &it.jac.values, delta_w_last, *prox);
+        // Rounds after the first start at the shift the last round needed: W is the same,
+        // only the active set moved, and the ladder from the proximal shift up took 4
+        // factorisations again in every round (measured on the correlation tracking solve).
+        let fact = sys.factorise(it.hvals, &it.jac.values, delta_w_last, (*prox).max(round_shift));
+        if let Ok((shift, _)) = &fact {
+            round_shift = *shift;
+        }
         let resid: Vec<f64> =
             (0..m).map(|i| if active.row[i] != 0 { it.c[i] - target(i, active.row[i]) } else { 0.0 }).collect();
         let sol = fact.and_then(|(_, k)| {
@@ -863,5 +871,18 @@ mod tests {
         let mut last = 0.0;
         let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last, 0.0).unwrap();
         assert!(delta_w > 2.0 && f > 1 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");
+    }
+
+    #[test]
+    fn a_failed_proximal_shift_is_followed_by_a_third_of_the_last_shift() {
+        // the same system, with a proximal shift of 0.01 and a last shift of 9: 0.01 fails,
+        // 3 = 9 / 3 works (the ladder from 0.01 would try 0.08, 0.64 and 5.12)
+        let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
+        let jpat = Pattern::from_entries(1, 2, [(0, 0)]);
+        let active = ActiveSet { var: vec![0, 0], row: vec![2] };
+        let mut sys = NewtonSystem::new(active, &hpat, &jpat, KktOrder::DualFirst).unwrap();
+        let mut last = 9.0;
+        let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last, 0.01).unwrap();
+        assert!((delta_w - 3.0).abs() < 1e-12 && f == 2 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");
     }
 }

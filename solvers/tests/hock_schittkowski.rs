@@ -476,13 +476,17 @@ fn solve_bank_to_optimum(settings: &SqpSettings) -> Vec<solvers::SqpStats> {
         .collect()
 }
 
-/// Repeated second-order corrections (an option, off by default) solve the whole bank,
-/// and the second correction is actually tried on some problem.
+/// Repeated second-order corrections of QP steps (an option, off by default) solve the
+/// whole bank, and the second correction is actually tried on some problem. Without Newton
+/// steps, so that the QP steps the corrections belong to are the ones the bank takes
+/// (with them, whether any QP step needs a second correction depends on how the Newton
+/// steps go), and without the acceptable-level stop (HS106 ends there at a relative error
+/// of 2e-9 without Newton steps).
 #[test]
 fn bank_with_two_second_order_corrections() {
-    let one = solve_bank_to_optimum(&SqpSettings { max_iter: 1000, ..Default::default() });
-    let two =
-        solve_bank_to_optimum(&SqpSettings { max_iter: 1000, max_second_order_corrections: 2, ..Default::default() });
+    let base = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
+    let one = solve_bank_to_optimum(&base);
+    let two = solve_bank_to_optimum(&SqpSettings { max_second_order_corrections: 2, ..base });
     let more_tries = one.iter().zip(&two).filter(|(a, b)| b.soc_tries > a.soc_tries).count();
     assert!(more_tries > 0, "no problem tried more corrections with 2 than with 1");
 }

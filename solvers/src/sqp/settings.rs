@@ -103,7 +103,10 @@ pub struct SqpSettings {
     /// of 286 iterations, HS78 4 instead of 6, HS116 40 either way.
     pub newton_steps: bool,
     /// Newton steps are tried only at points with a constraint violation (max norm, scaled
-    /// problem) at most this (1e-2): farther out the active set is rarely settled.
+    /// problem) at most this (∞: at every point). Far out the active set is rarely
+    /// settled, but Newton steps are still accepted there (measured: on a correlation
+    /// tracking solve from the reference, at violations of 96, 9.5 and 1.5 in its first
+    /// ten iterations), and the back-off after failed attempts limits their cost.
     pub newton_max_violation: f64,
     /// Stop with [`SqpStatus::Acceptable`](super::SqpStatus::Acceptable) after this many consecutive iterations that
     /// meet the acceptable tolerances (15; 0: never), as IPOPT's "solved to acceptable
