@@ -861,13 +861,18 @@ mod tests {
         assert_eq!(next.var, vec![0, -1]);
     }
 
-    #[test]
-    fn a_negative_curvature_on_the_null_space_is_shifted_away() {
-        // W = diag(1, −2), J = [1, 0]: the free direction x1 has negative curvature
+    /// W = diag(1, −2), J = [1, 0], the row held: the free direction x1 has negative
+    /// curvature, so any shift above 2 gives the inertia of a minimum.
+    fn negative_curvature_system() -> NewtonSystem {
         let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
         let jpat = Pattern::from_entries(1, 2, [(0, 0)]);
         let active = ActiveSet { var: vec![0, 0], row: vec![2] };
-        let mut sys = NewtonSystem::new(active, &hpat, &jpat, KktOrder::DualFirst).unwrap();
+        NewtonSystem::new(active, &hpat, &jpat, KktOrder::DualFirst).unwrap()
+    }
+
+    #[test]
+    fn a_negative_curvature_on_the_null_space_is_shifted_away() {
+        let mut sys = negative_curvature_system();
         let mut last = 0.0;
         let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last, 0.0).unwrap();
         assert!(delta_w > 2.0 && f > 1 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");
@@ -875,12 +880,9 @@ mod tests {
 
     #[test]
     fn a_failed_proximal_shift_is_followed_by_a_third_of_the_last_shift() {
-        // the same system, with a proximal shift of 0.01 and a last shift of 9: 0.01 fails,
-        // 3 = 9 / 3 works (the ladder from 0.01 would try 0.08, 0.64 and 5.12)
-        let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
-        let jpat = Pattern::from_entries(1, 2, [(0, 0)]);
-        let active = ActiveSet { var: vec![0, 0], row: vec![2] };
-        let mut sys = NewtonSystem::new(active, &hpat, &jpat, KktOrder::DualFirst).unwrap();
+        // a proximal shift of 0.01 and a last shift of 9: 0.01 fails, 3 = 9 / 3 works (the
+        // ladder from 0.01 would try 0.08, 0.64 and 5.12)
+        let mut sys = negative_curvature_system();
         let mut last = 9.0;
         let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last, 0.01).unwrap();
         assert!((delta_w - 3.0).abs() < 1e-12 && f == 2 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");

@@ -187,9 +187,9 @@ impl QpSolver for ClarabelQp {
         let q_max = qp.q.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         let cost_scale = if q_max > self.max_cost { self.max_cost / q_max } else { 1.0 };
         let mut p = qp.p.to_clarabel();
-        let mut q = qp.q.to_vec();
+        let mut q = std::borrow::Cow::Borrowed(qp.q);
         if cost_scale != 1.0 {
-            p.nzval.iter_mut().chain(q.iter_mut()).for_each(|v| *v *= cost_scale);
+            p.nzval.iter_mut().chain(q.to_mut().iter_mut()).for_each(|v| *v *= cost_scale);
         }
         let mut solver = DefaultSolver::new(&p, &q, &qp.a.to_clarabel(), qp.b, &cones, settings)
             .map_err(|e| QpError::Failed(format!("setup: {e}")))?;

@@ -481,11 +481,10 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
                 // nothing about. Raised to twice the Newton step (the rule before), the QP
                 // step after a failed Newton attempt took 3–7 rejections, two QPs each, to
                 // shrink back. Measured on correlation tracking solves from the reference's
-                // solution: 209 → 75 QPs (subject 1, walking 1.3 m/s, same minimum), 94 → 77
+                // solution: 188 → 75 QPs (subject 1, walking 1.3 m/s, same minimum), 94 → 77
                 // (subject 2, running 3.6, 72 → 67 s side by side), 266 → 56 (subject 3,
                 // walking 1.8, 154 → 66 s, another minimum); HS116 68 → 41 iterations;
                 // reaching unchanged (3.3 s and 9.4–10 s at 200 nodes either way).
-
                 (self.it_qps, self.it_qpit, self.it_rej) = (0, 0, 0);
                 self.soc_used = acc.soc;
                 self.newton_used = true;

@@ -105,8 +105,9 @@ pub struct SqpSettings {
     /// Newton steps are tried only at points with a constraint violation (max norm, scaled
     /// problem) at most this (∞: at every point). Far out the active set is rarely
     /// settled, but Newton steps are still accepted there (measured: on a correlation
-    /// tracking solve from the reference, at violations of 96, 9.5 and 1.5 in its first
-    /// ten iterations), and the back-off after failed attempts limits their cost.
+    /// tracking solve from the reference, from points with violations of 109, 20 and 5.4
+    /// in its first ten iterations), and the back-off after failed attempts limits their
+    /// cost.
     pub newton_max_violation: f64,
     /// Stop with [`SqpStatus::Acceptable`](super::SqpStatus::Acceptable) after this many consecutive iterations that
     /// meet the acceptable tolerances (15; 0: never), as IPOPT's "solved to acceptable
