@@ -313,7 +313,7 @@ impl Default for CorrelationConfig {
             tracking: TrackingSettings::default(),
             original_model: "UMB10".into(),
             problem: GaitProblemConfig {
-                stages: vec![GaitStage { epsilon: 1e-3, regularization: 0.0 }],
+                stages: vec![GaitStage::new(1e-3, 0.0)],
                 max_iter_per_stage: 1000,
                 // the hip's band follows v·t at the initial duration; a free duration
                 // moves the hip up to (1.4 − 1)·v·T/2 ≈ 0.6 m from it at 4.3 m/s
@@ -877,7 +877,7 @@ pub fn run_group(
 ) -> Result<GroupRecord, String> {
     let mut sorted = conditions.to_vec();
     sorted.sort_by(|a, b| a.speed_m_per_s.total_cmp(&b.speed_m_per_s));
-    let stage = cfg.problem.stages.last().copied().unwrap_or(GaitStage { epsilon: 1e-3, regularization: 0.0 });
+    let stage = cfg.problem.stages.last().copied().unwrap_or(GaitStage::new(1e-3, 0.0));
     let mut solved: Vec<Solved> = Vec::new();
     for c in &sorted {
         let kept = earlier.and_then(|g| {

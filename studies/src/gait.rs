@@ -123,6 +123,29 @@ pub struct GaitStage {
     pub epsilon: f64,
     /// Weight of the first-order regularisation (0: none).
     pub regularization: f64,
+    /// Transition width y₀ of the contact model in this stage \[m\] (none: the model's,
+    /// 2 mm). Why a stage may widen it: with y₀ = 2 mm a foot 5 cm above the ground feels
+    /// 2 N and a gradient of 40 N/m, so from a random guess the solver has no way to find
+    /// the ground and settles in a "ballistic hop" (the body's weight carried by one large
+    /// dynamics violation at a single node). With y₀ of a few centimetres the ground pulls
+    /// an approaching foot in; the later stages return to the model's y₀.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_y0_m: Option<f64>,
+    /// SQP iterations of this stage, at most `max_iter_per_stage` (none: that).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_iter: Option<usize>,
+}
+
+impl GaitStage {
+    /// A stage with the model's contact law and the common iteration limit.
+    pub fn new(epsilon: f64, regularization: f64) -> Self {
+        Self { epsilon, regularization, contact_y0_m: None, max_iter: None }
+    }
+    /// This stage with the contact transition widened to `y0` \[m\] for at most
+    /// `max_iter` iterations.
+    pub fn with_soft_contact(self, y0: f64, max_iter: usize) -> Self {
+        Self { contact_y0_m: Some(y0), max_iter: Some(max_iter), ..self }
+    }
 }
 
 /// Variable bounds of the gait problem (`studies.md` §3), in SI units and degrees.
@@ -232,6 +255,16 @@ pub struct GaitProblemConfig {
     pub energy_model: String,
     /// The homotopy.
     pub stages: Vec<GaitStage>,
+    /// Stages run before `stages` when a start begins from a random guess (none from a
+    /// data guess): a contact continuation, the ground's reach widened and then narrowed
+    /// ([`GaitStage::contact_y0_m`]). Not in the paper, whose IPOPT found the ground
+    /// without it. Measured (2026-12-19, effort, seeds 1–4, 150 iterations at y₀ = 5 cm
+    /// then 150 at 1 cm then 150 at the model's 2 mm): without it no seed got below a
+    /// violation of ~100 (a ballistic hop, every foot in the air at the end); with it
+    /// seeds 1 and 3 reached violations of 1e-4 and 1e-3 with one stance phase per foot;
+    /// starting at y₀ = 2 cm instead of 5 cm, seeds 1 and 2 stayed at 93 and 22 after 300
+    /// iterations.
+    pub random_guess_stages: Vec<GaitStage>,
     /// SQP iterations per stage.
     pub max_iter_per_stage: usize,
     /// Wall-time limit per stage \[s\] (0: none).
@@ -268,10 +301,10 @@ impl Default for GaitProblemConfig {
             cycle_duration_bounds_s: None,
             nodes: 30,
             energy_model: "CONT18".into(),
-            stages: vec![
-                GaitStage { epsilon: 1e-2, regularization: 0.012 },
-                GaitStage { epsilon: 1e-2, regularization: 1.2e-4 },
-                GaitStage { epsilon: 1e-3, regularization: 0.0 },
+            stages: vec![GaitStage::new(1e-2, 0.012), GaitStage::new(1e-2, 1.2e-4), GaitStage::new(1e-3, 0.0)],
+            random_guess_stages: vec![
+                GaitStage::new(1e-2, 0.012).with_soft_contact(0.05, 150),
+                GaitStage::new(1e-2, 0.012).with_soft_contact(0.01, 300),
             ],
             max_iter_per_stage: 1000,
             max_time_per_stage_s: 0.0,
@@ -328,12 +361,21 @@ impl GaitProblemConfig {
         if self.stages.is_empty() {
             return Err("stages: at least one stage is needed".into());
         }
-        for (k, s) in self.stages.iter().enumerate() {
+        let lists = [("stages", &self.stages), ("random_guess_stages", &self.random_guess_stages)];
+        for (list, s, k) in lists.iter().flat_map(|(l, v)| v.iter().enumerate().map(move |(k, s)| (*l, s, k))) {
             if !(s.epsilon.is_finite() && s.epsilon > 0.0) {
-                return Err(format!("stages[{k}].epsilon must be positive, got {}", s.epsilon));
+                return Err(format!("{list}[{k}].epsilon must be positive, got {}", s.epsilon));
             }
             if !(s.regularization.is_finite() && s.regularization >= 0.0) {
-                return Err(format!("stages[{k}].regularization must be ≥ 0, got {}", s.regularization));
+                return Err(format!("{list}[{k}].regularization must be ≥ 0, got {}", s.regularization));
+            }
+            if let Some(y0) = s.contact_y0_m {
+                if !(y0.is_finite() && y0 > 0.0 && y0 <= 0.2) {
+                    return Err(format!("{list}[{k}].contact_y0_m must be in (0, 0.2] m, got {y0}"));
+                }
+            }
+            if s.max_iter == Some(0) {
+                return Err(format!("{list}[{k}].max_iter must be at least 1"));
             }
         }
         AnyEnergyModel::from_name(&self.energy_model, 1e-2).map_err(|e| format!("energy_model: {e}"))?;
@@ -354,6 +396,13 @@ impl GaitProblemConfig {
             return Err(format!("max_time_per_stage_s must be ≥ 0, got {}", self.max_time_per_stage_s));
         }
         self.bounds.validate()
+    }
+
+    /// The stages a start runs: `random_guess_stages` then `stages` from a random guess,
+    /// `stages` from a data guess.
+    pub fn stages_for(&self, random_guess: bool) -> Vec<GaitStage> {
+        let first = if random_guess { &self.random_guess_stages[..] } else { &[] };
+        first.iter().chain(&self.stages).copied().collect()
     }
 
     /// Duration of the transcribed half cycle.
@@ -415,7 +464,11 @@ pub fn build_with(
     stage: &GaitStage,
     goals: &mut dyn FnMut(&mut OcpProblem<Gait2d>) -> Result<(), String>,
 ) -> Result<Transcription<Gait2d>, String> {
-    let model = Gait2d::new(params.clone());
+    let mut params = params.clone();
+    if let Some(y0) = stage.contact_y0_m {
+        params.contact.y0 = y0;
+    }
+    let model = Gait2d::new(params);
     let map = mirror_map(&model, cfg);
     let half = cfg.half_cycle();
     let mut p = OcpProblem::new(model, cfg.nodes, half);
@@ -466,6 +519,9 @@ pub struct StageOutcome {
     pub epsilon: f64,
     /// Regularisation weight of the stage.
     pub regularization: f64,
+    /// Contact transition width of the stage \[m\] (none: the model's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_y0_m: Option<f64>,
     /// Solver status (`converged`, `iteration_limit`, …).
     pub status: String,
     /// Why it failed, if it did.
@@ -524,6 +580,7 @@ pub fn solve_start<'o>(
     guess: &InitialGuess,
     observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
 ) -> Result<StartSolution, String> {
+    let cfg = &GaitProblemConfig { stages: cfg.stages_for(matches!(guess, InitialGuess::Random(_))), ..cfg.clone() };
     solve_stages(
         cfg,
         &mut |stage| build(cfg, params, objective, stage),
@@ -563,7 +620,7 @@ pub fn solve_stages<'o>(
         };
         let tolerance = if s + 1 == cfg.stages.len() { cfg.tolerance } else { cfg.intermediate_tolerance };
         let settings = SqpSettings {
-            max_iter: cfg.max_iter_per_stage,
+            max_iter: stage.max_iter.map_or(cfg.max_iter_per_stage, |m| m.min(cfg.max_iter_per_stage)),
             max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
             tol_primal: tolerance,
             tol_dual: tolerance,
@@ -591,6 +648,7 @@ pub fn solve_stages<'o>(
         stages.push(StageOutcome {
             epsilon: stage.epsilon,
             regularization: stage.regularization,
+            contact_y0_m: stage.contact_y0_m,
             status: r.status.as_str().into(),
             message,
             iterations: r.stats.iterations,
@@ -603,11 +661,19 @@ pub fn solve_stages<'o>(
             time_qp_assembly_s: r.stats.time_qp_assembly,
             time_qp_solve_s: r.stats.time_qp_solve,
         });
-        // an earlier stage only gives the next one its guess: nearly feasible is enough
-        let usable = r.status.is_solved() || r.stats.primal_infeasibility <= cfg.stage_continue_violation;
+        // an earlier stage only gives the next one its guess: nearly feasible is enough; a
+        // widened contact is another model, whose violation says little about the next
+        // stage's, so its point is always handed on
+        let usable = r.status.is_solved()
+            || r.stats.primal_infeasibility <= cfg.stage_continue_violation
+            || stage.contact_y0_m.is_some();
         y = Some(r.x.clone());
-        lambda = Some(r.lambda.clone());
-        radius = Some(r.stats.final_radius);
+        // after a widened contact the next stage starts afresh from the point (as measured
+        // in `random_guess_stages`' note): the multipliers and the trust radius belong to
+        // the other model
+        let soft = stage.contact_y0_m.is_some();
+        lambda = (!soft).then(|| r.lambda.clone());
+        radius = (!soft).then_some(r.stats.final_radius);
         let done = s + 1 == cfg.stages.len() || !usable;
         last = Some((t, r));
         if done {

@@ -230,7 +230,7 @@ pub fn run_start(
     seed: u64,
     progress: &JobProgress,
 ) -> Result<StartRecord, String> {
-    let stages = cfg.problem.stages.len();
+    let stages = cfg.problem.stages_for(seed != WINTER_SEED).len();
     let mut observer = |stage: usize| -> Box<dyn Observer + '_> { Box::new(StartProgress { progress, stage, stages }) };
     let guess = if seed == WINTER_SEED {
         InitialGuess::Data(GaitData::parse(WINTER_WALKING_CSV, "winter_normal_walking.csv")?)
@@ -688,7 +688,7 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
     let _ = writeln!(
         s,
         "gait2d (9 DOF, 16 muscles), {} m/s, cycle {} s, {} backward-Euler nodes per half cycle, mirror symmetry; \
-         {}; stages (ε, W_reg): {}. Version {VERSION}.\n",
+         {}; stages (ε, W_reg[, contact y₀]): {}. Version {VERSION}.\n",
         cfg.problem.speed_m_per_s,
         cfg.problem.cycle_duration_s,
         cfg.problem.nodes,
@@ -700,7 +700,10 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
         cfg.problem
             .stages
             .iter()
-            .map(|s| format!("({:e}, {:e})", s.epsilon, s.regularization))
+            .map(|s| match s.contact_y0_m {
+                Some(y0) => format!("({:e}, {:e}, {y0} m)", s.epsilon, s.regularization),
+                None => format!("({:e}, {:e})", s.epsilon, s.regularization),
+            })
             .collect::<Vec<_>>()
             .join(", ")
     );

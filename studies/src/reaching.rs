@@ -44,12 +44,14 @@ impl Goal<TwoMuscleArm> for ArmMetabolic {
     }
 }
 
-/// Settings of the study (command line and TOML config).
-#[derive(Clone, Debug, PartialEq)]
+/// Settings of the study (command line and TOML config; unknown keys are errors).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ReachingConfig {
     /// Nodes of the main solutions.
     pub nodes: usize,
     /// Movement period T \[s\].
+    #[serde(rename = "duration_s")]
     pub duration: f64,
     /// ε continuation of the metabolic problem.
     pub eps_schedule: Vec<f64>,
@@ -65,7 +67,8 @@ pub struct ReachingConfig {
     pub coarse_nodes: usize,
     /// Output folder.
     pub output: PathBuf,
-    /// Print the SQP iteration table.
+    /// Print the SQP iteration table (command line only).
+    #[serde(skip)]
     pub verbose: bool,
     /// Let the SQP try Newton steps (`SqpSettings::newton_steps`; off only to compare).
     pub newton_steps: bool,
@@ -89,6 +92,14 @@ impl Default for ReachingConfig {
 }
 
 impl ReachingConfig {
+    /// Parse a TOML config (unknown keys are errors).
+    ///
+    /// # Errors
+    /// The TOML error with the file named.
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
+        toml::from_str(text).map_err(|e| format!("config {file}: {e}"))
+    }
+
     /// Check the settings before any work starts.
     ///
     /// # Errors

@@ -19,7 +19,7 @@ use studies::gait::{
 #[test]
 fn a_reduced_gait_converges_to_walking_with_each_foot_in_stance_in_turn() {
     let cfg = GaitProblemConfig {
-        stages: vec![GaitStage { epsilon: 1e-2, regularization: 0.012 }],
+        stages: vec![GaitStage::new(1e-2, 0.012)],
         max_iter_per_stage: 1000,
         tolerance: 1e-3,
         ..Default::default()

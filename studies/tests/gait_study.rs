@@ -103,6 +103,9 @@ fn bad_configuration_is_a_clear_error() {
     cfg.problem.stages[1].epsilon = -1.0;
     assert!(cfg.validate().unwrap_err().contains("stages[1].epsilon"));
     cfg.problem.stages[1].epsilon = 1e-2;
+    cfg.problem.stages[0].contact_y0_m = Some(0.0);
+    assert!(cfg.validate().unwrap_err().contains("stages[0].contact_y0_m"));
+    cfg.problem.stages[0].contact_y0_m = Some(0.02);
     cfg.problem.tolerance = 0.0;
     assert!(cfg.validate().unwrap_err().contains("tolerance"));
     cfg.problem.tolerance = 1e-6;
@@ -304,4 +307,17 @@ fn a_force_flickering_about_the_stance_threshold_is_one_stance_phase() {
     assert_eq!(stance_nodes(&two, 36.0, 18.0), [false, true, true, false, true, false]);
     // a swing foot brushing the ground below the threshold is never in stance
     assert!(stance_nodes(&[16.0, 16.0, 10.0], 36.0, 18.0).iter().all(|&s| !s));
+}
+
+/// A stage's contact transition width reaches the model of that stage only.
+#[test]
+fn a_stage_can_widen_the_contact_transition() {
+    use studies::gait::{build, GaitProblemConfig, GaitStage};
+    let cfg = GaitProblemConfig { nodes: 6, ..Default::default() };
+    let params = Gait2dParams::recommended();
+    let soft = GaitStage { contact_y0_m: Some(0.05), ..GaitStage::new(1e-2, 0.012) };
+    let t = build(&cfg, &params, GaitObjective::Effort, &soft).unwrap();
+    assert_eq!(t.problem().model().params.contact.y0, 0.05);
+    let t = build(&cfg, &params, GaitObjective::Effort, &GaitStage::new(1e-2, 0.012)).unwrap();
+    assert_eq!(t.problem().model().params.contact.y0, params.contact.y0);
 }

@@ -79,3 +79,16 @@ fn bad_settings_are_errors() {
     assert!(bad(ReachingConfig { preset: "NOPE".into(), ..Default::default() }).contains("NOPE"));
     assert!(bad(ReachingConfig { duration: -1.0, ..Default::default() }).contains("duration"));
 }
+
+#[test]
+fn the_toml_config_round_trips_and_names_bad_keys() {
+    let text = toml::to_string_pretty(&ReachingConfig::default()).unwrap();
+    assert!(text.contains("duration_s") && !text.contains("verbose"), "{text}");
+    assert_eq!(ReachingConfig::from_toml(&text, "c.toml").unwrap(), ReachingConfig::default());
+    let c = ReachingConfig::from_toml("nodes = 50\neps_schedule = [1e-2]", "c.toml").unwrap();
+    assert_eq!((c.nodes, c.eps_schedule.clone(), c.max_iter), (50, vec![1e-2], ReachingConfig::default().max_iter));
+    let e = ReachingConfig::from_toml("node = 50", "c.toml").unwrap_err();
+    assert!(e.contains("c.toml") && e.contains("node"), "{e}");
+    let e = ReachingConfig::from_toml("nodes = \"many\"", "c.toml").unwrap_err();
+    assert!(e.contains("nodes"), "{e}");
+}

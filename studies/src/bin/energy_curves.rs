@@ -34,20 +34,13 @@ fn hill_force(vn: f64) -> f64 {
     }
 }
 
-fn parse_args() -> Result<PathBuf, String> {
-    let mut out = PathBuf::from("results/energy_curves");
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--output" => out = PathBuf::from(args.next().ok_or("--output needs a folder")?),
-            "-h" | "--help" => {
-                println!("energy_curves [--output DIR]\n  writes the energy-model curves (SVG + CSV) to DIR (default results/energy_curves)");
-                std::process::exit(0);
-            }
-            other => return Err(format!("unknown option `{other}` (try --help)")),
-        }
-    }
-    Ok(out)
+/// Writes the curves of every energy model over the fibre velocity (SVG and CSV).
+#[derive(clap::Parser, Debug)]
+#[command(name = "energy_curves", version)]
+struct Args {
+    /// Output folder.
+    #[arg(long, default_value = "results/energy_curves")]
+    output: PathBuf,
 }
 
 fn main() {
@@ -58,7 +51,7 @@ fn main() {
 }
 
 fn run() -> Result<(), String> {
-    let dir = ensure_dir(&parse_args()?)?;
+    let dir = ensure_dir(&<Args as clap::Parser>::parse().output)?;
     let mut names: Vec<&str> = PRESET_NAMES.to_vec();
     names.push("MIN97");
     let eps = 1e-3;

@@ -5,89 +5,92 @@ use std::path::PathBuf;
 use studies::plot::{Figure, Panel, Series};
 use studies::reaching::{run, ReachingConfig, ReachingSolution};
 
-const HELP: &str = "reaching [options]
-  --nodes N            nodes of the main solutions (even, default 200)
-  --eps LIST           epsilon schedule of the metabolic problem (default 1e-2,1e-3)
-  --preset NAME        energy model optimised (default CONT18)
-  --extra-nodes LIST   node counts of the extra metabolic solutions (default 50,100; 'none')
-  --max-iter N         SQP iterations per stage (default 3000)
-  --coarse-nodes N     mesh continuation: all stages on N nodes first, then the last
-                       stage on the full mesh (default 20; 0 = off)
-  --output DIR         output folder (default results/reaching)
-  --config FILE        TOML file with any of: nodes, eps_schedule, preset, extra_nodes,
-                       max_iter, coarse_nodes, output, duration_s (command-line options override it)
-  --verbose            print the SQP iteration tables";
+use clap::Parser;
 
-fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<Vec<T>, String> {
+/// Single-joint reaching: minimum metabolic rate versus minimum effort, with extra metabolic
+/// solutions on other meshes. Every option can also be set in a TOML config (`--config`);
+/// the command line overrides it.
+#[derive(Parser, Debug)]
+#[command(name = "reaching", version)]
+struct Args {
+    /// TOML file with any of the study's settings (`--print-config` shows them all).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Nodes of the main solutions (even; default 200).
+    #[arg(long)]
+    nodes: Option<usize>,
+    /// Epsilon schedule of the metabolic problem, comma-separated (default 1e-2,1e-3).
+    #[arg(long, value_delimiter = ',')]
+    eps: Option<Vec<f64>>,
+    /// Energy model optimised (default CONT18).
+    #[arg(long)]
+    preset: Option<String>,
+    /// Node counts of the extra metabolic solutions, comma-separated, or `none`
+    /// (default 50,100).
+    #[arg(long, value_parser = node_list)]
+    extra_nodes: Option<NodeList>,
+    /// SQP iterations per stage (default 3000).
+    #[arg(long)]
+    max_iter: Option<usize>,
+    /// Mesh continuation: every stage on N nodes first, then the last stage on the full
+    /// mesh (default 20; 0: off).
+    #[arg(long)]
+    coarse_nodes: Option<usize>,
+    /// Output folder (default results/reaching).
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// Print the SQP iteration tables.
+    #[arg(long)]
+    verbose: bool,
+    /// Print the effective configuration as TOML and exit.
+    #[arg(long)]
+    print_config: bool,
+}
+
+/// A list of node counts (clap needs one type for the whole value).
+#[derive(Clone, Debug)]
+struct NodeList(Vec<usize>);
+
+fn node_list(s: &str) -> Result<NodeList, String> {
     if s == "none" {
-        return Ok(Vec::new());
+        return Ok(NodeList(Vec::new()));
     }
-    s.split(',').map(|v| v.trim().parse().map_err(|_| format!("{what}: `{v}` is not a valid number"))).collect()
+    s.split(',')
+        .map(|v| v.trim().parse().map_err(|_| format!("`{v}` is not a whole number")))
+        .collect::<Result<_, _>>()
+        .map(NodeList)
 }
 
-fn apply_config(cfg: &mut ReachingConfig, path: &str) -> Result<(), String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("config {path}: {e}"))?;
-    let v: toml::Table = text.parse().map_err(|e| format!("config {path}: {e}"))?;
-    for (k, val) in &v {
-        let num = || {
-            val.as_float()
-                .or_else(|| val.as_integer().map(|i| i as f64))
-                .ok_or(format!("config {path}: `{k}` must be a number"))
-        };
-        let list = || -> Result<Vec<f64>, String> {
-            val.as_array()
-                .ok_or(format!("config {path}: `{k}` must be an array"))?
-                .iter()
-                .map(|x| {
-                    x.as_float()
-                        .or_else(|| x.as_integer().map(|i| i as f64))
-                        .ok_or(format!("config {path}: `{k}` must hold numbers"))
-                })
-                .collect()
-        };
-        match k.as_str() {
-            "nodes" => cfg.nodes = num()? as usize,
-            "duration_s" => cfg.duration = num()?,
-            "eps_schedule" => cfg.eps_schedule = list()?,
-            "extra_nodes" => cfg.extra_nodes = list()?.into_iter().map(|x| x as usize).collect(),
-            "max_iter" => cfg.max_iter = num()? as usize,
-            "coarse_nodes" => cfg.coarse_nodes = num()? as usize,
-            "preset" => cfg.preset = val.as_str().ok_or(format!("config {path}: `preset` must be a string"))?.to_string(),
-            "output" => cfg.output = PathBuf::from(val.as_str().ok_or(format!("config {path}: `output` must be a string"))?),
-            other => return Err(format!("config {path}: unknown key `{other}` (known: nodes, duration_s, eps_schedule, extra_nodes, max_iter, coarse_nodes, preset, output)")),
+fn config(a: &Args) -> Result<ReachingConfig, String> {
+    let mut cfg = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("config {}: {e}", p.display()))?;
+            ReachingConfig::from_toml(&text, &p.display().to_string())?
         }
+        None => ReachingConfig::default(),
+    };
+    if let Some(v) = a.nodes {
+        cfg.nodes = v;
     }
-    Ok(())
-}
-
-fn parse_args() -> Result<ReachingConfig, String> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut cfg = ReachingConfig::default();
-    if let Some(i) = args.iter().position(|a| a == "--config") {
-        apply_config(&mut cfg, args.get(i + 1).ok_or("--config needs a file")?)?;
+    if let Some(v) = &a.eps {
+        cfg.eps_schedule = v.clone();
     }
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        let mut val = || it.next().cloned().ok_or(format!("{a} needs a value"));
-        match a.as_str() {
-            "--nodes" => cfg.nodes = val()?.parse().map_err(|_| "--nodes needs a whole number")?,
-            "--eps" => cfg.eps_schedule = parse_list(&val()?, "--eps")?,
-            "--preset" => cfg.preset = val()?,
-            "--extra-nodes" => cfg.extra_nodes = parse_list(&val()?, "--extra-nodes")?,
-            "--max-iter" => cfg.max_iter = val()?.parse().map_err(|_| "--max-iter needs a whole number")?,
-            "--coarse-nodes" => cfg.coarse_nodes = val()?.parse().map_err(|_| "--coarse-nodes needs a whole number")?,
-            "--output" => cfg.output = PathBuf::from(val()?),
-            "--config" => {
-                val()?;
-            }
-            "--verbose" => cfg.verbose = true,
-            "-h" | "--help" => {
-                println!("{HELP}");
-                std::process::exit(0);
-            }
-            other => return Err(format!("unknown option `{other}`\n{HELP}")),
-        }
+    if let Some(v) = &a.preset {
+        cfg.preset = v.clone();
     }
+    if let Some(v) = &a.extra_nodes {
+        cfg.extra_nodes = v.0.clone();
+    }
+    if let Some(v) = a.max_iter {
+        cfg.max_iter = v;
+    }
+    if let Some(v) = a.coarse_nodes {
+        cfg.coarse_nodes = v;
+    }
+    if let Some(v) = &a.output {
+        cfg.output = v.clone();
+    }
+    cfg.verbose = a.verbose;
     cfg.validate()?;
     Ok(cfg)
 }
@@ -123,13 +126,21 @@ fn figures(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> Result<Vec<PathBu
 }
 
 fn main() {
-    let cfg = match parse_args() {
+    let args = Args::parse();
+    let cfg = match config(&args) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("reaching: {e}");
             std::process::exit(2);
         }
     };
+    if args.print_config {
+        match toml::to_string_pretty(&cfg) {
+            Ok(t) => print!("{t}"),
+            Err(e) => eprintln!("reaching: {e}"),
+        }
+        return;
+    }
     let sols = match run(&cfg) {
         Ok(s) => s,
         Err(e) => {
