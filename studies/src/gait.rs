@@ -13,7 +13,7 @@ use models::gait2d::{Gait2d, Gait2dParams, MuscleEnergyPart};
 use models::metabolics::AnyEnergyModel;
 use models::{element_sum_rows, sum_parts, Model, Part};
 use serde::{Deserialize, Serialize};
-use solvers::{Observer, Sqp, SqpSettings, SqpStatus};
+use solvers::{Nlp, Observer, Sqp, SqpSettings, SqpStatus};
 use std::sync::Arc;
 use std::time::Instant;
 use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, StateMap, Transcription};
@@ -522,6 +522,10 @@ pub struct StageOutcome {
     /// Contact transition width of the stage \[m\] (none: the model's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_y0_m: Option<f64>,
+    /// For a stage that did not converge: the constraint that is violated most at its end
+    /// and by how much (scaled as in the NLP), e.g. `interval 1: eom_trunk_y (-8.2e1)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worst_constraint: Option<String>,
     /// Solver status (`converged`, `iteration_limit`, …).
     pub status: String,
     /// Why it failed, if it did.
@@ -649,6 +653,7 @@ pub fn solve_stages<'o>(
             epsilon: stage.epsilon,
             regularization: stage.regularization,
             contact_y0_m: stage.contact_y0_m,
+            worst_constraint: (!r.status.is_solved()).then(|| worst_constraint(&t, &r.x)).flatten(),
             status: r.status.as_str().into(),
             message,
             iterations: r.stats.iterations,
@@ -682,6 +687,25 @@ pub fn solve_stages<'o>(
     }
     let (transcription, r) = last.ok_or("no stage was run")?;
     Ok(StartSolution { stages, transcription, y: r.x, status: r.status, time_s: start.elapsed().as_secs_f64() })
+}
+
+/// The most violated constraint row at `y`, named, with its signed excess over its bounds
+/// (none if every row holds or the constraints cannot be evaluated).
+pub fn worst_constraint(t: &Transcription<Gait2d>, y: &[f64]) -> Option<String> {
+    let mut c = vec![0.0; t.m()];
+    t.constraints(y, &mut c).ok()?;
+    let b = t.bounds();
+    let excess = |i: usize| -> f64 {
+        if c[i] > b.g_upper[i] {
+            c[i] - b.g_upper[i]
+        } else if c[i] < b.g_lower[i] {
+            c[i] - b.g_lower[i]
+        } else {
+            0.0
+        }
+    };
+    let worst = (0..c.len()).max_by(|&i, &j| excess(i).abs().total_cmp(&excess(j).abs()))?;
+    (excess(worst) != 0.0).then(|| format!("{} ({:.1e})", t.constraint_name(worst), excess(worst)))
 }
 
 /// The mean joint angles of a gait data file (`winter_normal_walking.csv` layout: a

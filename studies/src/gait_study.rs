@@ -457,10 +457,11 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
         for r in rs.iter().filter(|r| !r.converged()) {
             let last = r.stages.last();
             let why = format!(
-                "{} in stage {} (violation {:.1e})",
+                "{} in stage {} (violation {:.1e}{})",
                 r.status,
                 r.stages.len(),
-                last.map_or(f64::NAN, |l| l.primal_infeasibility)
+                last.map_or(f64::NAN, |l| l.primal_infeasibility),
+                last.and_then(|l| l.worst_constraint.as_deref()).map_or(String::new(), |w| format!(", worst {w}"))
             );
             let _ = writeln!(s, "    {:<8}: {why}", start_label(r.seed));
             *reasons.entry(r.status.clone()).or_default() += 1;

@@ -41,6 +41,11 @@ fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
     for r in &out.records {
         assert!(whole.output.join(&r.trajectory_csv).is_file());
         assert!(!r.stages.is_empty() && r.stages[0].iterations <= 2);
+        // a random start begins with the contact continuation; a stage cut short names
+        // the constraint it left violated most
+        assert_eq!(r.stages[0].contact_y0_m, Some(0.05));
+        let w = r.stages[0].worst_constraint.as_deref().unwrap_or_default();
+        assert!(w.starts_with("interval ") && w.ends_with(')'), "worst constraint {w:?}");
         // every model gives a rate or says why not (after two iterations an activation
         // may lie outside [0, 1]: the NLP's bound is −0.5, the energy models take [0, 1])
         for model in ["CONT18", "UMB10"] {

@@ -791,6 +791,29 @@ impl<M: Model> Transcription<M> {
     pub fn times(&self) -> Vec<f64> {
         (0..self.problem.nodes).map(|k| k as f64 * self.h).collect()
     }
+    /// What constraint row `row` is, for messages: `interval 12: activation_soleus_r` (a
+    /// dynamics residual of the interval from node 12 to 13; the last interval closes the
+    /// periodicity) or `interval 3: <path constraint>[k]`.
+    pub fn constraint_name(&self, row: usize) -> String {
+        let residuals = &self.problem.model.layout().residuals;
+        let per: usize = residuals.len() + self.problem.paths.iter().map(|c| c.bounds.len()).sum::<usize>();
+        if row >= self.g_lower.len() {
+            return format!("row {row} (the problem has {})", self.g_lower.len());
+        }
+        let (interval, mut r) = (row / per.max(1), row % per.max(1));
+        if r < residuals.len() {
+            return format!("interval {interval}: {}", residuals[r].name);
+        }
+        r -= residuals.len();
+        for c in &self.problem.paths {
+            if r < c.bounds.len() {
+                return format!("interval {interval}: {}[{r}]", c.name);
+            }
+            r -= c.bounds.len();
+        }
+        format!("row {row}")
+    }
+
     /// Names of the node variables: states then controls.
     pub fn variable_names(&self) -> Vec<String> {
         let l = self.problem.model.layout();

@@ -471,3 +471,14 @@ fn refine_from_interpolates_through_the_periodic_wrap() {
     }
     assert!(fine.refine_from(&coarse, &yc[..3]).is_err());
 }
+
+#[test]
+fn constraint_rows_are_named_by_interval_and_equation() {
+    let t = problem(Scheme::BackwardEuler, true, 5).transcribe().unwrap();
+    // per interval: the three residuals, then the two rows of the power constraint
+    assert_eq!(t.m(), 5 * 5);
+    assert_eq!(t.constraint_name(0), "interval 0: kin");
+    assert_eq!(t.constraint_name(5 + 2), "interval 1: act");
+    assert_eq!(t.constraint_name(4 * 5 + 4), "interval 4: power[1]");
+    assert_eq!(t.constraint_name(25), "row 25 (the problem has 25)");
+}
