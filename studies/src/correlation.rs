@@ -316,8 +316,11 @@ impl Default for CorrelationConfig {
                 stages: vec![GaitStage::new(1e-3, 0.0)],
                 max_iter_per_stage: 1000,
                 // the hip's band follows v·t at the initial duration; a free duration
-                // moves the hip up to (1.4 − 1)·v·T/2 ≈ 0.6 m from it at 4.3 m/s
-                bounds: crate::gait::GaitBounds { hip_x_band_m: 1.0, ..Default::default() },
+                // moves the hip up to (1.4 − 1)·v·T/2 ≈ 0.6 m from it at 4.3 m/s;
+                // activations down to −0.5, as in the records of the run in progress
+                // when the gait study's default became −0.01 (the tracking goal gives
+                // negative activations no reward through an energy model)
+                bounds: crate::gait::GaitBounds { hip_x_band_m: 1.0, activation: [-0.5, 1.0], ..Default::default() },
                 ..Default::default()
             },
             // A tracked swing foot brushes the ground: the measured swing GRF is 0 with an SD

@@ -170,16 +170,21 @@ pub struct GaitBounds {
     pub angular_velocity_rad_per_s: f64,
     /// Normalised fibre length.
     pub fibre_length: [f64; 2],
-    /// Activations. The default lower bound is −0.5, not 0: with excitations in \[0, 1\]
+    /// Activations. The default lower bound is −0.01, not 0: with excitations in \[0, 1\]
     /// the backward-Euler activation dynamics and the periodicity already keep every
     /// feasible activation in \[0, 1\] (each node's activation is a convex combination of
     /// the previous one and the excitation), so the feasible set is the same, but a bound
     /// of 0 is active wherever a muscle is off and makes those bounds degenerate (their
     /// gradients and the activation rows are dependent): measured from the Winter guess,
     /// effort stage 1 then never settles its active set for Newton steps and stops at the
-    /// acceptable level (213 iterations, dual infeasibility 2.4e-5); with −0.5 it
-    /// converges (195 iterations, violation 3e-10, with the solver of 2026-12-17). Random
-    /// guesses still draw activations in \[0, 1\].
+    /// acceptable level (213 iterations, dual infeasibility 2.4e-5). It was −0.5 until
+    /// 2026-12-19, which the metabolic problem exploits from random guesses: an activation
+    /// jumps from −0.03 to −0.22 in one interval with the excitation at 0 (the muscle then
+    /// pushes, and its negative heat rate lowers the objective while it decays back), one
+    /// activation-dynamics row pays for it in the ℓ1 merit, and the start stalls at a
+    /// violation of 1.8 (seeds 1 and 2, 600 iterations in the paper's stage 1). With −0.01
+    /// seed 2 converged its three paper stages to violations ≤ 3e-5 (objective 2.867 W/kg).
+    /// Random guesses draw activations in \[0, 1\].
     pub activation: [f64; 2],
 }
 
@@ -195,7 +200,7 @@ impl Default for GaitBounds {
             linear_velocity_m_per_s: 5.0,
             angular_velocity_rad_per_s: 20.0,
             fibre_length: [0.2, 2.0],
-            activation: [-0.5, 1.0],
+            activation: [-0.01, 1.0],
         }
     }
 }
@@ -279,6 +284,9 @@ pub struct GaitProblemConfig {
     pub intermediate_tolerance: f64,
     /// Run a feasibility restoration (Levenberg–Marquardt) before the first stage.
     pub restore_at_start: bool,
+    /// The SQP's penalty watchdog (`SqpSettings::stall_window`): ν rises tenfold when the
+    /// violation has not fallen by 10 % over this many iterations (0: off).
+    pub penalty_stall_window: usize,
     /// An earlier stage that stops short of convergence still hands its point to the next
     /// stage when its constraint violation (max norm) is at most this (1e-2). Measured: from
     /// the Winter guess stage 1 ends its 200 iterations at violations between 2e-5 and 1e-3
@@ -311,6 +319,7 @@ impl Default for GaitProblemConfig {
             tolerance: 1e-6,
             intermediate_tolerance: 1e-3,
             restore_at_start: false,
+            penalty_stall_window: 0,
             stage_continue_violation: 1e-2,
             qp_factor: "faer".into(),
             bounds: GaitBounds::default(),
@@ -630,6 +639,7 @@ pub fn solve_stages<'o>(
             tol_dual: tolerance,
             tol_compl: tolerance,
             restore_at_start: cfg.restore_at_start && s == 0,
+            stall_window: cfg.penalty_stall_window,
             // Projections from any violation: measured from the Winter guess, effort
             // stage 1 ends at the acceptable level after 213 iterations (objective
             // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
@@ -1173,7 +1183,7 @@ pub fn evaluate(
         values.push(row);
         let mut ms = model.muscle_states(x, xd, u);
         for m in &mut ms {
-            // The NLP bounds activations by [−0.5, 1] (`GaitBounds::activation`); at a
+            // The NLP bounds activations below 0 (`GaitBounds::activation`); at a
             // solution they lie in [0, 1] up to the solver's tolerance (measured: −5e-8).
             // The energy models take [0, 1] only, so such round-off is clamped; anything
             // farther out is left for them to report.

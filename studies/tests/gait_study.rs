@@ -47,7 +47,7 @@ fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
         let w = r.stages[0].worst_constraint.as_deref().unwrap_or_default();
         assert!(w.starts_with("interval ") && w.ends_with(')'), "worst constraint {w:?}");
         // every model gives a rate or says why not (after two iterations an activation
-        // may lie outside [0, 1]: the NLP's bound is −0.5, the energy models take [0, 1])
+        // may lie outside [0, 1]: the NLP bounds it below 0, the energy models take [0, 1])
         for model in ["CONT18", "UMB10"] {
             let why = r.energy_model_errors.get(model);
             assert!(
