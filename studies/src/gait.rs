@@ -127,8 +127,9 @@ pub struct GaitStage {
     /// 2 mm). Why a stage may widen it: with y₀ = 2 mm a foot 5 cm above the ground feels
     /// 2 N and a gradient of 40 N/m, so from a random guess the solver has no way to find
     /// the ground and settles in a "ballistic hop" (the body's weight carried by one large
-    /// dynamics violation at a single node). With y₀ of a few centimetres the ground pulls
-    /// an approaching foot in; the later stages return to the model's y₀.
+    /// dynamics violation at a single node). With y₀ of a few centimetres the ground's force
+    /// and its gradient reach a foot centimetres above it; the later stages return to the
+    /// model's y₀.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_y0_m: Option<f64>,
     /// SQP iterations of this stage, at most `max_iter_per_stage` (none: that).
