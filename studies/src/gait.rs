@@ -135,12 +135,24 @@ pub struct GaitStage {
     /// SQP iterations of this stage, at most `max_iter_per_stage` (none: that).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_iter: Option<usize>,
+    /// Nodes of this stage's mesh, at most the problem's `nodes` (none: those). Mesh
+    /// continuation: a
+    /// stage on a coarser mesh finds the shape of the motion at a fraction of the cost
+    /// per iteration, and the next stage starts from its solution interpolated onto its
+    /// own mesh ([`Transcription::refine_from`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nodes: Option<usize>,
 }
 
 impl GaitStage {
-    /// A stage with the model's contact law and the common iteration limit.
+    /// A stage with the model's contact law, the problem's mesh and the common iteration
+    /// limit.
     pub fn new(epsilon: f64, regularization: f64) -> Self {
-        Self { epsilon, regularization, contact_y0_m: None, max_iter: None }
+        Self { epsilon, regularization, contact_y0_m: None, max_iter: None, nodes: None }
+    }
+    /// This stage on a mesh of `nodes` nodes instead of the problem's.
+    pub fn on_mesh(self, nodes: usize) -> Self {
+        Self { nodes: Some(nodes), ..self }
     }
     /// This stage with the contact transition widened to `y0` \[m\] for at most
     /// `max_iter` iterations.
@@ -387,6 +399,11 @@ impl GaitProblemConfig {
             if s.max_iter == Some(0) {
                 return Err(format!("{list}[{k}].max_iter must be at least 1"));
             }
+            if let Some(n) = s.nodes {
+                if n < 4 {
+                    return Err(format!("{list}[{k}].nodes must be at least 4, got {n}"));
+                }
+            }
         }
         AnyEnergyModel::from_name(&self.energy_model, 1e-2).map_err(|e| format!("energy_model: {e}"))?;
         if self.max_iter_per_stage == 0 {
@@ -481,7 +498,8 @@ pub fn build_with(
     let model = Gait2d::new(params);
     let map = mirror_map(&model, cfg);
     let half = cfg.half_cycle();
-    let mut p = OcpProblem::new(model, cfg.nodes, half);
+    let nodes = stage.nodes.map_or(cfg.nodes, |n| n.min(cfg.nodes));
+    let mut p = OcpProblem::new(model, nodes, half);
     p.boundary(Boundary::Periodic(map));
     if let Some([lo, hi]) = cfg.cycle_duration_bounds_s {
         p.set_duration_bounds(0.5 * lo, 0.5 * hi);
@@ -514,7 +532,7 @@ pub fn build_with(
     }
     // hip x follows v·t within a band; fixed to 0 at the first node (translation)
     let h = p.step();
-    for k in 0..cfg.nodes {
+    for k in 0..nodes {
         let centre = cfg.speed_m_per_s * k as f64 * h;
         let (lo, hi) = if k == 0 { (0.0, 0.0) } else { (centre - b.hip_x_band_m, centre + b.hip_x_band_m) };
         p.set_node_bounds(k, "trunk_x", lo, hi).map_err(e)?;
@@ -532,6 +550,10 @@ pub struct StageOutcome {
     /// Contact transition width of the stage \[m\] (none: the model's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_y0_m: Option<f64>,
+    /// Nodes of the stage's mesh (none in records made before stages could have their own
+    /// mesh: the problem's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nodes: Option<usize>,
     /// For a stage that did not converge: the constraint that is violated most at its end
     /// and by how much (scaled as in the NLP), e.g. `interval 1: eom_trunk_y (-8.2e1)`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -624,13 +646,20 @@ pub fn solve_stages<'o>(
     let mut stages = Vec::new();
     let mut y: Option<Vec<f64>> = None;
     let mut lambda: Option<Vec<f64>> = None;
-    let mut last = None;
+    let mut last: Option<(Transcription<Gait2d>, solvers::SqpResult)> = None;
     let mut radius: Option<f64> = None;
     for (s, stage) in cfg.stages.iter().enumerate() {
         let t = build_stage(stage)?;
-        let y0 = match y.take() {
-            Some(y) => y,
-            None => first_guess(&t),
+        let y0 = match (y.take(), &last) {
+            // mesh continuation: the last stage's solution interpolated onto this mesh; its
+            // multipliers belong to the other mesh
+            (Some(y), Some((prev, _))) if prev.n() != t.n() => {
+                lambda = None;
+                radius = None;
+                t.refine_from(prev, &y).map_err(|e| format!("stage {}: {e}", s + 1))?
+            }
+            (Some(y), _) => y,
+            (None, _) => first_guess(&t),
         };
         let tolerance = if s + 1 == cfg.stages.len() { cfg.tolerance } else { cfg.intermediate_tolerance };
         let settings = SqpSettings {
@@ -664,6 +693,7 @@ pub fn solve_stages<'o>(
             epsilon: stage.epsilon,
             regularization: stage.regularization,
             contact_y0_m: stage.contact_y0_m,
+            nodes: Some(t.nodes()),
             worst_constraint: (!r.status.is_solved()).then(|| worst_constraint(&t, &r.x)).flatten(),
             status: r.status.as_str().into(),
             message,
@@ -868,7 +898,7 @@ pub fn random_guess(t: &Transcription<Gait2d>, cfg: &GaitProblemConfig, seed: u6
 /// differences, fibres at optimal length, activations and excitations 0.1.
 pub fn data_guess(t: &Transcription<Gait2d>, cfg: &GaitProblemConfig, data: &GaitData) -> Vec<f64> {
     let model = t.problem().model();
-    let n = cfg.nodes;
+    let n = t.nodes();
     let h = cfg.half_cycle() / n as f64;
     let q_at = |time: f64| {
         let a = data.angles_at(time / cfg.cycle_duration_s);

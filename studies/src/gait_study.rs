@@ -399,7 +399,8 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
         "initial_guess": if cfg.winter_guess() { "winter" } else { "random" },
         "speed_m_per_s": cfg.problem.speed_m_per_s, "cycle_duration_s": cfg.problem.cycle_duration_s,
         "nodes_per_half_cycle": cfg.problem.nodes, "scheme": "backward_euler",
-        "stages": cfg.problem.stages, "energy_model": cfg.problem.energy_model,
+        "stages": cfg.problem.stages, "random_guess_stages": cfg.problem.random_guess_stages,
+        "energy_model": cfg.problem.energy_model,
         "max_iter_per_stage": cfg.problem.max_iter_per_stage,
         "max_time_per_stage_s": cfg.problem.max_time_per_stage_s,
         "tolerances": {
@@ -689,7 +690,7 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
     let _ = writeln!(
         s,
         "gait2d (9 DOF, 16 muscles), {} m/s, cycle {} s, {} backward-Euler nodes per half cycle, mirror symmetry; \
-         {}; stages (ε, W_reg[, contact y₀]): {}. Version {VERSION}.\n",
+         {}; stages (ε, W_reg[, contact y₀][, nodes]): {}. Version {VERSION}.\n",
         cfg.problem.speed_m_per_s,
         cfg.problem.cycle_duration_s,
         cfg.problem.nodes,
@@ -699,11 +700,12 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
             format!("{} random starts per objective from seed {}", cfg.starts, cfg.first_seed)
         },
         cfg.problem
-            .stages
+            .stages_for(!cfg.winter_guess())
             .iter()
-            .map(|s| match s.contact_y0_m {
-                Some(y0) => format!("({:e}, {:e}, {y0} m)", s.epsilon, s.regularization),
-                None => format!("({:e}, {:e})", s.epsilon, s.regularization),
+            .map(|s| {
+                let y0 = s.contact_y0_m.map_or(String::new(), |y0| format!(", y₀ {y0} m"));
+                let nodes = s.nodes.map_or(String::new(), |n| format!(", {n} nodes"));
+                format!("({:e}, {:e}{y0}{nodes})", s.epsilon, s.regularization)
             })
             .collect::<Vec<_>>()
             .join(", ")

@@ -111,6 +111,9 @@ fn bad_configuration_is_a_clear_error() {
     cfg.problem.stages[0].contact_y0_m = Some(0.0);
     assert!(cfg.validate().unwrap_err().contains("stages[0].contact_y0_m"));
     cfg.problem.stages[0].contact_y0_m = Some(0.02);
+    cfg.problem.random_guess_stages[1].nodes = Some(2);
+    assert!(cfg.validate().unwrap_err().contains("random_guess_stages[1].nodes"));
+    cfg.problem.random_guess_stages[1].nodes = None;
     cfg.problem.tolerance = 0.0;
     assert!(cfg.validate().unwrap_err().contains("tolerance"));
     cfg.problem.tolerance = 1e-6;
@@ -325,4 +328,29 @@ fn a_stage_can_widen_the_contact_transition() {
     assert_eq!(t.problem().model().params.contact.y0, 0.05);
     let t = build(&cfg, &params, GaitObjective::Effort, &GaitStage::new(1e-2, 0.012)).unwrap();
     assert_eq!(t.problem().model().params.contact.y0, params.contact.y0);
+}
+
+/// Mesh continuation inside a start: each stage runs on its own mesh (never finer than the
+/// problem's), and the next stage starts from its solution interpolated onto its mesh.
+#[test]
+fn stages_on_coarser_meshes_hand_on_their_solution_interpolated() {
+    use studies::gait::{solve_start, GaitProblemConfig, GaitStage, InitialGuess};
+    let cfg = GaitProblemConfig {
+        nodes: 8,
+        max_iter_per_stage: 2,
+        stage_continue_violation: f64::INFINITY,
+        random_guess_stages: vec![GaitStage::new(1e-2, 0.012).with_soft_contact(0.05, 2).on_mesh(5)],
+        stages: vec![GaitStage::new(1e-2, 0.012).on_mesh(6), GaitStage::new(1e-2, 0.012).on_mesh(20)],
+        ..Default::default()
+    };
+    let params = Gait2dParams::recommended();
+    let r = solve_start(&cfg, &params, GaitObjective::Effort, &InitialGuess::Random(1), &mut |_| {
+        Box::new(solvers::NoObserver)
+    })
+    .unwrap();
+    let nodes: Vec<Option<usize>> = r.stages.iter().map(|s| s.nodes).collect();
+    assert_eq!(nodes, [Some(5), Some(6), Some(8)]);
+    assert_eq!(r.transcription.nodes(), 8);
+    assert_eq!(r.y.len(), solvers::Nlp::n(&r.transcription));
+    assert!(r.y.iter().all(|v| v.is_finite()));
 }
