@@ -69,6 +69,57 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     std::fs::rename(&tmp, path).map_err(|e| format!("cannot move {} to {}: {e}", tmp.display(), path.display()))
 }
 
+/// Tie a batch's output folder to the settings its jobs are solved with: the first run
+/// writes them to `dir/settings.json`; a later run (a resume, another shard) with other
+/// settings is refused, because its records would be mixed with the folder's into one
+/// summary as if they came from one study.
+///
+/// # Errors
+/// Settings that differ from the folder's (the first differing key is named), an
+/// unreadable settings file, or one that cannot be written.
+pub fn claim_settings(dir: &Path, settings: &serde_json::Value) -> Result<(), String> {
+    let path = dir.join("settings.json");
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let on_disk: serde_json::Value =
+                serde_json::from_str(&text).map_err(|e| format!("{}: not valid JSON ({e})", path.display()))?;
+            match first_difference(&on_disk, settings, "") {
+                None => Ok(()),
+                Some(key) => Err(format!(
+                    "{} holds jobs solved with other settings ({key} differs, see {}): use another output \
+                     folder or remove this one",
+                    dir.display(),
+                    path.display()
+                )),
+            }
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let text = serde_json::to_string_pretty(settings).map_err(|e| e.to_string())?;
+            write_atomic(&path, text.as_bytes())
+        }
+        Err(e) => Err(format!("cannot read {}: {e}", path.display())),
+    }
+}
+
+/// The path of the first key at which two JSON values differ (none if equal).
+fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Option<String> {
+    use serde_json::Value;
+    let name = |k: &str| if at.is_empty() { k.to_string() } else { format!("{at}.{k}") };
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            keys.into_iter().find_map(|k| match (x.get(k), y.get(k)) {
+                (Some(u), Some(v)) => first_difference(u, v, &name(k)),
+                _ => Some(name(k)),
+            })
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+            x.iter().zip(y).enumerate().find_map(|(i, (u, v))| first_difference(u, v, &format!("{at}[{i}]")))
+        }
+        _ => (a != b).then(|| if at.is_empty() { "the settings".to_string() } else { at.to_string() }),
+    }
+}
+
 /// Write a trajectory as `dir/name` atomically (a temporary file, then a rename), so a
 /// job's CSV is either complete or absent.
 ///
@@ -312,6 +363,24 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_folder_refuses_jobs_solved_with_other_settings() {
+        let dir = std::env::temp_dir().join(format!("claim_settings_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let a =
+            serde_json::json!({ "problem": { "nodes": 30, "stages": [{ "epsilon": 0.01 }, { "epsilon": 0.001 }] } });
+        claim_settings(&dir, &a).unwrap();
+        claim_settings(&dir, &a).unwrap();
+        let mut b = a.clone();
+        b["problem"]["stages"][1]["epsilon"] = serde_json::json!(0.002);
+        let e = claim_settings(&dir, &b).unwrap_err();
+        assert!(e.contains("problem.stages[1].epsilon differs"), "{e}");
+        let mut c = a.clone();
+        c["problem"]["max_iter"] = serde_json::json!(5);
+        assert!(claim_settings(&dir, &c).unwrap_err().contains("problem.max_iter differs"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn shard_parses_and_partitions() {

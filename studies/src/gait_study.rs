@@ -273,6 +273,10 @@ pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> 
     cfg.validate()?;
     let params = Gait2dParams::recommended();
     ensure_dir(&cfg.output)?;
+    // what a start's record depends on; the number of starts, threads and objectives only
+    // choose which starts run
+    let settings = serde_json::json!({ "problem": cfg.problem, "plausibility": cfg.plausibility });
+    crate::batch::claim_settings(&cfg.output, &settings)?;
     let jobs: Vec<(String, (GaitObjective, u64))> = cfg
         .objectives
         .iter()

@@ -338,7 +338,7 @@ fn stages_on_coarser_meshes_hand_on_their_solution_interpolated() {
     let cfg = GaitProblemConfig {
         nodes: 8,
         max_iter_per_stage: 2,
-        stage_continue_violation: f64::INFINITY,
+        stage_continue_violation: 1e9,
         random_guess_stages: vec![GaitStage::new(1e-2, 0.012).with_soft_contact(0.05, 2).on_mesh(5)],
         stages: vec![GaitStage::new(1e-2, 0.012).on_mesh(6), GaitStage::new(1e-2, 0.012).on_mesh(20)],
         ..Default::default()
@@ -353,4 +353,15 @@ fn stages_on_coarser_meshes_hand_on_their_solution_interpolated() {
     assert_eq!(r.transcription.nodes(), 8);
     assert_eq!(r.y.len(), solvers::Nlp::n(&r.transcription));
     assert!(r.y.iter().all(|v| v.is_finite()));
+}
+
+/// The example configurations shipped with the study parse and validate.
+#[test]
+fn shipped_configurations_are_valid() {
+    let text = include_str!("../configs/gait_effort_coarse_mesh.toml");
+    let cfg = GaitStudyConfig::from_toml(text, "gait_effort_coarse_mesh.toml").unwrap();
+    cfg.validate().unwrap();
+    assert_eq!(cfg.objectives, vec![GaitObjective::Effort]);
+    let nodes: Vec<Option<usize>> = cfg.problem.stages_for(true).iter().map(|s| s.nodes).collect();
+    assert_eq!(nodes, [Some(10), Some(10), Some(10), Some(15), None]);
 }
