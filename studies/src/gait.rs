@@ -135,11 +135,11 @@ pub struct GaitStage {
     /// SQP iterations of this stage, at most `max_iter_per_stage` (none: that).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_iter: Option<usize>,
-    /// Nodes of this stage's mesh, at most the problem's `nodes` (none: those). Mesh
-    /// continuation: a
-    /// stage on a coarser mesh finds the shape of the motion at a fraction of the cost
-    /// per iteration, and the next stage starts from its solution interpolated onto its
-    /// own mesh ([`Transcription::refine_from`]).
+    /// Nodes of this stage's mesh, at most the problem's `nodes` (none: those; see
+    /// [`GaitStage::mesh_nodes`]). Mesh continuation: a stage on a coarser mesh finds the
+    /// shape of the motion at a fraction of the cost per iteration, and the next stage
+    /// starts from its solution interpolated onto its own mesh
+    /// ([`Transcription::refine_from`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nodes: Option<usize>,
 }
@@ -153,6 +153,10 @@ impl GaitStage {
     /// This stage on a mesh of `nodes` nodes instead of the problem's.
     pub fn on_mesh(self, nodes: usize) -> Self {
         Self { nodes: Some(nodes), ..self }
+    }
+    /// The nodes this stage runs on in a problem of `problem_nodes`: its own, never more.
+    pub fn mesh_nodes(&self, problem_nodes: usize) -> usize {
+        self.nodes.map_or(problem_nodes, |n| n.min(problem_nodes))
     }
     /// This stage with the contact transition widened to `y0` \[m\] for at most
     /// `max_iter` iterations.
@@ -498,7 +502,7 @@ pub fn build_with(
     let model = Gait2d::new(params);
     let map = mirror_map(&model, cfg);
     let half = cfg.half_cycle();
-    let nodes = stage.nodes.map_or(cfg.nodes, |n| n.min(cfg.nodes));
+    let nodes = stage.mesh_nodes(cfg.nodes);
     let mut p = OcpProblem::new(model, nodes, half);
     p.boundary(Boundary::Periodic(map));
     if let Some([lo, hi]) = cfg.cycle_duration_bounds_s {
@@ -653,7 +657,7 @@ pub fn solve_stages<'o>(
         let y0 = match (y.take(), &last) {
             // mesh continuation: the last stage's solution interpolated onto this mesh; its
             // multipliers belong to the other mesh
-            (Some(y), Some((prev, _))) if prev.n() != t.n() => {
+            (Some(y), Some((prev, _))) if prev.nodes() != t.nodes() => {
                 lambda = None;
                 radius = None;
                 t.refine_from(prev, &y).map_err(|e| format!("stage {}: {e}", s + 1))?

@@ -708,7 +708,8 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
             .iter()
             .map(|s| {
                 let y0 = s.contact_y0_m.map_or(String::new(), |y0| format!(", y₀ {y0} m"));
-                let nodes = s.nodes.map_or(String::new(), |n| format!(", {n} nodes"));
+                let n = s.mesh_nodes(cfg.problem.nodes);
+                let nodes = if n == cfg.problem.nodes { String::new() } else { format!(", {n} nodes") };
                 format!("({:e}, {:e}{y0}{nodes})", s.epsilon, s.regularization)
             })
             .collect::<Vec<_>>()
