@@ -1,0 +1,122 @@
+//! The last homotopy stage of one random gait start, alone: a profiling harness for the
+//! solver's end phase, where a start spends most of its time (e.g. ~90 of ~130 s of an
+//! effort start with `studies/configs/gait_effort_coarse_mesh.toml`).
+//!
+//! `cargo run --release -p studies --example gait_last_stage -- OBJECTIVE SEED [CONFIG] [--table]`
+//!
+//! CONFIG is a gait study configuration (as for `--bin gait -- --config`; default: the
+//! study's defaults). The first run solves every stage but the last from the random guess
+//! SEED and keeps the point in `results/gait_last_stage/` (keyed by objective, seed and the
+//! problem settings); later runs start from that file, so a solver change can be measured on
+//! the same last stage in ~1–2 minutes instead of a whole start. The stage is solved as
+//! [`solve_stages`] solves a stage after a change of mesh: from the point (interpolated if
+//! the meshes differ), without multipliers, from a trust radius of 1. A later stage on the
+//! same mesh would carry multipliers and radius over in a whole start, so there the numbers
+//! differ from a start's. Caveat, measured: a solver change that speeds this stage up can
+//! slow the whole start down, because it changes the earlier stages' paths too (a longer
+//! Newton line search: this stage 97 → 52 s, the whole seed-1 start 120 → 151 s).
+
+use std::hash::{Hash, Hasher};
+
+use models::gait2d::Gait2dParams;
+use solvers::Nlp;
+use studies::gait::{
+    build, check_plausibility, full_cycle, solve_stages, GaitObjective, GaitProblemConfig, InitialGuess,
+};
+use studies::gait_study::GaitStudyConfig;
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let table = args.iter().any(|a| a == "--table");
+    let positional: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let objective = GaitObjective::parse(positional.first().map_or("effort", |s| s))?;
+    let seed: u64 = match positional.get(1) {
+        Some(s) => s.parse().map_err(|_| format!("SEED: `{s}` is not a whole number"))?,
+        None => 1,
+    };
+    let study = match positional.get(2) {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("config {path}: {e}"))?;
+            GaitStudyConfig::from_toml(&text, path)?
+        }
+        None => GaitStudyConfig::default(),
+    };
+    let GaitStudyConfig { problem: cfg, plausibility, .. } = study;
+    cfg.validate()?;
+    let stages = cfg.stages_for(true);
+    if stages.len() < 2 {
+        return Err("the configuration has a single stage: run the whole start instead".into());
+    }
+    let (last, before) = (stages[stages.len() - 1], stages[stages.len() - 2]);
+    let params = Gait2dParams::recommended();
+
+    // the point the last stage starts from, cached per objective, seed and settings
+    let key = {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        toml::to_string(&cfg).map_err(|e| e.to_string())?.hash(&mut h);
+        h.finish()
+    };
+    let dir = std::path::Path::new("results/gait_last_stage");
+    let cache = dir.join(format!("{}_seed{seed:03}_{key:016x}.json", objective.as_str()));
+    let y: Vec<f64> = match std::fs::read_to_string(&cache) {
+        Ok(text) => {
+            println!("starting from {}", cache.display());
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cache.display()))?
+        }
+        Err(_) => {
+            let mut earlier = cfg.clone();
+            earlier.stages.pop();
+            println!("solving the {} stages before the last (seed {seed}) ...", stages.len() - 1);
+            let r = studies::gait::solve_start(&earlier, &params, objective, &InitialGuess::Random(seed), &mut |_| {
+                Box::new(solvers::NoObserver)
+            })?;
+            for s in &r.stages {
+                println!(
+                    "  earlier stage on {:?} nodes: {} after {} iterations, {:.1} s, objective {:.6}",
+                    s.nodes, s.status, s.iterations, s.time_s, s.objective_value
+                );
+            }
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            std::fs::write(&cache, serde_json::to_string(&r.y).map_err(|e| e.to_string())?)
+                .map_err(|e| format!("{}: {e}", cache.display()))?;
+            println!("kept the point in {}", cache.display());
+            r.y
+        }
+    };
+    let previous = build(&cfg, &params, objective, &before)?;
+    if y.len() != previous.n() {
+        return Err(format!("{} does not fit this configuration's stages", cache.display()));
+    }
+    let t = build(&cfg, &params, objective, &last)?;
+    let y0 = if previous.nodes() != t.nodes() { t.refine_from(&previous, &y).map_err(|e| e.to_string())? } else { y };
+    let only_last = GaitProblemConfig { stages: vec![last], restore_at_start: false, ..cfg.clone() };
+    let r =
+        solve_stages(&only_last, &mut |stage| build(&cfg, &params, objective, stage), &|_| y0.clone(), &mut |_| {
+            if table {
+                Box::new(solvers::TablePrinter::with_prefix("[last stage] ".to_string()))
+            } else {
+                Box::new(solvers::NoObserver)
+            }
+        })?;
+    let s = &r.stages[0];
+    println!(
+        "last stage on {:?} nodes: {} after {} iterations, {} QPs, {:.1} s (derivatives {:.1}, QP assembly {:.1}, QP solve {:.1}), objective {:.7}, violation {:.2e}",
+        s.nodes,
+        s.status,
+        s.iterations,
+        s.qp_solves,
+        s.time_s,
+        s.time_derivatives_s,
+        s.time_qp_assembly_s,
+        s.time_qp_solve_s,
+        s.objective_value,
+        s.primal_infeasibility
+    );
+    let cycle = full_cycle(&r.transcription, &r.y, &cfg);
+    let p = check_plausibility(r.transcription.problem().model(), &cycle, &plausibility);
+    println!(
+        "plausible: {} (stance phases {:?}, flight nodes {}) {:?}",
+        p.plausible, p.stance_phases, p.flight_nodes, p.reasons
+    );
+    Ok(())
+}
