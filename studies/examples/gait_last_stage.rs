@@ -13,8 +13,10 @@
 //! the meshes differ), without multipliers, from a trust radius of 1. A later stage on the
 //! same mesh would carry multipliers and radius over in a whole start, so there the numbers
 //! differ from a start's. Caveat, measured: a solver change that speeds this stage up can
-//! slow the whole start down, because it changes the earlier stages' paths too (a longer
-//! Newton line search: this stage 97 → 52 s, the whole seed-1 start 120 → 151 s).
+//! slow whole starts down, because it changes the earlier stages' paths too (12 instead of 6
+//! Newton line-search trials: this stage from seed 1's point 97 → 52 s; whole starts, seed 1
+//! 1139 instead of 1018 iterations, seed 2's last stage at the iteration limit instead of
+//! converged). Confirm on whole starts (`--bin gait`) with several seeds.
 
 use std::hash::{Hash, Hasher};
 
@@ -64,7 +66,9 @@ fn main() -> Result<(), String> {
             serde_json::from_str(&text).map_err(|e| format!("{}: {e}", cache.display()))?
         }
         Err(_) => {
-            let mut earlier = cfg.clone();
+            // the earlier stages as in a whole start, to the intermediate tolerance (with
+            // the last one popped, the one before would otherwise be solved to the final one)
+            let mut earlier = GaitProblemConfig { tolerance: cfg.intermediate_tolerance, ..cfg.clone() };
             earlier.stages.pop();
             println!("solving the {} stages before the last (seed {seed}) ...", stages.len() - 1);
             let r = studies::gait::solve_start(&earlier, &params, objective, &InitialGuess::Random(seed), &mut |_| {
