@@ -53,11 +53,12 @@ impl Default for GaitStudyConfig {
             objectives: vec![GaitObjective::Effort, GaitObjective::Metabolic],
             threads: 0,
             output: PathBuf::from("results/gait"),
-            // The demo is limited by iterations, not wall time, so it gives the same result
-            // on every machine. Measured (2026-12-18, Winter guess, both starts side by side):
-            // both converge within 600 iterations per stage (~10 minutes); with 300
-            // iterations and 120 s per stage neither did.
-            problem: GaitProblemConfig { max_iter_per_stage: 600, ..Default::default() },
+            // The problem's own defaults (at most 1000 iterations per stage, no time limit),
+            // so that a config file with a partial `[problem]` table, whose missing keys come
+            // from `GaitProblemConfig::default`, changes only what it names. (The demo had
+            // 600 iterations per stage here while a `[problem]` table brought 1000 back.)
+            // Limited by iterations, not wall time: the same result on every machine.
+            problem: GaitProblemConfig::default(),
             plausibility: PlausibilityLimits::default(),
         }
     }

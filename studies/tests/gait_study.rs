@@ -365,3 +365,17 @@ fn shipped_configurations_are_valid() {
     let nodes: Vec<Option<usize>> = cfg.problem.stages_for(true).iter().map(|s| s.nodes).collect();
     assert_eq!(nodes, [Some(10), Some(10), Some(10), Some(15), None]);
 }
+
+/// A config file that sets part of `[problem]` changes only what it names: every other
+/// problem setting is the study's default (before, a `[problem]` table brought the problem's
+/// 1000 iterations per stage back where the command line's default run had 600).
+#[test]
+fn a_partial_problem_table_keeps_the_other_defaults() {
+    let cfg = GaitStudyConfig::from_toml("[problem]\nnodes = 20\n", "partial.toml").unwrap();
+    let default = GaitStudyConfig::default();
+    assert_eq!(cfg.problem.nodes, 20);
+    let mut expected = default.problem.clone();
+    expected.nodes = 20;
+    assert_eq!(cfg.problem, expected);
+    assert_eq!(cfg, GaitStudyConfig { problem: expected, ..default });
+}
