@@ -271,7 +271,25 @@ pub type StudyOutcome = crate::batch::StudyOutcome<StartRecord>;
 /// # Errors
 /// An invalid configuration or an output folder that cannot be written.
 pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> {
+    run_or_report(cfg, Some(shard))
+}
+
+/// Rebuild the summary, table, figures and report from the starts on disk without solving
+/// anything: after shards on several machines, or to look at a long batch while it runs.
+/// The folder's settings must be this configuration's (as for [`run`]).
+///
+/// # Errors
+/// An invalid configuration, a folder holding starts of other settings, or an output folder
+/// that cannot be written.
+pub fn report(cfg: &GaitStudyConfig) -> Result<StudyOutcome, String> {
+    run_or_report(cfg, None)
+}
+
+fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOutcome, String> {
     cfg.validate()?;
+    if shard.is_none() && !cfg.output.join("starts").is_dir() {
+        return Err(format!("{} holds no starts to report on", cfg.output.display()));
+    }
     let params = Gait2dParams::recommended();
     ensure_dir(&cfg.output)?;
     // what a start's record depends on; the number of starts, threads and objectives only
@@ -286,23 +304,29 @@ pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> 
         .collect();
     let threads =
         if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
-    eprintln!(
-        "gait: {} starts ({} per objective × {}), shard {}/{}, {threads} at a time; records in {}",
-        jobs.len(),
-        cfg.starts,
-        cfg.objectives.iter().map(|o| o.as_str()).collect::<Vec<_>>().join(" and "),
-        shard.index,
-        shard.count,
-        cfg.output.join("starts").display()
-    );
-    let report = run_batch(
-        &jobs,
-        &cfg.output.join("starts"),
-        shard,
-        threads,
-        |&(o, s), p| run_start(cfg, &params, o, s, p),
-        |r: &StartRecord| r.converged(),
-    )?;
+    let (errors, time_s) = match shard {
+        Some(shard) => {
+            eprintln!(
+                "gait: {} starts ({} per objective × {}), shard {}/{}, {threads} at a time; records in {}",
+                jobs.len(),
+                cfg.starts,
+                cfg.objectives.iter().map(|o| o.as_str()).collect::<Vec<_>>().join(" and "),
+                shard.index,
+                shard.count,
+                cfg.output.join("starts").display()
+            );
+            let report = run_batch(
+                &jobs,
+                &cfg.output.join("starts"),
+                shard,
+                threads,
+                |&(o, s), p| run_start(cfg, &params, o, s, p),
+                |r: &StartRecord| r.converged(),
+            )?;
+            (report.errors, report.time_s)
+        }
+        None => (Vec::new(), 0.0),
+    };
     let (records, unreadable) = read_records::<StartRecord>(&cfg.output.join("starts"));
     // only the records of this configuration's jobs
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
@@ -317,7 +341,7 @@ pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> 
     let path = cfg.output.join("report.md");
     write_atomic(&path, report_markdown(cfg, &records, &table, &files).as_bytes())?;
     files.push(path);
-    Ok(StudyOutcome { records, unreadable, errors: report.errors, files, time_s: report.time_s })
+    Ok(StudyOutcome { records, unreadable, errors, files, time_s })
 }
 
 pub(crate) fn median(mut v: Vec<f64>) -> Option<f64> {

@@ -6,7 +6,7 @@ use models::Model;
 use std::path::Path;
 use studies::batch::Shard;
 use studies::gait::{check_plausibility, FullCycle, GaitObjective, PlausibilityLimits};
-use studies::gait_study::{run, GaitStudyConfig, GuessKind};
+use studies::gait_study::{report, run, GaitStudyConfig, GuessKind};
 
 fn reduced(dir: &str) -> GaitStudyConfig {
     let mut cfg = GaitStudyConfig { starts: 2, threads: 2, initial_guess: GuessKind::Random, ..Default::default() };
@@ -72,6 +72,17 @@ fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
     let o3 = run(&sharded, "2/2".parse().unwrap()).unwrap();
     assert_eq!(o3.records.len(), 4);
     assert_eq!(summary_without_times(&whole.output), summary_without_times(&sharded.output));
+    // the report rebuilt from the records alone (`--report-only`) is the same; a folder
+    // without starts is an error, not an empty report
+    std::fs::remove_file(sharded.output.join("summary.json")).unwrap();
+    let rebuilt = report(&sharded).unwrap();
+    assert_eq!(rebuilt.records.len(), 4);
+    assert!(sharded.output.join("report.md").is_file());
+    assert_eq!(summary_without_times(&whole.output), summary_without_times(&sharded.output));
+    let empty = reduced("empty");
+    let e = report(&empty).map(|_| ()).unwrap_err();
+    assert!(e.contains("holds no starts"), "{e}");
+    assert!(!empty.output.exists(), "a report of nothing created {}", empty.output.display());
     // a rerun of a finished batch solves nothing again
     let again = run(&sharded, Shard::default()).unwrap();
     assert_eq!(again.records.len(), 4);

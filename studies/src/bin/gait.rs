@@ -5,7 +5,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use studies::batch::Shard;
 use studies::gait::GaitObjective;
-use studies::gait_study::{run, GaitStudyConfig, GuessKind};
+use studies::gait_study::{report, run, GaitStudyConfig, GuessKind};
 
 /// Predictive gait with gait2d: random starts per objective, three homotopy stages each.
 /// Every option can also be set in a TOML config (`--config`); the command line overrides it.
@@ -50,6 +50,10 @@ struct Args {
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
+    /// Solve nothing: rebuild the summary, table, figures and report from the starts on
+    /// disk (after shards, or while a batch is going).
+    #[arg(long)]
+    report_only: bool,
 }
 
 fn config(a: &Args) -> Result<GaitStudyConfig, String> {
@@ -107,7 +111,7 @@ fn main() {
         }
         return;
     }
-    let out = match run(&cfg, args.shard) {
+    let out = match if args.report_only { report(&cfg) } else { run(&cfg, args.shard) } {
         Ok(o) => o,
         Err(e) => {
             eprintln!("gait: {e}");
