@@ -16,7 +16,9 @@
 //! slow whole starts down, because it changes the earlier stages' paths too (12 instead of 6
 //! Newton line-search trials: this stage from seed 1's point 97 → 52 s; whole starts, seed 1
 //! 1139 instead of 1018 iterations, seed 2's last stage at the iteration limit instead of
-//! converged). Confirm on whole starts (`--bin gait`) with several seeds.
+//! converged, seed 50 1251 instead of 764 iterations to an implausible instead of a
+//! plausible gait: the contact stages took tiny Newton steps where QP steps did better).
+//! Confirm on whole starts (`--bin gait`) with several seeds.
 
 use std::hash::{Hash, Hasher};
 
