@@ -342,6 +342,30 @@ impl Default for CorrelationConfig {
 }
 
 impl CorrelationConfig {
+    /// The settings a simulation's record depends on, which an output folder is tied to
+    /// ([`crate::batch::claim_settings`]): not the number of subjects (subject k is the
+    /// same draw for any count), the model compared, threads, output or `retry_failed`,
+    /// which choose what runs or what the summary shows.
+    pub fn record_settings(&self) -> serde_json::Value {
+        let mut subjects = serde_json::json!(self.subjects);
+        if let Some(o) = subjects.as_object_mut() {
+            o.remove("subjects");
+        }
+        serde_json::json!({
+            "subjects": subjects,
+            "conditions": self.conditions,
+            "duration_range": self.duration_range,
+            "tracking": self.tracking,
+            "problem": self.problem,
+            "plausibility": self.plausibility,
+            "running_max_penetration_m": self.running_max_penetration_m,
+            "reference_start": self.reference_start,
+            "reference_start_max_iter": self.reference_start_max_iter,
+            "retry_from_data": self.retry_from_data,
+            "give_up": self.give_up,
+        })
+    }
+
     /// Parse a TOML config (unknown keys are errors).
     ///
     /// # Errors
@@ -949,6 +973,7 @@ pub fn report(cfg: &CorrelationConfig) -> Result<CorrelationOutcome, String> {
 fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<CorrelationOutcome, String> {
     cfg.validate()?;
     ensure_dir(&cfg.output)?;
+    crate::batch::claim_settings(&cfg.output, &cfg.record_settings())?;
     let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
     let mut files = write_subjects(&cfg.output, &subjects)?;
     let mut kinds: Vec<GaitKind> = cfg.conditions.iter().map(|c| c.gait).collect();
@@ -1445,6 +1470,33 @@ fn report_markdown(cfg: &CorrelationConfig, records: &[RunRecord], table: &str) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An output folder is tied to what its records depend on: more subjects, other threads
+    /// or `--retry-failed` may resume it, another mesh or time limit may not.
+    #[test]
+    fn record_settings_leave_out_what_only_chooses_what_runs() {
+        let base = CorrelationConfig::default();
+        let mut more = base.clone();
+        more.subjects.subjects = 2 * base.subjects.subjects;
+        more.threads = 7;
+        more.retry_failed = true;
+        more.original_model = "KDB18".into();
+        assert_eq!(base.record_settings(), more.record_settings());
+        let mut other = base.clone();
+        other.problem.nodes += 2;
+        assert_ne!(base.record_settings(), other.record_settings());
+        let mut other = base.clone();
+        other.problem.max_time_per_stage_s += 60.0;
+        assert_ne!(base.record_settings(), other.record_settings());
+        let dir = std::env::temp_dir().join(format!("correlation_claim_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        crate::batch::claim_settings(&dir, &base.record_settings()).unwrap();
+        crate::batch::claim_settings(&dir, &more.record_settings()).unwrap();
+        let e = crate::batch::claim_settings(&dir, &other.record_settings()).unwrap_err();
+        assert!(e.contains("max_time_per_stage_s"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn a_solve_that_misses_a_checkpoint_is_given_up_there() {
