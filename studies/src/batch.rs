@@ -304,11 +304,14 @@ where
         .num_threads(threads.max(1))
         .build()
         .map_err(|e| format!("cannot start {threads} worker threads: {e}"))?;
-    pool.scope(|s| {
+    // FIFO: the jobs start in the order given (rayon's plain scope runs a thread's spawned
+    // jobs last-in first-out, so a one-thread `--starts 50` began with seed 50, and an
+    // interrupted batch held the last seeds instead of the first)
+    pool.scope_fifo(|s| {
         for (id, job) in todo.iter().map(|j| (&j.0, &j.1)) {
             let (multi, overall, successes, finished, errors) = (&multi, &overall, &successes, &finished, &errors);
             let (run, success, record_path) = (&run, &success, &record_path);
-            s.spawn(move |_| {
+            s.spawn_fifo(move |_| {
                 let bar = tty.then(|| {
                     let b = multi.add(ProgressBar::new_spinner());
                     b.enable_steady_tick(Duration::from_millis(500));
@@ -379,6 +382,21 @@ mod tests {
         let mut c = a.clone();
         c["problem"]["max_iter"] = serde_json::json!(5);
         assert!(claim_settings(&dir, &c).unwrap_err().contains("problem.max_iter differs"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn jobs_start_in_the_order_given() {
+        let dir = std::env::temp_dir().join(format!("batch_order_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let jobs: Vec<(String, u32)> = (0..6).map(|k| (format!("job_{k:02}"), k)).collect();
+        let started = Mutex::new(Vec::new());
+        let note = |j: &u32, _: &JobProgress| {
+            started.lock().unwrap().push(*j);
+            Ok(*j)
+        };
+        run_batch(&jobs, &dir, Shard::default(), 1, note, |_| true).unwrap();
+        assert_eq!(*started.lock().unwrap(), vec![0, 1, 2, 3, 4, 5]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
