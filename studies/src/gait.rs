@@ -203,6 +203,15 @@ pub struct GaitBounds {
     /// seed 2 converged its three paper stages to violations ≤ 3e-5 (objective 2.867 W/kg).
     /// Random guesses draw activations in \[0, 1\].
     pub activation: [f64; 2],
+    /// Lower bound on the vertical ground reaction force of every contact point at every
+    /// collocation point, in body weights (e.g. −0.05), as a path constraint; none (the
+    /// default, the paper's problem): unbounded. The contact model pulls (F_y < 0) where a
+    /// point in the ground rises faster than 1/b = 1 m/s, and converged random starts use
+    /// that (measured, effort with `gait_effort_coarse_mesh.toml`: 3 of seeds 1 and 46–50
+    /// pull with −1.55 to −1.90 body weights); the plausibility check rejects them after
+    /// the fact, this keeps the solver out of them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_vertical_grf_bw: Option<f64>,
 }
 
 impl Default for GaitBounds {
@@ -218,6 +227,7 @@ impl Default for GaitBounds {
             angular_velocity_rad_per_s: 20.0,
             fibre_length: [0.2, 2.0],
             activation: [-0.01, 1.0],
+            min_vertical_grf_bw: None,
         }
     }
 }
@@ -240,6 +250,11 @@ impl GaitBounds {
         pair("activation", self.activation)?;
         if self.fibre_length[0] <= 0.0 {
             return Err(format!("bounds.fibre_length must be positive, got {:?}", self.fibre_length));
+        }
+        if let Some(v) = self.min_vertical_grf_bw {
+            if !(v.is_finite() && v <= 0.0) {
+                return Err(format!("bounds.min_vertical_grf_bw must be finite and at most 0 (body weights), got {v}"));
+            }
         }
         for (name, v) in [
             ("hip_x_band_m", self.hip_x_band_m),
@@ -534,6 +549,11 @@ pub fn build_with(
             p.set_bounds(name, b.activation[0], b.activation[1]).map_err(e)?;
         }
     }
+    if let Some(min_bw) = b.min_vertical_grf_bw {
+        let params = &p.model().params;
+        let min_n = min_bw * params.body.1 * params.gravity;
+        p.add_path_constraint(VerticalGroundForce { min_n });
+    }
     // hip x follows v·t within a band; fixed to 0 at the first node (translation)
     let h = p.step();
     for k in 0..nodes {
@@ -542,6 +562,35 @@ pub fn build_with(
         p.set_node_bounds(k, "trunk_x", lo, hi).map_err(e)?;
     }
     p.transcribe().map_err(|e| e.to_string())
+}
+
+/// F_y ≥ `min_n` for each of the four contact points (heel and toe, right and left) at
+/// every collocation point: [`GaitBounds::min_vertical_grf_bw`].
+pub struct VerticalGroundForce {
+    /// Lower bound \[N\].
+    pub min_n: f64,
+}
+
+impl VerticalGroundForce {
+    /// The vertical force on each contact point at the states `x` (positions and
+    /// velocities; the force does not depend on accelerations), for any scalar.
+    pub fn forces<D: Scalar>(model: &Gait2d, x: &[D]) -> [D; 4] {
+        let zero = [D::cst(0.0); 9];
+        let kin = model.kinematics(&x[..9], &x[9..18], &zero);
+        model.contact_points(&kin).map(|(pos, vel)| model.params.contact.force(pos[1], vel[0], vel[1])[1])
+    }
+}
+
+impl transcription::PathConstraint<Gait2d> for VerticalGroundForce {
+    fn name(&self) -> &str {
+        "vertical_grf"
+    }
+    fn bounds(&self) -> Vec<(f64, f64)> {
+        vec![(self.min_n, f64::INFINITY); 4]
+    }
+    fn eval<D: Scalar>(&self, model: &Gait2d, p: &IntervalPoint<'_, D>, g: &mut [D]) {
+        g.copy_from_slice(&Self::forces(model, p.x));
+    }
 }
 
 /// How one stage of a start ended.

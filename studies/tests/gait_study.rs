@@ -390,3 +390,59 @@ fn a_partial_problem_table_keeps_the_other_defaults() {
     assert_eq!(cfg.problem, expected);
     assert_eq!(cfg, GaitStudyConfig { problem: expected, ..default });
 }
+
+/// The optional bound on the contact points' vertical force: its values are the
+/// plausibility check's forces, its derivatives match central finite differences (in
+/// contact, moving), and the problem gets four rows per collocation point.
+#[test]
+fn vertical_force_bound_matches_the_contact_model_and_finite_differences() {
+    use ad::check::{check_hessian, check_jacobian, FdOptions};
+    use ad::{Evaluator, Scalar, VectorFn};
+    use solvers::Nlp;
+    use studies::gait::{build, contact_loads, GaitProblemConfig, GaitStage, VerticalGroundForce};
+    struct Forces(Gait2d);
+    impl VectorFn for Forces {
+        fn n_in(&self) -> usize {
+            18
+        }
+        fn n_out(&self) -> usize {
+            4
+        }
+        fn eval<D: Scalar>(&self, x: &[D], y: &mut [D]) {
+            y.copy_from_slice(&VerticalGroundForce::forces(&self.0, x));
+        }
+    }
+    let model = Gait2d::new(Gait2dParams::recommended());
+    let mut x = vec![0.0; 50];
+    let pts = model.stick_points(&x[..9]);
+    x[1] = -pts[4][1] - 0.004; // contact points 4 mm in the ground
+    for (j, v) in x.iter_mut().enumerate().take(18).skip(2) {
+        *v += 0.05 * ((j * 7 % 5) as f64 - 2.0); // a pose and velocities off symmetry
+    }
+    x[10] = 0.8; // rising at 0.8 m/s: the damping term is at work
+    let f = Forces(model.clone());
+    let mut y = [0.0; 4];
+    f.values(&x[..18], &mut y);
+    let loads: Vec<f64> = contact_loads(&model, &x).iter().map(|l| l.0).collect();
+    assert_eq!(y.to_vec(), loads);
+    assert!(y.iter().any(|v| v.abs() > 10.0), "no point in contact: {y:?}");
+    let o = FdOptions { rtol: 1e-5, atol: 1e-5, ..Default::default() };
+    let rep = check_jacobian(&f, &x[..18], &o);
+    assert!(rep.ok, "{rep}");
+    // second differences on a step well below the contact's 2 mm smoothing width
+    let o2 = FdOptions { rel_step2: 1e-5, rtol: 1e-4, atol: 1e-2, ..o };
+    let rep = check_hessian(&f, &x[..18], &[1.0, -0.5, 0.25, 2.0], &o2);
+    assert!(rep.ok, "{rep}");
+    // four rows per collocation point, bounded below by the weight fraction
+    let mut cfg = GaitProblemConfig { nodes: 6, ..Default::default() };
+    let stage = GaitStage::new(1e-2, 0.0);
+    let without = build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &stage).unwrap();
+    cfg.bounds.min_vertical_grf_bw = Some(-0.05);
+    let with = build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &stage).unwrap();
+    assert_eq!(with.m(), without.m() + 4 * 6);
+    let bw = model.params.body.1 * model.params.gravity;
+    let lower = with.bounds().g_lower;
+    assert!(lower.iter().any(|&l| (l + 0.05 * bw).abs() < 1e-9));
+    cfg.bounds.min_vertical_grf_bw = Some(0.1);
+    assert!(cfg.validate().unwrap_err().contains("min_vertical_grf_bw"));
+}
