@@ -375,6 +375,10 @@ fn shipped_configurations_are_valid() {
     assert_eq!(cfg.objectives, vec![GaitObjective::Effort]);
     let nodes: Vec<Option<usize>> = cfg.problem.stages_for(true).iter().map(|s| s.nodes).collect();
     assert_eq!(nodes, [Some(10), Some(10), Some(10), Some(15), None]);
+    assert_eq!(cfg.problem.bounds.min_vertical_grf_bw, Some(-0.05));
+    // the other bounds are the defaults
+    let bounds = studies::gait::GaitBounds { min_vertical_grf_bw: None, ..cfg.problem.bounds };
+    assert_eq!(bounds, studies::gait::GaitBounds::default());
 }
 
 /// A config file that sets part of `[problem]` changes only what it names: every other
