@@ -96,14 +96,19 @@ fn main() -> Result<(), String> {
     let t = build(&cfg, &params, objective, &last)?;
     let y0 = if previous.nodes() != t.nodes() { t.refine_from(&previous, &y).map_err(|e| e.to_string())? } else { y };
     let only_last = GaitProblemConfig { stages: vec![last], restore_at_start: false, ..cfg.clone() };
-    let r =
-        solve_stages(&only_last, &mut |stage| build(&cfg, &params, objective, stage), &|_| y0.clone(), &mut |_| {
-            if table {
-                Box::new(solvers::TablePrinter::with_prefix("[last stage] ".to_string()))
-            } else {
-                Box::new(solvers::NoObserver)
-            }
-        })?;
+    // the transcription built above is the stage's: solve_stages takes it instead of building it again
+    let mut built = Some(t);
+    let mut build_stage = |stage: &studies::gait::GaitStage| match built.take() {
+        Some(t) => Ok(t),
+        None => build(&cfg, &params, objective, stage),
+    };
+    let r = solve_stages(&only_last, &mut build_stage, &|_| y0.clone(), &mut |_| {
+        if table {
+            Box::new(solvers::TablePrinter::with_prefix("[last stage] ".to_string()))
+        } else {
+            Box::new(solvers::NoObserver)
+        }
+    })?;
     let s = &r.stages[0];
     println!(
         "last stage on {:?} nodes: {} after {} iterations, {} QPs, {:.1} s (derivatives {:.1}, QP assembly {:.1}, QP solve {:.1}), objective {:.7}, violation {:.2e}",

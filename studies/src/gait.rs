@@ -575,9 +575,15 @@ impl VerticalGroundForce {
     /// The vertical force on each contact point at the states `x` (positions and
     /// velocities; the force does not depend on accelerations), for any scalar.
     pub fn forces<D: Scalar>(model: &Gait2d, x: &[D]) -> [D; 4] {
+        Self::loads(model, x).map(|(force, _)| force)
+    }
+
+    /// The vertical force and the depth below the ground of each contact point (the one
+    /// computation behind this bound and [`contact_loads`]).
+    fn loads<D: Scalar>(model: &Gait2d, x: &[D]) -> [(D, D); 4] {
         let zero = [D::cst(0.0); 9];
         let kin = model.kinematics(&x[..9], &x[9..18], &zero);
-        model.contact_points(&kin).map(|(pos, vel)| model.params.contact.force(pos[1], vel[0], vel[1])[1])
+        model.contact_points(&kin).map(|(pos, vel)| (model.params.contact.force(pos[1], vel[0], vel[1])[1], -pos[1]))
     }
 }
 
@@ -1126,12 +1132,7 @@ impl Default for PlausibilityLimits {
 /// the state `x` (positions then velocities), in the model's order: two points of the
 /// right foot, then two of the left (point i belongs to foot i / 2).
 pub fn contact_loads(model: &Gait2d, x: &[f64]) -> Vec<(f64, f64)> {
-    let kin = model.kinematics(&x[..9], &x[9..18], &[0.0; 9]);
-    model
-        .contact_points(&kin)
-        .iter()
-        .map(|(pos, vel)| (model.params.contact.force(pos[1], vel[0], vel[1])[1], -pos[1]))
-        .collect()
+    VerticalGroundForce::loads(model, x).into_iter().collect()
 }
 
 /// Which nodes of a periodic force sequence are in stance: a stance phase starts where
