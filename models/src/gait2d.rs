@@ -271,6 +271,105 @@ impl Gait2dParams {
         Ok(p)
     }
 
+    /// The parameter set `t` of the way from `self` (`t = 0`) to `other` (`t = 1`): every
+    /// number linearly interpolated. A subject continuation solves a virtual subject from
+    /// a solution of the reference subject through such intermediate subjects, each close
+    /// to the one before (the correlation study).
+    ///
+    /// # Errors
+    /// [`ModelError::Parameter`] for `t` outside [0, 1], for sets whose muscles differ in
+    /// number, name or which joints they cross, and for an interpolated set that is not
+    /// valid.
+    pub fn interpolated(&self, other: &Self, t: f64) -> Result<Self, ModelError> {
+        let bad = |field: &str, reason: String| ModelError::Parameter {
+            owner: "interpolated gait2d".into(),
+            field: field.into(),
+            reason,
+        };
+        if !(0.0..=1.0).contains(&t) {
+            return Err(bad("t", format!("must be in [0, 1], got {t}")));
+        }
+        if self.muscles.len() != other.muscles.len() {
+            return Err(bad("muscles", format!("{} muscles against {}", self.muscles.len(), other.muscles.len())));
+        }
+        let mix = |a: f64, b: f64| (1.0 - t) * a + t * b;
+        let segment = |a: &Segment, b: &Segment| Segment {
+            mass: mix(a.mass, b.mass),
+            inertia: mix(a.inertia, b.inertia),
+            com: [mix(a.com[0], b.com[0]), mix(a.com[1], b.com[1])],
+            length: mix(a.length, b.length),
+        };
+        let (c, d) = (&self.contact, &other.contact);
+        let contact = Contact {
+            stiffness: mix(c.stiffness, d.stiffness),
+            damping: mix(c.damping, d.damping),
+            y0: mix(c.y0, d.y0),
+            friction: mix(c.friction, d.friction),
+            v0: mix(c.v0, d.v0),
+            linear: mix(c.linear, d.linear),
+            belt_speed: mix(c.belt_speed, d.belt_speed),
+        };
+        let passive = std::array::from_fn(|i| {
+            let (a, b) = (&self.passive[i], &other.passive[i]);
+            PassiveJoint {
+                min: mix(a.min, b.min),
+                max: mix(a.max, b.max),
+                k_outside: mix(a.k_outside, b.k_outside),
+                transition: mix(a.transition, b.transition),
+                damping: mix(a.damping, b.damping),
+                k_linear: mix(a.k_linear, b.k_linear),
+                setpoint: mix(a.setpoint, b.setpoint),
+            }
+        });
+        let mut muscles = Vec::with_capacity(self.muscles.len());
+        for (a, b) in self.muscles.iter().zip(&other.muscles) {
+            let (ha, hb) = (&a.hill, &b.hill);
+            let crossed = |m: &PathMuscle| m.moment_arms.iter().map(|d| *d != 0.0).collect::<Vec<_>>();
+            if ha.name != hb.name || crossed(a) != crossed(b) {
+                return Err(bad(
+                    &format!("muscles.{}", ha.name),
+                    format!("is not the same muscle as {} (name or joints crossed differ)", hb.name),
+                ));
+            }
+            let hill = crate::muscle::HillMuscle {
+                name: ha.name.clone(),
+                fmax: mix(ha.fmax, hb.fmax),
+                lceopt: mix(ha.lceopt, hb.lceopt),
+                width: mix(ha.width, hb.width),
+                pee_slack: mix(ha.pee_slack, hb.pee_slack),
+                see_slack: mix(ha.see_slack, hb.see_slack),
+                kpee: mix(ha.kpee, hb.kpee),
+                umax: mix(ha.umax, hb.umax),
+                vmax: mix(ha.vmax, hb.vmax),
+                tact: mix(ha.tact, hb.tact),
+                tdeact: mix(ha.tdeact, hb.tdeact),
+                gmax: mix(ha.gmax, hb.gmax),
+                arel: mix(ha.arel, hb.arel),
+                pee_linear: mix(ha.pee_linear, hb.pee_linear),
+                see_linear: mix(ha.see_linear, hb.see_linear),
+                damping: mix(ha.damping, hb.damping),
+                fast_twitch: mix(ha.fast_twitch, hb.fast_twitch),
+                mass: mix(ha.mass, hb.mass),
+            };
+            let moment_arms = a.moment_arms.iter().zip(&b.moment_arms).map(|(x, y)| mix(*x, *y)).collect();
+            muscles.push(PathMuscle { hill, l0: mix(a.l0, b.l0), moment_arms });
+        }
+        let p = Self {
+            trunk: segment(&self.trunk, &other.trunk),
+            thigh: segment(&self.thigh, &other.thigh),
+            shank: segment(&self.shank, &other.shank),
+            foot: segment(&self.foot, &other.foot),
+            contact_points: std::array::from_fn(|i| mix(self.contact_points[i], other.contact_points[i])),
+            contact,
+            passive,
+            muscles,
+            gravity: mix(self.gravity, other.gravity),
+            body: (mix(self.body.0, other.body.0), mix(self.body.1, other.body.1)),
+        };
+        p.validate()?;
+        Ok(p)
+    }
+
     /// Check every parameter.
     ///
     /// # Errors

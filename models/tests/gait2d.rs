@@ -223,6 +223,38 @@ fn scaling_reproduces_the_reference_subject_and_validates() {
     assert!(e.contains("segments.thigh.mass_kg"), "{e}");
 }
 
+/// A subject continuation's intermediate subjects: the ends are the two sets, the middle
+/// is the mean of every number, and sets of different muscles are refused.
+#[test]
+fn interpolated_parameters_run_from_one_set_to_the_other() {
+    let p = Gait2dParams::recommended();
+    let mut q = p.scaled(1.9, 80.0).unwrap();
+    q.muscles[3].hill.fmax *= 1.1;
+    q.muscles[3].moment_arms.iter_mut().for_each(|d| *d *= 0.95);
+    q.passive[1].damping *= 2.0;
+    assert_eq!(p.interpolated(&q, 0.0).unwrap(), p);
+    assert_eq!(p.interpolated(&q, 1.0).unwrap(), q);
+    let mid = p.interpolated(&q, 0.5).unwrap();
+    let mean = |a: f64, b: f64| 0.5 * (a + b);
+    assert!((mid.trunk.mass - mean(p.trunk.mass, q.trunk.mass)).abs() < 1e-12);
+    assert!((mid.foot.inertia - mean(p.foot.inertia, q.foot.inertia)).abs() < 1e-15);
+    assert!((mid.muscles[3].hill.fmax - mean(p.muscles[3].hill.fmax, q.muscles[3].hill.fmax)).abs() < 1e-9);
+    let (a, b, m) = (&p.muscles[3].moment_arms, &q.muscles[3].moment_arms, &mid.muscles[3].moment_arms);
+    assert!(a.iter().zip(b).zip(m).all(|((x, y), z)| (z - mean(*x, *y)).abs() < 1e-15));
+    assert!((mid.passive[1].damping - 1.5 * p.passive[1].damping).abs() < 1e-12);
+    assert!((mid.body.0 - mean(p.body.0, q.body.0)).abs() < 1e-12);
+    // outside [0, 1], other muscles, other joints crossed: errors naming what differs
+    assert!(p.interpolated(&q, 1.5).unwrap_err().to_string().contains("[0, 1]"));
+    let mut fewer = q.clone();
+    fewer.muscles.pop();
+    assert!(p.interpolated(&fewer, 0.5).unwrap_err().to_string().contains("muscles"));
+    let mut other = q.clone();
+    let j = other.muscles[0].moment_arms.iter().position(|d| *d == 0.0).unwrap();
+    other.muscles[0].moment_arms[j] = 0.01;
+    let e = p.interpolated(&other, 0.5).unwrap_err().to_string();
+    assert!(e.contains(&p.muscles[0].hill.name) && e.contains("joints"), "{e}");
+}
+
 #[test]
 fn mirror_map_swaps_sides() {
     let (xs, us) = model().mirror();

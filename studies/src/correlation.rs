@@ -278,6 +278,13 @@ pub struct CorrelationConfig {
     /// Solve a subject again from the data when its solve from the reference's solution
     /// does not converge (the record lists the earlier attempt).
     pub retry_from_data: bool,
+    /// Steps of the subject continuation that follows a failed start from the reference's
+    /// solution, before the start from the data: the subject solved at k/steps of the way
+    /// from the reference subject for k = 1, …, steps ([`Subject::toward`]), each step from
+    /// the solution of the one before. 0 or 1: none. It chooses how a failed simulation is
+    /// solved again, not the problem, so an output folder is not tied to it; a run also
+    /// gives the continuation to the failed simulations on disk that have not had one.
+    pub subject_continuation_steps: usize,
     /// Checkpoints at which a solve is given up (status `interrupted`, the reason in its
     /// stage's message) when the smallest constraint violation (max norm) of its last 50
     /// iterations is still above the checkpoint's: it goes on to the next start. Default: above 1 by
@@ -333,6 +340,7 @@ impl Default for CorrelationConfig {
             reference_start: true,
             reference_start_max_iter: 500,
             retry_from_data: true,
+            subject_continuation_steps: 3,
             give_up: vec![GiveUp { iteration: 150, violation: 1.0 }, GiveUp { iteration: 300, violation: 0.1 }],
             retry_failed: false,
             threads: 0,
@@ -707,6 +715,9 @@ pub enum Start<'a> {
     Reference(&'a RunRecord),
     /// From the same subject's stored solution at another speed of the same gait.
     OwnSpeed(&'a RunRecord),
+    /// From the previous step of a subject continuation: the same condition solved for a
+    /// subject nearby, the hip height scaled by the ratio of the heights.
+    Continued(&'a Solved, f64),
 }
 
 /// The reference subject: mean height and mass of the distribution, segments scaled,
@@ -791,6 +802,9 @@ pub fn run_simulation(
                     .ok()
                     .map(|y| (y, format!("{:.2} m/s solution {OWN_SOLUTION}", r.speed_m_per_s)))
             }
+            Start::Continued(p, height_ratio) if p.record.converged() => {
+                reference_guess(t, &p.y, height_ratio, 1.0).ok().map(|y| (y, CONTINUED.to_string()))
+            }
             _ => None,
         };
         match from {
@@ -854,16 +868,93 @@ pub fn solve_from_reference(
     let Some(r) = reference else {
         return Ok(run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record);
     };
+    // solutions are kept: a failed speed of the same subject may start from them
+    let first =
+        run_simulation(&capped_for_reference(cfg), subject, condition, Start::Reference(r), true, progress)?.record;
+    if first.included() {
+        return Ok(first);
+    }
+    let last = if cfg.subject_continuation_steps >= 2 {
+        let continued = solve_by_subject_continuation(cfg, subject, condition, r, progress)?.after(&first);
+        if continued.included() {
+            return Ok(continued);
+        }
+        continued
+    } else {
+        first
+    };
+    if !cfg.retry_from_data {
+        return Ok(last);
+    }
+    retry_from_data(cfg, subject, condition, last, progress)
+}
+
+/// `cfg` with the iteration limit of a start from the reference's solution.
+fn capped_for_reference(cfg: &CorrelationConfig) -> CorrelationConfig {
     let mut capped = cfg.clone();
     if cfg.reference_start_max_iter > 0 {
         capped.problem.max_iter_per_stage = cfg.reference_start_max_iter.min(cfg.problem.max_iter_per_stage);
     }
-    // solutions are kept: a failed speed of the same subject may start from them
-    let first = run_simulation(&capped, subject, condition, Start::Reference(r), true, progress)?.record;
-    if first.included() || !cfg.retry_from_data {
-        return Ok(first);
+    capped
+}
+
+/// How the steps of a subject continuation are labelled.
+const SUBJECT_CONTINUATION: &str = "subject continuation";
+
+/// The start of a subject continuation's step after the first.
+const CONTINUED: &str = "the solution of the subject continuation's step before";
+
+/// The subject continuation of one simulation
+/// ([`CorrelationConfig::subject_continuation_steps`]): from the reference's solution
+/// `reference` through subjects between the reference subject and `subject`, each step
+/// within the iteration limit of a start from the reference. It stops at a step that does
+/// not converge. The record is of the last step solved, the steps
+/// before it listed as earlier attempts (their time included), and its start names the
+/// continuation.
+///
+/// Why: a virtual subject differs from the reference in its size and in every muscle
+/// parameter (5 % SD each); measured in the full run, 22 of 40 running simulations started
+/// from the reference's solution were given up with violations of 1.7–240, while the
+/// reference's solution is a converged gait of a subject close to each of them.
+///
+/// # Errors
+/// As [`run_simulation`], and parameter sets that cannot be interpolated.
+pub fn solve_by_subject_continuation(
+    cfg: &CorrelationConfig,
+    subject: &Subject,
+    condition: &Condition,
+    reference: &RunRecord,
+    progress: &JobProgress,
+) -> Result<RunRecord, String> {
+    let steps = cfg.subject_continuation_steps.max(1);
+    let capped = capped_for_reference(cfg);
+    let from = reference_subject(cfg)?;
+    let mut previous: Option<(Solved, f64)> = None;
+    let mut k = 1;
+    loop {
+        let step = from.toward(subject, k as f64 / steps as f64)?;
+        let start = match &previous {
+            None => Start::Reference(reference),
+            Some((p, height)) => Start::Continued(p, step.height_m / height),
+        };
+        let mut solved = run_simulation(&capped, &step, condition, start, true, progress)?;
+        // every step is labelled with where the continuation started
+        let start_label = match &previous {
+            Some((p, _)) if solved.record.initial_guess == CONTINUED => {
+                p.record.initial_guess.split(" (").next().unwrap_or_default().to_string()
+            }
+            _ => solved.record.initial_guess.clone(),
+        };
+        solved.record.initial_guess = format!("{start_label} ({SUBJECT_CONTINUATION}, step {k}/{steps})");
+        if let Some((p, _)) = &previous {
+            solved.record = solved.record.after(&p.record);
+        }
+        if !solved.record.converged() || k == steps {
+            return Ok(solved.record);
+        }
+        previous = Some((solved, step.height_m));
+        k += 1;
     }
-    retry_from_data(cfg, subject, condition, first, progress)
 }
 
 /// Solve a simulation from the data after `first` failed; the record lists `first`.
@@ -1097,6 +1188,11 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         batch.errors.extend(r.errors);
         batch.time_s += r.time_s;
     }
+    if let (Some(shard), true) = (shard, cfg.reference_start && cfg.subject_continuation_steps >= 2) {
+        let r = solve_failed_by_subject_continuation(cfg, &jobs, &dir, shard, threads, &reference_for)?;
+        batch.errors.extend(r.errors);
+        batch.time_s += r.time_s;
+    }
     let (groups, unreadable) = read_records::<GroupRecord>(&dir);
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
     let mut records: Vec<RunRecord> =
@@ -1183,6 +1279,69 @@ fn solve_failed_from_own_speeds(
         },
         |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
         |g: &GroupRecord| g.runs.iter().any(failed_twice),
+    )
+}
+
+/// A simulation that did not converge to a plausible gait and has not been through a
+/// subject continuation.
+fn continuation_untried(r: &RunRecord) -> bool {
+    !r.included()
+        && !r.initial_guess.contains(SUBJECT_CONTINUATION)
+        && !r.earlier_attempts.iter().any(|a| a.initial_guess.contains(SUBJECT_CONTINUATION))
+}
+
+/// A pass for the records on disk from before [`CorrelationConfig::subject_continuation_steps`]
+/// (or a run with it off): each simulation of this shard that failed and has not been
+/// through a subject continuation gets one, from the reference's solution
+/// `reference_for` gives; the record lists every attempt.
+///
+/// # Errors
+/// An output folder that cannot be read or written.
+fn solve_failed_by_subject_continuation<'r>(
+    cfg: &CorrelationConfig,
+    jobs: &[(String, (&Subject, Vec<&Condition>))],
+    dir: &std::path::Path,
+    shard: Shard,
+    threads: usize,
+    reference_for: &(dyn Fn(&Condition) -> Option<&'r RunRecord> + Sync),
+) -> Result<crate::batch::BatchReport, String> {
+    let on_disk: BTreeMap<String, RunRecord> = read_records::<GroupRecord>(dir)
+        .0
+        .into_iter()
+        .filter_map(|(id, g)| g.runs.into_iter().next().map(|r| (id, r)))
+        .collect();
+    let todo: Vec<(String, (&Subject, Vec<&Condition>))> = jobs
+        .iter()
+        .enumerate()
+        .filter(|(k, (id, (_, cs)))| {
+            shard.contains(*k) && on_disk.get(id).is_some_and(continuation_untried) && reference_for(cs[0]).is_some()
+        })
+        .map(|(_, j)| j.clone())
+        .collect();
+    if todo.is_empty() {
+        return Ok(crate::batch::BatchReport::default());
+    }
+    eprintln!(
+        "correlation: {} simulations failed without a subject continuation; solving them through {} subjects \
+         from the reference subject",
+        todo.len(),
+        cfg.subject_continuation_steps
+    );
+    run_batch_redoing(
+        &todo,
+        dir,
+        Shard::default(),
+        threads,
+        |(s, cs), p| {
+            let id = run_id(s.id, cs[0]);
+            let (Some(first), Some(reference)) = (on_disk.get(&id), reference_for(cs[0])) else {
+                return Err(format!("{id}: its record or the reference's changed during the run"));
+            };
+            let again = solve_by_subject_continuation(cfg, s, cs[0], reference, p)?.after(first);
+            Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![again] })
+        },
+        |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
+        |g: &GroupRecord| g.runs.iter().any(continuation_untried),
     )
 }
 
@@ -1480,6 +1639,7 @@ mod tests {
         more.subjects.subjects = 2 * base.subjects.subjects;
         more.threads = 7;
         more.retry_failed = true;
+        more.subject_continuation_steps = 5;
         more.original_model = "KDB18".into();
         assert_eq!(base.record_settings(), more.record_settings());
         let mut other = base.clone();
@@ -1629,6 +1789,8 @@ mod tests {
         let cfg = CorrelationConfig {
             problem: GaitProblemConfig { nodes: 6, max_iter_per_stage: 2, ..CorrelationConfig::default().problem },
             output: dir.clone(),
+            // the continuation between the two starts has its own test
+            subject_continuation_steps: 1,
             ..Default::default()
         };
         let progress = crate::batch::JobProgress::quiet("test");
@@ -1665,6 +1827,57 @@ mod tests {
         let capped = CorrelationConfig { reference_start_max_iter: 1, retry_from_data: false, ..cfg.clone() };
         let one = solve_from_reference(&capped, subject, c, Some(&r), &progress).unwrap();
         assert_eq!(one.stages.iter().map(|s| s.iterations).sum::<usize>(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Every step of a subject continuation starts from the one before and is listed in
+    /// the record; one that does not converge ends it.
+    #[test]
+    fn a_subject_continuation_steps_from_the_reference_to_the_subject() {
+        let dir = std::env::temp_dir().join(format!("correlation_continuation_{}", std::process::id()));
+        // a tolerance every point meets: each step converges at once
+        let loose = GaitProblemConfig {
+            nodes: 6,
+            max_iter_per_stage: 2,
+            tolerance: 1e12,
+            ..CorrelationConfig::default().problem
+        };
+        let cfg = CorrelationConfig { problem: loose, output: dir.clone(), ..Default::default() };
+        assert_eq!(cfg.subject_continuation_steps, 3);
+        let progress = crate::batch::JobProgress::quiet("test");
+        let c = &cfg.conditions[0];
+        let reference = reference_subject(&cfg).unwrap();
+        let r = run_simulation(&cfg, &reference, c, Start::Data, true, &progress).unwrap().record;
+        assert!(r.converged(), "{}", r.status);
+        let subject = &cfg.subjects.draw(&Gait2dParams::recommended()).unwrap()[0];
+        let rec = solve_by_subject_continuation(&cfg, subject, c, &r, &progress).unwrap();
+        let from = "reference subject's 1.30 m/s solution";
+        assert_eq!(rec.initial_guess, format!("{from} (subject continuation, step 3/3)"));
+        let starts: Vec<&str> = rec.earlier_attempts.iter().map(|a| a.initial_guess.as_str()).collect();
+        assert_eq!(
+            starts,
+            [format!("{from} (subject continuation, step 1/3)"), format!("{from} (subject continuation, step 2/3)")]
+        );
+        assert!(rec.time_s > rec.earlier_attempts.iter().map(|a| a.time_s).sum::<f64>());
+        assert!(!continuation_untried(&rec));
+        // the last step is the subject itself: its point is the one solved for it
+        let t = build_tracking(&cfg, subject, c, &cfg.problem.stages[0]).unwrap();
+        assert_eq!(rec.solution.len(), solvers::Nlp::n(&t));
+        // with the real tolerance two iterations do not converge: the first step ends it,
+        // then the start from the data follows
+        let strict =
+            CorrelationConfig { problem: GaitProblemConfig { tolerance: 1e-6, ..cfg.problem.clone() }, ..cfg.clone() };
+        let one = solve_by_subject_continuation(&strict, subject, c, &r, &progress).unwrap();
+        assert!(!one.converged() && one.earlier_attempts.is_empty());
+        assert_eq!(one.initial_guess, format!("{from} (subject continuation, step 1/3)"));
+        assert!(!continuation_untried(&one), "a continuation is tried once");
+        let all = solve_from_reference(&strict, subject, c, Some(&r), &progress).unwrap();
+        let starts: Vec<&str> = all.earlier_attempts.iter().map(|a| a.initial_guess.as_str()).collect();
+        assert_eq!(starts, [from.to_string(), format!("{from} (subject continuation, step 1/3)")]);
+        assert_eq!(all.initial_guess, "winter_normal_walking.csv");
+        // off: the start from the data follows the reference's directly
+        let off = CorrelationConfig { subject_continuation_steps: 1, ..strict.clone() };
+        assert_eq!(solve_from_reference(&off, subject, c, Some(&r), &progress).unwrap().earlier_attempts.len(), 1);
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -22,6 +22,25 @@ pub struct Subject {
     pub params: Gait2dParams,
 }
 
+impl Subject {
+    /// The subject `t` of the way from `self` (`t = 0`) to `to` (`t = 1`): height, mass and
+    /// every model parameter interpolated ([`Gait2dParams::interpolated`]); it carries
+    /// `to`'s number, as a step of `to`'s subject continuation.
+    ///
+    /// # Errors
+    /// `t` outside [0, 1] or parameter sets of different muscles.
+    pub fn toward(&self, to: &Subject, t: f64) -> Result<Subject, String> {
+        let params = self.params.interpolated(&to.params, t).map_err(|e| format!("subject {}: {e}", to.id))?;
+        let mix = |a: f64, b: f64| (1.0 - t) * a + t * b;
+        Ok(Subject {
+            id: to.id,
+            height_m: mix(self.height_m, to.height_m),
+            mass_kg: mix(self.mass_kg, to.mass_kg),
+            params,
+        })
+    }
+}
+
 /// A seeded generator of standard normal numbers (SplitMix64 and Box–Muller), so the
 /// subjects are the same on every machine without another dependency.
 pub struct NormalRng {

@@ -379,6 +379,13 @@ fn shipped_configurations_are_valid() {
     // the other bounds are the defaults
     let bounds = studies::gait::GaitBounds { min_vertical_grf_bw: None, ..cfg.problem.bounds };
     assert_eq!(bounds, studies::gait::GaitBounds::default());
+    // the metabolic batch: the same problem and stages, its own objective and folder
+    let text = include_str!("../configs/gait_metabolic_coarse_mesh.toml");
+    let metabolic = GaitStudyConfig::from_toml(text, "gait_metabolic_coarse_mesh.toml").unwrap();
+    metabolic.validate().unwrap();
+    assert_eq!(metabolic.objectives, vec![GaitObjective::Metabolic]);
+    assert_eq!(metabolic.problem, cfg.problem);
+    assert_ne!(metabolic.output, cfg.output);
 }
 
 /// A config file that sets part of `[problem]` changes only what it names: every other
