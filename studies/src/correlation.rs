@@ -548,7 +548,7 @@ pub struct Attempt {
     /// Its final constraint violation.
     #[serde(deserialize_with = "crate::output::f64_or_nan")]
     pub primal_infeasibility: f64,
-    /// Its wall time \[s\].
+    /// Its own wall time \[s\], without the attempts before it.
     #[serde(deserialize_with = "crate::output::f64_or_nan")]
     pub time_s: f64,
 }
@@ -562,7 +562,8 @@ impl Attempt {
             iterations: r.stages.iter().map(|s| s.iterations).sum(),
             objective_value: r.objective_value,
             primal_infeasibility: r.stages.last().map_or(f64::NAN, |s| s.primal_infeasibility),
-            time_s: r.time_s,
+            // its own time: a record's time includes its earlier attempts'
+            time_s: r.time_s - r.earlier_attempts.iter().map(|a| a.time_s).sum::<f64>(),
         }
     }
 }
@@ -1233,11 +1234,7 @@ fn solve_failed_from_own_speeds(
     shard: Shard,
     threads: usize,
 ) -> Result<crate::batch::BatchReport, String> {
-    let on_disk: BTreeMap<String, RunRecord> = read_records::<GroupRecord>(dir)
-        .0
-        .into_iter()
-        .filter_map(|(id, g)| g.runs.into_iter().next().map(|r| (id, r)))
-        .collect();
+    let on_disk = first_runs_on_disk(dir);
     let own = |s: &Subject, c: &Condition| {
         on_disk
             .values()
@@ -1247,38 +1244,78 @@ fn solve_failed_from_own_speeds(
                 (a.speed_m_per_s - c.speed_m_per_s).abs().total_cmp(&(b.speed_m_per_s - c.speed_m_per_s).abs())
             })
     };
+    retry_pass(
+        RetryPass {
+            jobs,
+            dir,
+            shard,
+            threads,
+            what: "failed from the reference and from the data; solving them from the same subject's solution at \
+                   another speed",
+        },
+        &on_disk,
+        failed_twice,
+        |s, c| own(s, c).is_some(),
+        |s, c, first, p| {
+            let from = own(s, c).ok_or_else(|| format!("{}: its neighbour changed during the run", run_id(s.id, c)))?;
+            Ok(run_simulation(cfg, s, c, Start::OwnSpeed(from), true, p)?.record.after(first))
+        },
+    )
+}
+
+/// Each simulation's (first) record on disk, by job id.
+fn first_runs_on_disk(dir: &std::path::Path) -> BTreeMap<String, RunRecord> {
+    read_records::<GroupRecord>(dir)
+        .0
+        .into_iter()
+        .filter_map(|(id, g)| g.runs.into_iter().next().map(|r| (id, r)))
+        .collect()
+}
+
+/// Where a retry pass runs and what it tells the user it does.
+struct RetryPass<'a, 'j> {
+    jobs: &'a [(String, (&'j Subject, Vec<&'j Condition>))],
+    dir: &'a std::path::Path,
+    shard: Shard,
+    threads: usize,
+    what: &'a str,
+}
+
+/// A pass over the records on disk (`on_disk`) that solves again each simulation of this
+/// shard whose record `needs` a retry and that `can` be retried, by `solve` (from the
+/// record it replaces); the new record is written over the old one.
+fn retry_pass(
+    pass: RetryPass<'_, '_>,
+    on_disk: &BTreeMap<String, RunRecord>,
+    needs: fn(&RunRecord) -> bool,
+    can: impl Fn(&Subject, &Condition) -> bool,
+    solve: impl Fn(&Subject, &Condition, &RunRecord, &JobProgress) -> Result<RunRecord, String> + Sync,
+) -> Result<crate::batch::BatchReport, String> {
     // this shard's jobs, chosen by their position in the whole list like the main pass
-    let todo: Vec<(String, (&Subject, Vec<&Condition>))> = jobs
+    let todo: Vec<(String, (&Subject, Vec<&Condition>))> = pass
+        .jobs
         .iter()
         .enumerate()
-        .filter(|(k, (id, (s, cs)))| {
-            shard.contains(*k) && on_disk.get(id).is_some_and(failed_twice) && own(s, cs[0]).is_some()
-        })
+        .filter(|(k, (id, (s, cs)))| pass.shard.contains(*k) && on_disk.get(id).is_some_and(needs) && can(s, cs[0]))
         .map(|(_, j)| j.clone())
         .collect();
     if todo.is_empty() {
         return Ok(crate::batch::BatchReport::default());
     }
-    eprintln!(
-        "correlation: {} simulations failed from the reference and from the data; solving them from the same \
-         subject's solution at another speed",
-        todo.len()
-    );
+    eprintln!("correlation: {} simulations {}", todo.len(), pass.what);
     run_batch_redoing(
         &todo,
-        dir,
+        pass.dir,
         Shard::default(),
-        threads,
+        pass.threads,
         |(s, cs), p| {
             let id = run_id(s.id, cs[0]);
-            let (Some(first), Some(from)) = (on_disk.get(&id), own(s, cs[0])) else {
-                return Err(format!("{id}: its record or its neighbour's changed during the run"));
-            };
-            let again = run_simulation(cfg, s, cs[0], Start::OwnSpeed(from), true, p)?.record.after(first);
+            let first = on_disk.get(&id).ok_or_else(|| format!("{id}: its record changed during the run"))?;
+            let again = solve(s, cs[0], first, p)?;
             Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![again] })
         },
         |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
-        |g: &GroupRecord| g.runs.iter().any(failed_twice),
+        |g: &GroupRecord| g.runs.iter().any(needs),
     )
 }
 
@@ -1294,9 +1331,6 @@ fn continuation_untried(r: &RunRecord) -> bool {
 /// (or a run with it off): each simulation of this shard that failed and has not been
 /// through a subject continuation gets one, from the reference's solution
 /// `reference_for` gives; the record lists every attempt.
-///
-/// # Errors
-/// An output folder that cannot be read or written.
 fn solve_failed_by_subject_continuation<'r>(
     cfg: &CorrelationConfig,
     jobs: &[(String, (&Subject, Vec<&Condition>))],
@@ -1305,43 +1339,20 @@ fn solve_failed_by_subject_continuation<'r>(
     threads: usize,
     reference_for: &(dyn Fn(&Condition) -> Option<&'r RunRecord> + Sync),
 ) -> Result<crate::batch::BatchReport, String> {
-    let on_disk: BTreeMap<String, RunRecord> = read_records::<GroupRecord>(dir)
-        .0
-        .into_iter()
-        .filter_map(|(id, g)| g.runs.into_iter().next().map(|r| (id, r)))
-        .collect();
-    let todo: Vec<(String, (&Subject, Vec<&Condition>))> = jobs
-        .iter()
-        .enumerate()
-        .filter(|(k, (id, (_, cs)))| {
-            shard.contains(*k) && on_disk.get(id).is_some_and(continuation_untried) && reference_for(cs[0]).is_some()
-        })
-        .map(|(_, j)| j.clone())
-        .collect();
-    if todo.is_empty() {
-        return Ok(crate::batch::BatchReport::default());
-    }
-    eprintln!(
-        "correlation: {} simulations failed without a subject continuation; solving them through {} subjects \
-         from the reference subject",
-        todo.len(),
+    let what = format!(
+        "failed without a subject continuation; solving them through {} subjects from the reference subject",
         cfg.subject_continuation_steps
     );
-    run_batch_redoing(
-        &todo,
-        dir,
-        Shard::default(),
-        threads,
-        |(s, cs), p| {
-            let id = run_id(s.id, cs[0]);
-            let (Some(first), Some(reference)) = (on_disk.get(&id), reference_for(cs[0])) else {
-                return Err(format!("{id}: its record or the reference's changed during the run"));
-            };
-            let again = solve_by_subject_continuation(cfg, s, cs[0], reference, p)?.after(first);
-            Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![again] })
+    retry_pass(
+        RetryPass { jobs, dir, shard, threads, what: &what },
+        &first_runs_on_disk(dir),
+        continuation_untried,
+        |_, c| reference_for(c).is_some(),
+        |s, c, first, p| {
+            let reference =
+                reference_for(c).ok_or_else(|| format!("{}: the reference changed during the run", run_id(s.id, c)))?;
+            Ok(solve_by_subject_continuation(cfg, s, c, reference, p)?.after(first))
         },
-        |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
-        |g: &GroupRecord| g.runs.iter().any(continuation_untried),
     )
 }
 
@@ -1858,7 +1869,9 @@ mod tests {
             starts,
             [format!("{from} (subject continuation, step 1/3)"), format!("{from} (subject continuation, step 2/3)")]
         );
-        assert!(rec.time_s > rec.earlier_attempts.iter().map(|a| a.time_s).sum::<f64>());
+        // each attempt's own time, the record's with theirs
+        let own = rec.time_s - rec.earlier_attempts.iter().map(|a| a.time_s).sum::<f64>();
+        assert!(own > 0.0 && rec.earlier_attempts.iter().all(|a| a.time_s > 0.0), "{rec:?}");
         assert!(!continuation_untried(&rec));
         // the last step is the subject itself: its point is the one solved for it
         let t = build_tracking(&cfg, subject, c, &cfg.problem.stages[0]).unwrap();
