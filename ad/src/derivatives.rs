@@ -61,6 +61,13 @@ pub trait Evaluator: Send + Sync {
         self.hessian(x, w, hess);
         clip_psd(hess, x.len(), margin);
     }
+    /// [`Evaluator::hessian_psd`] given the exact Hessian's structural pattern (upper
+    /// triangle), which functions evaluated as one dense block use as
+    /// [`Evaluator::hessian_with_pattern`] does; the others ignore it.
+    fn hessian_psd_with_pattern(&self, x: &[f64], w: &[f64], margin: f64, pattern: &crate::Pattern, hess: &mut [f64]) {
+        let _ = pattern;
+        self.hessian_psd(x, w, margin, hess)
+    }
 }
 
 /// Raise the eigenvalues of the symmetric dense n×n `h` to at least `margin`, over the
@@ -124,6 +131,14 @@ impl<F: VectorFn> Evaluator for F {
             needed[a.min(b) * nc + a.max(b)] = true;
         }
         hess_hyper_chunks(self, x, w, hess, |bi, bj| needed[bi * nc + bj]);
+    }
+    /// Why: a path constraint or goal on an interval's 100+ inputs that involves a few of
+    /// them (a contact force: one node's positions and velocities) otherwise pays for
+    /// every chunk pair of the dense Hessian (measured on the gait problem with the
+    /// vertical-force bound: derivatives 90–410 ms per SQP iteration instead of 5–17 ms).
+    fn hessian_psd_with_pattern(&self, x: &[f64], w: &[f64], margin: f64, pattern: &crate::Pattern, hess: &mut [f64]) {
+        self.hessian_with_pattern(x, w, pattern, hess);
+        clip_psd(hess, x.len(), margin);
     }
 }
 

@@ -174,3 +174,44 @@ fn pattern_check_finds_a_missing_entry() {
     let short_h = Pattern::from_entries(3, 3, hp.entries().filter(|&e| e != (0, 2)));
     assert_eq!(check::check_hessian_pattern(scalar, &short_h, &x, 1e-6), Err(vec![(0, 2)]));
 }
+
+/// A function of 40 inputs whose curvature involves only inputs 17–27 (like a contact
+/// force on one node of an interval block), with a negative eigenvalue to clip.
+struct FewOfMany;
+
+impl VectorFn for FewOfMany {
+    fn n_in(&self) -> usize {
+        40
+    }
+    fn n_out(&self) -> usize {
+        2
+    }
+    fn eval<D: Scalar>(&self, x: &[D], y: &mut [D]) {
+        y[0] = x[17] * x[22] - (x[20] * x[20]) * 0.5 + x[3];
+        y[1] = (x[27] * x[18]).sin() + x[30] * 2.0;
+    }
+}
+
+/// The Hessians given the structural pattern equal the dense ones: the exact one, and the
+/// PSD one (clipped over the same involved inputs), while skipping the chunk pairs the
+/// pattern proves zero.
+#[test]
+fn hessians_with_a_pattern_equal_the_dense_ones() {
+    let f = FewOfMany;
+    let probes = detect::probe_points(&[-1.0; 40], &[1.0; 40], 4, 7);
+    let pattern = detect::hessian_pattern(&f, &probes);
+    let x: Vec<f64> = (0..40).map(|i| 0.1 * i as f64 - 1.3).collect();
+    let w = [1.5, -0.7];
+    let (mut dense, mut with) = (vec![0.0; 1600], vec![0.0; 1600]);
+    f.hessian(&x, &w, &mut dense);
+    f.hessian_with_pattern(&x, &w, &pattern, &mut with);
+    assert!(rel_err(&dense, &with) < 1e-14, "exact: {}", rel_err(&dense, &with));
+    f.hessian_psd(&x, &w, 1e-8, &mut dense);
+    f.hessian_psd_with_pattern(&x, &w, 1e-8, &pattern, &mut with);
+    assert!(rel_err(&dense, &with) < 1e-12, "PSD: {}", rel_err(&dense, &with));
+    // the clipping did something, and only on the involved inputs
+    let mut exact = vec![0.0; 1600];
+    f.hessian(&x, &w, &mut exact);
+    assert!(rel_err(&exact, &with) > 1e-3);
+    assert!((0..40).filter(|i| !(17..=27).contains(i)).all(|i| (0..40).all(|j| with[i * 40 + j] == 0.0)));
+}

@@ -95,6 +95,12 @@ impl<F: VectorFn> Evaluator for Convex<F> {
     fn hessian_psd(&self, x: &[f64], w: &[f64], _margin: f64, hess: &mut [f64]) {
         self.0.hessian(x, w, hess)
     }
+    fn hessian_with_pattern(&self, x: &[f64], w: &[f64], pattern: &ad::Pattern, hess: &mut [f64]) {
+        self.0.hessian_with_pattern(x, w, pattern, hess)
+    }
+    fn hessian_psd_with_pattern(&self, x: &[f64], w: &[f64], _margin: f64, pattern: &ad::Pattern, hess: &mut [f64]) {
+        self.0.hessian_with_pattern(x, w, pattern, hess)
+    }
 }
 
 /// How an interval's raw variables map to its collocation point.

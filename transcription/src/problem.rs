@@ -398,6 +398,9 @@ struct KindBlocks {
     constraints: Vec<Arc<dyn Evaluator>>,
     goals: Vec<Arc<dyn Evaluator>>,
     jac_patterns: Vec<Pattern>,
+    /// Structural Hessian pattern of each constraint block, then of each goal block: a
+    /// dense block skips the chunks of its Hessian these prove zero.
+    block_hess_patterns: Vec<Pattern>,
     /// Upper pattern of the combined Hessian (structural or dense over active inputs).
     hess_pattern: Pattern,
 }
@@ -575,23 +578,26 @@ impl<M: Model> Transcription<M> {
                     }
                 };
             let mut jac_patterns = vec![dyn_jp];
+            let mut block_hess_patterns = vec![dyn_hp.clone()];
             let mut hp = if psd { dyn_hpsd } else { dyn_hp };
             let mut constraints: Vec<Arc<dyn Evaluator>> = vec![dyn_ev];
             for c in &p.paths {
                 let (ev, jp, chp) = (c.factory)(p.model.clone(), map.clone(), &probes);
                 jac_patterns.push(jp);
-                hp = hp.union(&if psd { chp.dense_upper_over_involved() } else { chp });
+                hp = hp.union(&if psd { chp.dense_upper_over_involved() } else { chp.clone() });
+                block_hess_patterns.push(chp);
                 constraints.push(ev);
             }
             let mut goals: Vec<Arc<dyn Evaluator>> = Vec::new();
             for g in &p.goals {
                 let (ev, gp, gpsd) = (g.factory)(p.model.clone(), map.clone(), &probes);
                 hp = hp.union(if psd { &gpsd } else { &gp });
+                block_hess_patterns.push(gp);
                 goals.push(ev);
             }
             // the PSD Hessian gets a margin on the diagonal of every variable it involves
             let hess_pattern = if psd { hp.with_involved_diagonal() } else { hp };
-            KindBlocks { constraints, goals, jac_patterns, hess_pattern }
+            KindBlocks { constraints, goals, jac_patterns, block_hess_patterns, hess_pattern }
         };
         let inner = make_kind(None);
         let closing = match &p.boundary {
@@ -1047,24 +1053,25 @@ impl<M: Model> Transcription<M> {
             }
             local
         };
-        let hess_of = |ev: &Arc<dyn Evaluator>, z: &[f64], w: &[f64], out: &mut [f64]| {
+        let hess_of = |ev: &Arc<dyn Evaluator>, pattern: &Pattern, z: &[f64], w: &[f64], out: &mut [f64]| {
             if psd {
-                ev.hessian_psd(z, w, 0.0, out)
+                ev.hessian_psd_with_pattern(z, w, 0.0, pattern, out)
             } else {
-                ev.hessian(z, w, out)
+                ev.hessian_with_pattern(z, w, pattern, out)
             }
         };
         let locals = self.per_interval(|iv| {
             let kb = self.kind(iv);
             let sum = |z: &[f64], local: &mut [f64], tmp: &mut [f64]| {
+                let nc = kb.constraints.len();
                 for (c, ev) in kb.constraints.iter().enumerate() {
                     let w: Vec<f64> =
                         (0..ev.n_out()).map(|r| lambda[iv.rows0[c] + r] / self.block_row_scale[c][r]).collect();
-                    hess_of(ev, z, &w, tmp);
+                    hess_of(ev, &kb.block_hess_patterns[c], z, &w, tmp);
                     local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
                 }
                 for (g, ev) in kb.goals.iter().enumerate() {
-                    hess_of(ev, z, &[sigma * self.problem.goals[g].weight], tmp);
+                    hess_of(ev, &kb.block_hess_patterns[nc + g], z, &[sigma * self.problem.goals[g].weight], tmp);
                     local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
                 }
             };
@@ -1076,7 +1083,8 @@ impl<M: Model> Transcription<M> {
         if let Some(ep) = &self.endpoints {
             let sum = |z: &[f64], local: &mut [f64], tmp: &mut [f64]| {
                 for (b, e) in ep.blocks.iter().zip(&self.problem.endpoints) {
-                    hess_of(b, z, &[sigma * e.weight], tmp);
+                    // the blocks' combined pattern contains each block's
+                    hess_of(b, &ep.hess_pattern, z, &[sigma * e.weight], tmp);
                     local.iter_mut().zip(tmp.iter()).for_each(|(a, b)| *a += b);
                 }
             };
@@ -1085,7 +1093,9 @@ impl<M: Model> Transcription<M> {
         }
         for (set, e) in self.node_goals.iter().zip(&self.problem.node_goals) {
             for ((b, vars), map) in set.blocks.iter().zip(&set.vars).zip(&set.hess_maps) {
-                let sum = |z: &[f64], local: &mut [f64], _tmp: &mut [f64]| hess_of(b, z, &[sigma * e.weight], local);
+                let sum = |z: &[f64], local: &mut [f64], _tmp: &mut [f64]| {
+                    hess_of(b, &set.hess_pattern, z, &[sigma * e.weight], local)
+                };
                 map.add(&block(vars, &sum, &set.hess_pattern), 1.0, v);
             }
         }
