@@ -914,7 +914,7 @@ const CONTINUED: &str = "the solution of the subject continuation's step before"
 /// continuation.
 ///
 /// Why: a virtual subject differs from the reference in its size and in every muscle
-/// parameter (5 % SD each); measured in the full run, 22 of 40 running simulations started
+/// parameter (5 % SD each); measured in the full run, 22 of the 33 running simulations on disk started
 /// from the reference's solution were given up with violations of 1.7–240, while the
 /// reference's solution is a converged gait of a subject close to each of them.
 ///
