@@ -570,8 +570,29 @@ fn stance_spans(t: &transcription::Trajectory, limits: &PlausibilityLimits, bw: 
     spans
 }
 
-/// The paper's Figure 6 for the shown start of each objective, and a stick-figure
-/// animation of each.
+/// `t` with its nodes rotated so that the cycle starts where the right foot's first stance
+/// phase starts (heel strike, as the measured data's cycle does), the times kept; `t`
+/// itself if the foot never leaves or never touches the ground. Why: a periodic solution
+/// from a random guess starts its cycle anywhere (measured: effort and metabolic best
+/// solutions with right heel strike at 57 % and 66 % of their cycles), so unaligned curves
+/// cannot be compared with the data or with each other. Only for plotting periodic
+/// quantities: the forward position `trunk_x` is not made continuous across the seam.
+fn aligned_to_heel_strike(
+    t: &transcription::Trajectory,
+    limits: &PlausibilityLimits,
+    bw: f64,
+) -> transcription::Trajectory {
+    let Some(c) = t.column("grf_y_r_N") else { return t.clone() };
+    let on = limits.stance(&t.column_values(c), bw);
+    let n = on.len();
+    let Some(k0) = (0..n).find(|&k| on[k] && !on[(k + n - 1) % n]) else { return t.clone() };
+    let mut values = t.values.clone();
+    values.rotate_left(k0);
+    transcription::Trajectory { time: t.time.clone(), names: t.names.clone(), values }
+}
+
+/// The paper's Figure 6 for the shown start of each objective (each cycle from its right
+/// heel strike, [`aligned_to_heel_strike`]), and a stick-figure animation of each.
 fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]) -> Result<Vec<PathBuf>, String> {
     let mut files = Vec::new();
     let shown: Vec<(GaitObjective, &StartRecord, bool, transcription::Trajectory)> = cfg
@@ -583,6 +604,8 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
         return Ok(files);
     }
     let bw = params.body.1 * params.gravity;
+    let aligned: Vec<transcription::Trajectory> =
+        shown.iter().map(|(_, _, _, t)| aligned_to_heel_strike(t, &cfg.plausibility, bw)).collect();
     let label = |o: GaitObjective, r: &StartRecord, ok: bool| {
         format!("{} ({}{})", o.as_str(), start_label(r.seed), if ok { "" } else { ", NOT converged" })
     };
@@ -591,7 +614,7 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
         t.time.iter().map(|x| 100.0 * x / period).collect::<Vec<f64>>()
     };
     let col = |t: &transcription::Trajectory, name: &str| t.column(name).map(|c| t.column_values(c));
-    let spans = stance_spans(&shown[0].3, &cfg.plausibility, bw);
+    let spans = stance_spans(&aligned[0], &cfg.plausibility, bw);
     let mut fig = Figure::new("Predicted gait (right leg) against measured data (mean ± SD)", 3);
     let deg = 180.0 / std::f64::consts::PI;
     let kinematics = [
@@ -624,7 +647,7 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
         } else {
             1.0
         };
-        for (k, (o, r, ok, t)) in shown.iter().enumerate() {
+        for (k, ((o, r, ok, _), t)) in shown.iter().zip(&aligned).enumerate() {
             if let Some(v) = col(t, sim_col) {
                 p = p.line(Series::new(label(*o, r, *ok), pct(t), v.iter().map(|x| x * sim_scale).collect(), k));
             }
@@ -641,7 +664,7 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
             let name = if prefix == "a_" { format!("a_{}", m.hill.name) } else { format!("force_{}_N", m.hill.name) };
             let mut p = Panel::new(format!("{} {what}", m.hill.name.trim_end_matches("_r")), "gait cycle [%]", unit);
             p.spans = spans.clone();
-            for (k, (o, r, ok, t)) in shown.iter().enumerate() {
+            for (k, ((o, r, ok, _), t)) in shown.iter().zip(&aligned).enumerate() {
                 if let Some(v) = col(t, &name) {
                     p = p.line(Series::new(label(*o, r, *ok), pct(t), v, k));
                 }
@@ -770,4 +793,31 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
     }
     let _ = writeln!(s, "\nPer-start records and full-cycle trajectories: [`starts/`](starts/). Summary: [`summary.json`](summary.json).");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The figures' cycles start at the right heel strike; a foot that never lands leaves
+    /// the trajectory as it is.
+    #[test]
+    fn a_cycle_is_plotted_from_the_right_heel_strike() {
+        let bw = 700.0;
+        // stance on nodes 7..=10 of 12 (and the wrap-around node 11 in flight)
+        let grf: Vec<f64> = (0..12).map(|k| if (7..=10).contains(&k) { 1.2 * bw } else { 0.0 }).collect();
+        let t = transcription::Trajectory {
+            time: (0..12).map(|k| 0.1 * k as f64).collect(),
+            names: vec!["hip_r".into(), "grf_y_r_N".into()],
+            values: (0..12).map(|k| vec![k as f64, grf[k]]).collect(),
+        };
+        let limits = PlausibilityLimits::default();
+        let a = aligned_to_heel_strike(&t, &limits, bw);
+        assert_eq!(a.time, t.time);
+        assert_eq!(a.column_values(0), [7.0, 8.0, 9.0, 10.0, 11.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(stance_spans(&a, &limits, bw).first().map(|s| s.0), Some(0.0));
+        let mut flight = t.clone();
+        flight.values.iter_mut().for_each(|r| r[1] = 0.0);
+        assert_eq!(aligned_to_heel_strike(&flight, &limits, bw).values, flight.values);
+    }
 }
