@@ -931,6 +931,8 @@ pub fn solve_by_subject_continuation(
     let capped = capped_for_reference(cfg);
     let from = reference_subject(cfg)?;
     let mut previous: Option<(Solved, f64)> = None;
+    // where the continuation started (the first step's start), which labels every step
+    let mut origin: Option<String> = None;
     let mut k = 1;
     loop {
         let step = from.toward(subject, k as f64 / steps as f64)?;
@@ -939,13 +941,11 @@ pub fn solve_by_subject_continuation(
             Some((p, height)) => Start::Continued(p, step.height_m / height),
         };
         let mut solved = run_simulation(&capped, &step, condition, start, true, progress)?;
-        // every step is labelled with where the continuation started
-        let start_label = match &previous {
-            Some((p, _)) if solved.record.initial_guess == CONTINUED => {
-                p.record.initial_guess.split(" (").next().unwrap_or_default().to_string()
-            }
+        let start_label = match &origin {
+            Some(o) if solved.record.initial_guess == CONTINUED => o.clone(),
             _ => solved.record.initial_guess.clone(),
         };
+        origin.get_or_insert_with(|| start_label.clone());
         solved.record.initial_guess = format!("{start_label} ({SUBJECT_CONTINUATION}, step {k}/{steps})");
         if let Some((p, _)) = &previous {
             solved.record = solved.record.after(&p.record);
