@@ -12,7 +12,7 @@
 
 use models::gait2d::Gait2dParams;
 use studies::batch::{read_record, JobProgress};
-use studies::correlation::{solve_by_subject_continuation, CorrelationConfig, GroupRecord};
+use studies::correlation::{nearest_in_speed, solve_by_subject_continuation, CorrelationConfig, GroupRecord};
 
 fn main() -> Result<(), String> {
     let a: Vec<String> = std::env::args().collect();
@@ -40,11 +40,10 @@ fn main() -> Result<(), String> {
     let id = format!("reference_{}", c.gait.as_str());
     let group: GroupRecord = read_record(&folder.join("runs"), &id)
         .ok_or_else(|| format!("{}: no readable {id}.json (run the study first)", folder.join("runs").display()))?;
-    let reference = group
-        .runs
-        .iter()
-        .filter(|r| r.converged() && !r.solution.is_empty())
-        .min_by(|x, y| (x.speed_m_per_s - c.speed_m_per_s).abs().total_cmp(&(y.speed_m_per_s - c.speed_m_per_s).abs()))
+    let reference =
+        nearest_in_speed(group.runs.iter().filter(|r| r.converged() && !r.solution.is_empty()), c.speed_m_per_s, |r| {
+            r.speed_m_per_s
+        })
         .ok_or_else(|| format!("{id}: no converged solution with its point stored"))?;
     std::fs::create_dir_all(cfg.output.join("runs")).map_err(|e| format!("{}: {e}", cfg.output.display()))?;
     eprintln!("subject {subject} ({:.3} m, {:.1} kg), {}, {steps} steps", s.height_m, s.mass_kg, c.label());

@@ -986,6 +986,19 @@ fn retry_from_data(
 ///
 /// # Errors
 /// As [`run_simulation`].
+/// The candidate whose speed is nearest `speed_m_per_s` (the first of equally near ones), or
+/// `None` when there is none. Every "start from the nearest solved speed" choice of the study
+/// goes through here, so they all break ties the same way.
+pub fn nearest_in_speed<T>(
+    candidates: impl IntoIterator<Item = T>,
+    speed_m_per_s: f64,
+    speed_of: impl Fn(&T) -> f64,
+) -> Option<T> {
+    candidates
+        .into_iter()
+        .min_by(|a, b| (speed_of(a) - speed_m_per_s).abs().total_cmp(&(speed_of(b) - speed_m_per_s).abs()))
+}
+
 pub fn run_group(
     cfg: &CorrelationConfig,
     subject: &Subject,
@@ -1016,13 +1029,11 @@ pub fn run_group(
             continue;
         }
         let speed = r.speed_m_per_s;
-        let nearest = (0..solved.len())
-            .filter(|&j| j != i && solved[j].record.converged() && !solved[j].y.is_empty())
-            .min_by(|&a, &b| {
-                (solved[a].record.speed_m_per_s - speed)
-                    .abs()
-                    .total_cmp(&(solved[b].record.speed_m_per_s - speed).abs())
-            });
+        let nearest = nearest_in_speed(
+            (0..solved.len()).filter(|&j| j != i && solved[j].record.converged() && !solved[j].y.is_empty()),
+            speed,
+            |&j| solved[j].record.speed_m_per_s,
+        );
         let Some(j) = nearest else { continue };
         let mut again =
             run_simulation(cfg, subject, sorted[i], Start::OtherSpeed(&solved[j]), keep_solutions, progress)?;
@@ -1127,9 +1138,11 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     // the reference's converged solution of the same gait nearest in speed (measured: its
     // running at 3.6 m/s from the data ended at the iteration limit, at 4.3 m/s it converged)
     let reference_for = |c: &Condition| {
-        references.iter().filter(|r| r.gait == c.gait && r.converged() && !r.solution.is_empty()).min_by(|a, b| {
-            (a.speed_m_per_s - c.speed_m_per_s).abs().total_cmp(&(b.speed_m_per_s - c.speed_m_per_s).abs())
-        })
+        nearest_in_speed(
+            references.iter().filter(|r| r.gait == c.gait && r.converged() && !r.solution.is_empty()),
+            c.speed_m_per_s,
+            |r| r.speed_m_per_s,
+        )
     };
     if let Some(shard) = shard {
         eprintln!(
@@ -1236,13 +1249,14 @@ fn solve_failed_from_own_speeds(
 ) -> Result<crate::batch::BatchReport, String> {
     let on_disk = first_runs_on_disk(dir);
     let own = |s: &Subject, c: &Condition| {
-        on_disk
-            .values()
-            .filter(|r| r.subject == s.id && r.gait == c.gait && r.speed_m_per_s != c.speed_m_per_s)
-            .filter(|r| r.included() && !r.solution.is_empty())
-            .min_by(|a, b| {
-                (a.speed_m_per_s - c.speed_m_per_s).abs().total_cmp(&(b.speed_m_per_s - c.speed_m_per_s).abs())
-            })
+        nearest_in_speed(
+            on_disk
+                .values()
+                .filter(|r| r.subject == s.id && r.gait == c.gait && r.speed_m_per_s != c.speed_m_per_s)
+                .filter(|r| r.included() && !r.solution.is_empty()),
+            c.speed_m_per_s,
+            |r| r.speed_m_per_s,
+        )
     };
     retry_pass(
         RetryPass {
@@ -1892,6 +1906,14 @@ mod tests {
         let off = CorrelationConfig { subject_continuation_steps: 1, ..strict.clone() };
         assert_eq!(solve_from_reference(&off, subject, c, Some(&r), &progress).unwrap().earlier_attempts.len(), 1);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_nearest_speed_is_chosen_and_ties_go_to_the_first() {
+        let speeds = [1.3, 1.8, 3.6, 4.3];
+        assert_eq!(nearest_in_speed(speeds.iter(), 4.0, |v| **v), Some(&4.3));
+        assert_eq!(nearest_in_speed([1.0, 2.0, 3.0].iter(), 1.5, |v| **v), Some(&1.0), "a tie");
+        assert_eq!(nearest_in_speed(speeds.iter().filter(|v| **v > 5.0), 4.0, |v| **v), None);
     }
 
     #[test]
