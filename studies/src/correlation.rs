@@ -972,6 +972,19 @@ fn retry_from_data(
     Ok(run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record.after(&first))
 }
 
+/// The candidate whose speed is nearest `speed_m_per_s` (the first of equally near ones), or
+/// `None` when there is none. Every "start from the nearest solved speed" choice of the study
+/// goes through here, so they all break ties the same way.
+pub fn nearest_in_speed<T>(
+    candidates: impl IntoIterator<Item = T>,
+    speed_m_per_s: f64,
+    speed_of: impl Fn(&T) -> f64,
+) -> Option<T> {
+    candidates
+        .into_iter()
+        .min_by(|a, b| (speed_of(a) - speed_m_per_s).abs().total_cmp(&(speed_of(b) - speed_m_per_s).abs()))
+}
+
 /// One batch job: a subject's conditions of one gait kind, slowest first, each faster one
 /// continued from the one before (a speed continuation: measured, subject 3 running at
 /// 4.3 m/s from the data guess still had a violation of 9 after 328 iterations and 600 s,
@@ -986,19 +999,6 @@ fn retry_from_data(
 ///
 /// # Errors
 /// As [`run_simulation`].
-/// The candidate whose speed is nearest `speed_m_per_s` (the first of equally near ones), or
-/// `None` when there is none. Every "start from the nearest solved speed" choice of the study
-/// goes through here, so they all break ties the same way.
-pub fn nearest_in_speed<T>(
-    candidates: impl IntoIterator<Item = T>,
-    speed_m_per_s: f64,
-    speed_of: impl Fn(&T) -> f64,
-) -> Option<T> {
-    candidates
-        .into_iter()
-        .min_by(|a, b| (speed_of(a) - speed_m_per_s).abs().total_cmp(&(speed_of(b) - speed_m_per_s).abs()))
-}
-
 pub fn run_group(
     cfg: &CorrelationConfig,
     subject: &Subject,
