@@ -111,15 +111,18 @@ fn main() -> Result<(), String> {
     })?;
     let s = &r.stages[0];
     println!(
-        "last stage on {:?} nodes: {} after {} iterations, {} QPs, {:.1} s (derivatives {:.1}, QP assembly {:.1}, QP solve {:.1}), objective {:.7}, violation {:.2e}",
+        "last stage on {:?} nodes: {} after {} iterations, {} QPs, {} Newton steps, {:.1} s (derivatives {:.1}, QP assembly {:.1}, QP solve {:.1}, Newton systems {:.1}, trial points {:.1}), objective {:.7}, violation {:.2e}",
         s.nodes,
         s.status,
         s.iterations,
         s.qp_solves,
+        s.newton_steps.unwrap_or(0),
         s.time_s,
         s.time_derivatives_s,
         s.time_qp_assembly_s,
         s.time_qp_solve_s,
+        s.time_newton_systems_s.unwrap_or(0.0),
+        s.time_trial_points_s.unwrap_or(0.0),
         s.objective_value,
         s.primal_infeasibility
     );

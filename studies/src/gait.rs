@@ -639,6 +639,16 @@ pub struct StageOutcome {
     pub time_qp_assembly_s: f64,
     /// Time inside clarabel \[s\].
     pub time_qp_solve_s: f64,
+    /// Time building, factorising (faer) and solving Newton systems and projections \[s\]
+    /// (none in records written before 2026-12-20, which lacked it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_newton_systems_s: Option<f64>,
+    /// Time evaluating trial points (objective and constraints) \[s\] (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_trial_points_s: Option<f64>,
+    /// Newton steps taken (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub newton_steps: Option<usize>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -765,6 +775,9 @@ pub fn solve_stages<'o>(
             time_derivatives_s: r.stats.time_derivatives,
             time_qp_assembly_s: r.stats.time_qp_assembly,
             time_qp_solve_s: r.stats.time_qp_solve,
+            time_newton_systems_s: Some(r.stats.time_kkt),
+            time_trial_points_s: Some(r.stats.time_functions),
+            newton_steps: Some(r.stats.newton_steps),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next

@@ -353,6 +353,93 @@ pub(crate) fn median(mut v: Vec<f64>) -> Option<f64> {
     Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
 }
 
+/// Where the starts' time went, summed over every start whose record has all the timings
+/// (records written before 2026-12-20 lack the Newton-system and trial-point times).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TimeProfile {
+    /// Starts counted.
+    pub starts: usize,
+    /// Wall time of those starts \[s\].
+    pub total_s: f64,
+    /// Derivatives: gradient, Jacobian, exact and convexified Hessians \[s\].
+    pub derivatives_s: f64,
+    /// Building the QPs and solving them with clarabel \[s\].
+    pub qp_s: f64,
+    /// Newton systems and projections (faer's LDLᵀ) \[s\].
+    pub newton_systems_s: f64,
+    /// Trial points (objective and constraints) \[s\].
+    pub trial_points_s: f64,
+    /// SQP iterations, QPs and Newton steps of those starts.
+    pub iterations: usize,
+    /// QP subproblems solved.
+    pub qp_solves: usize,
+    /// Newton steps taken.
+    pub newton_steps: usize,
+}
+
+impl TimeProfile {
+    /// The profile of `records` (none if no record has all the timings).
+    pub fn of(records: &[&StartRecord]) -> Option<Self> {
+        let mut p = Self {
+            starts: 0,
+            total_s: 0.0,
+            derivatives_s: 0.0,
+            qp_s: 0.0,
+            newton_systems_s: 0.0,
+            trial_points_s: 0.0,
+            iterations: 0,
+            qp_solves: 0,
+            newton_steps: 0,
+        };
+        for r in records {
+            let complete = r.stages.iter().all(|s| {
+                s.time_newton_systems_s.is_some() && s.time_trial_points_s.is_some() && s.newton_steps.is_some()
+            });
+            if !complete || r.stages.is_empty() {
+                continue;
+            }
+            p.starts += 1;
+            for s in &r.stages {
+                p.total_s += s.time_s;
+                p.derivatives_s += s.time_derivatives_s;
+                p.qp_s += s.time_qp_assembly_s + s.time_qp_solve_s;
+                p.newton_systems_s += s.time_newton_systems_s.unwrap_or(0.0);
+                p.trial_points_s += s.time_trial_points_s.unwrap_or(0.0);
+                p.iterations += s.iterations;
+                p.qp_solves += s.qp_solves;
+                p.newton_steps += s.newton_steps.unwrap_or(0);
+            }
+        }
+        (p.starts > 0).then_some(p)
+    }
+
+    /// The time not in a measured phase \[s\].
+    pub fn other_s(&self) -> f64 {
+        (self.total_s - self.derivatives_s - self.qp_s - self.newton_systems_s - self.trial_points_s).max(0.0)
+    }
+
+    /// One line: the shares of the phases and the counts per start.
+    pub fn line(&self) -> String {
+        let pct = |v: f64| 100.0 * v / self.total_s.max(1e-300);
+        let per = |v: usize| v as f64 / self.starts as f64;
+        format!(
+            "time over {} starts: derivatives {:.0} %, QPs (clarabel) {:.0} %, Newton systems (faer) {:.0} %, trial \
+             points {:.0} %, other {:.0} %; per start {:.0} iterations, {:.0} QPs, {:.0} Newton steps, {:.1} s per \
+             iteration",
+            self.starts,
+            pct(self.derivatives_s),
+            pct(self.qp_s),
+            pct(self.newton_systems_s),
+            pct(self.trial_points_s),
+            pct(self.other_s()),
+            per(self.iterations),
+            per(self.qp_solves),
+            per(self.newton_steps),
+            self.total_s / self.iterations.max(1) as f64,
+        )
+    }
+}
+
 /// The best start of an objective: lowest objective among converged, plausible starts.
 pub fn best(records: &[StartRecord], objective: GaitObjective) -> Option<&StartRecord> {
     records
@@ -418,6 +505,7 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
                 "converged_implausible_reasons": implausible,
                 "median_time_per_start_s": median(rs.iter().map(|r| r.time_s).collect()),
                 "median_iterations_per_start": median(rs.iter().map(|r| r.stages.iter().map(|s| s.iterations).sum::<usize>() as f64).collect()),
+                "time_profile": TimeProfile::of(&rs),
                 "best": best,
                 "converged_metabolic_rate_W_per_kg": { "CONT18": rate_of("CONT18"), "UMB10": rate_of("UMB10") },
             }),
@@ -503,6 +591,9 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
                 start_label(r.seed),
                 r.plausibility.reasons.join("; ")
             );
+        }
+        if let Some(p) = TimeProfile::of(&rs) {
+            let _ = writeln!(s, "    {}", p.line());
         }
     }
     if cfg.objectives.contains(&GaitObjective::Effort) {
@@ -801,6 +892,29 @@ mod tests {
 
     /// The figures' cycles start at the right heel strike; a foot that never lands leaves
     /// the trajectory as it is.
+    #[test]
+    fn the_time_profile_counts_only_records_with_every_timing() {
+        // a record as written before the Newton-system and trial-point times were kept
+        let old = r#"{"objective": "effort", "seed": 1, "status": "converged", "stages": [{"epsilon": 0.01,
+            "regularization": 0.012, "nodes": 10, "status": "converged", "message": null, "iterations": 150,
+            "qp_solves": 224, "objective_value": 1.9, "primal_infeasibility": 1e-7, "dual_infeasibility": 1e-7,
+            "time_s": 30.0, "time_derivatives_s": 13.0, "time_qp_assembly_s": 0.5, "time_qp_solve_s": 10.0}],
+            "time_s": 30.0, "objective_value": 0.158, "metabolic_rate_w_per_kg": {}, "cost_of_transport_j_per_kg_m": {},
+            "plausibility": {"plausible": true, "reasons": [], "min_point_grf_y_bw": 0.0, "stance_phases": [1, 1],
+            "flight_nodes": 0, "max_penetration_m": 0.0}, "trajectory_csv": "starts/effort_seed001.csv"}"#;
+        let old: StartRecord = serde_json::from_str(old).expect("an older record parses");
+        assert_eq!(TimeProfile::of(&[&old]), None);
+        let mut new = old.clone();
+        for s in &mut new.stages {
+            (s.time_newton_systems_s, s.time_trial_points_s, s.newton_steps) = (Some(4.0), Some(1.5), Some(90));
+        }
+        let p = TimeProfile::of(&[&old, &new, &new]).expect("two records have every timing");
+        assert_eq!((p.starts, p.iterations, p.qp_solves, p.newton_steps), (2, 300, 448, 180));
+        assert!((p.total_s - 60.0).abs() < 1e-12 && (p.qp_s - 21.0).abs() < 1e-12);
+        assert!((p.other_s() - 2.0 * (30.0 - 13.0 - 10.5 - 4.0 - 1.5)).abs() < 1e-12);
+        assert!(p.line().contains("time over 2 starts: derivatives 43 %"), "{}", p.line());
+    }
+
     #[test]
     fn a_cycle_is_plotted_from_the_right_heel_strike() {
         let bw = 700.0;
