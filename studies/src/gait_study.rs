@@ -423,10 +423,11 @@ impl TimeProfile {
         let pct = |v: f64| 100.0 * v / self.total_s.max(1e-300);
         let per = |v: usize| v as f64 / self.starts as f64;
         format!(
-            "time over {} starts: derivatives {:.0} %, QPs (clarabel) {:.0} %, Newton systems (faer) {:.0} %, trial \
-             points {:.0} %, other {:.0} %; per start {:.0} iterations, {:.0} QPs, {:.0} Newton steps, {:.1} s per \
+            "time over {} start{}: derivatives {:.0} %, QPs (clarabel) {:.0} %, Newton systems (faer) {:.0} %, trial \
+             points {:.0} %, other {:.0} %; per start {:.0} iterations, {:.0} QPs, {:.0} Newton steps, {:.2} s per \
              iteration",
             self.starts,
+            if self.starts == 1 { "" } else { "s" },
             pct(self.derivatives_s),
             pct(self.qp_s),
             pct(self.newton_systems_s),
