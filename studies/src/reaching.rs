@@ -7,6 +7,7 @@ use models::arm::TwoMuscleArm;
 use models::metabolics::{whole_body_rate, AnyEnergyModel, EnergyModel, MuscleState, Quadrature};
 use models::Model;
 use solvers::{Observer, Sqp, SqpSettings, SqpStatus};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, StateMap, Trajectory, Transcription};
@@ -140,11 +141,11 @@ pub struct ReachingSolution {
     pub epsilon: Option<f64>,
     /// Status of the last stage.
     pub status: SqpStatus,
-    /// SQP iterations over all stages.
+    /// SQP iterations over the stages this solve ran (not those reused, see [`StageRecord::reused`]).
     pub iterations: usize,
-    /// QP subproblems over all stages.
+    /// QP subproblems over the stages this solve ran.
     pub qp_solves: usize,
-    /// The solver's counters and per-phase timings summed over all stages.
+    /// The solver's counters and per-phase timings summed over the stages this solve ran.
     pub solver_stats: solvers::SqpStats,
     /// Wall time of the solve \[s\].
     pub solve_time_s: f64,
@@ -179,6 +180,10 @@ pub struct StageRecord {
     pub objective_value: f64,
     /// Wall time of the stage's solve \[s\].
     pub solve_time_s: f64,
+    /// Taken from an earlier solve of the study with the same coarse stages instead of
+    /// solved again (its time is that solve's; [`ReachingSolution::solve_time_s`] does not
+    /// count it).
+    pub reused: bool,
 }
 
 /// The transcribed reaching problem with a goal.
@@ -282,6 +287,34 @@ impl Observer for Progress {
 
 /// Solve one objective through its stages (ε schedule for the metabolic problem).
 pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) -> Result<ReachingSolution, String> {
+    solve_reusing(cfg, objective, nodes, name, &mut None)
+}
+
+/// The coarse-mesh stages of a solve. Every solve of one objective solves the same coarse
+/// stages from the same guess, so a study's later solves of that objective start from these
+/// instead of solving them again (measured: 3.1 s of each metabolic solve's 3.8–6.1 s).
+#[derive(Clone, Debug)]
+pub struct CoarseStages {
+    objective: String,
+    nodes: usize,
+    /// The last coarse stage's result and ε.
+    last: (solvers::SqpResult, Option<f64>),
+    records: Vec<StageRecord>,
+}
+
+/// [`solve`], taking the coarse stages from `coarse` when it holds this objective's (their
+/// records are then marked `reused` and their time is not counted again), and keeping
+/// them there otherwise.
+///
+/// # Errors
+/// As [`solve`].
+pub fn solve_reusing(
+    cfg: &ReachingConfig,
+    objective: &str,
+    nodes: usize,
+    name: &str,
+    coarse: &mut Option<CoarseStages>,
+) -> Result<ReachingSolution, String> {
     let settings = SqpSettings { max_iter: cfg.max_iter, newton_steps: cfg.newton_steps, ..Default::default() };
     let start = Instant::now();
     let eps_stages: Vec<Option<f64>> =
@@ -293,18 +326,36 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
     } else {
         eps_stages.iter().map(|e| (nodes, *e)).collect()
     };
+    let build_stage = |n: usize, eps: Option<f64>| -> Result<Transcription<TwoMuscleArm>, String> {
+        match eps {
+            None => build(n, cfg.duration, ArmEffort, 1.0 / cfg.duration),
+            Some(e) => {
+                let model = AnyEnergyModel::from_name(&cfg.preset, e).map_err(|e| e.to_string())?;
+                build(n, cfg.duration, ArmMetabolic { model }, 1.0 / cfg.duration)
+            }
+        }
+    };
     let mut last: Option<(Transcription<TwoMuscleArm>, solvers::SqpResult, Option<f64>)> = None;
     let (mut iterations, mut qps) = (0, 0);
     let mut solver_stats = solvers::SqpStats::default();
     let mut records = Vec::new();
-    for (s, &(n, eps)) in stages.iter().enumerate() {
-        let t = match eps {
-            None => build(n, cfg.duration, ArmEffort, 1.0 / cfg.duration)?,
-            Some(e) => {
-                let model = AnyEnergyModel::from_name(&cfg.preset, e).map_err(|e| e.to_string())?;
-                build(n, cfg.duration, ArmMetabolic { model }, 1.0 / cfg.duration)?
-            }
-        };
+    let coarse_count = stages.iter().take_while(|(n, _)| *n != nodes).count();
+    let mut first = 0;
+    if let Some(c) = coarse.as_ref().filter(|c| coarse_count > 0 && c.objective == objective && c.nodes == stages[0].0)
+    {
+        let (r, eps) = c.last.clone();
+        last = Some((build_stage(c.nodes, eps)?, r, eps));
+        records = c.records.iter().map(|r| StageRecord { reused: true, ..r.clone() }).collect();
+        first = coarse_count;
+        let usable = last
+            .as_ref()
+            .is_some_and(|(_, r, _)| r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal);
+        if !usable {
+            first = stages.len();
+        }
+    }
+    for (s, &(n, eps)) in stages.iter().enumerate().skip(first) {
+        let t = build_stage(n, eps)?;
         // the previous stage's solution: as it is on the same mesh (with its multipliers),
         // interpolated onto this mesh otherwise
         let (y0, lambda0) = match &last {
@@ -338,11 +389,20 @@ pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) ->
             iterations: r.stats.iterations,
             objective_value: r.objective,
             solve_time_s: r.stats.time_total,
+            reused: false,
         });
         // An earlier stage only provides the next stage's initial guess: a feasible end
         // short of the dual tolerance is good enough for that (the final stage decides
         // the status). An infeasible end stops the continuation.
         let usable = r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal;
+        if s + 1 == coarse_count {
+            *coarse = Some(CoarseStages {
+                objective: objective.into(),
+                nodes: n,
+                last: (r.clone(), eps),
+                records: records.clone(),
+            });
+        }
         last = Some((t, r, eps));
         if !usable {
             break;
@@ -393,7 +453,7 @@ pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_js
             "final_infeasibility": { "primal": s.infeasibility.0, "dual": s.infeasibility.1 },
             "stages": s.stages.iter().map(|st| serde_json::json!({
                 "nodes": st.nodes, "epsilon": st.epsilon, "status": st.status.as_str(), "iterations": st.iterations,
-                "objective_value": st.objective_value, "solve_time_s": st.solve_time_s,
+                "objective_value": st.objective_value, "solve_time_s": st.solve_time_s, "reused": st.reused,
             })).collect::<Vec<_>>(),
             "scheme": "backward_euler", "model_preset": if s.objective == "metabolic" { cfg.preset.as_str() } else { "none" },
         })).collect::<Vec<_>>(),
@@ -410,9 +470,11 @@ pub fn run(cfg: &ReachingConfig) -> Result<Vec<ReachingSolution>, String> {
         jobs.push((format!("metabolic_{n}_nodes"), "metabolic", n));
     }
     let mut sols = Vec::new();
+    // the metabolic solves share their coarse stages
+    let mut coarse: BTreeMap<&str, Option<CoarseStages>> = BTreeMap::new();
     for (k, (name, obj, n)) in jobs.iter().enumerate() {
         eprintln!("reaching [{}/{}] {name} ({n} nodes)", k + 1, jobs.len());
-        let s = solve(cfg, obj, *n, name)?;
+        let s = solve_reusing(cfg, obj, *n, name, coarse.entry(obj).or_default())?;
         s.trajectory.write_csv(&dir.join(format!("{name}.csv"))).map_err(|e| e.to_string())?;
         sols.push(s);
     }

@@ -4,7 +4,7 @@
 //! hold to 1e-6, and the dynamics re-evaluated from the written CSV satisfy the collocation
 //! equations to 1e-6.
 
-use studies::reaching::{dynamics_residual_of, run, ReachingConfig};
+use studies::reaching::{dynamics_residual_of, run, solve, ReachingConfig};
 use transcription::Trajectory;
 
 #[test]
@@ -68,6 +68,35 @@ fn reduced_reaching_study_writes_consistent_results() {
             assert!(rate("metabolic") < rate("effort"), "metabolic {} vs effort {}", rate("metabolic"), rate("effort"));
         }
     }
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn later_metabolic_solves_reuse_the_coarse_stages_and_end_where_a_fresh_solve_ends() {
+    let out = std::env::temp_dir().join(format!("reaching_reuse_test_{}", std::process::id()));
+    let cfg = ReachingConfig {
+        nodes: 24,
+        extra_nodes: vec![28],
+        coarse_nodes: 12,
+        max_iter: 2000,
+        output: out.clone(),
+        ..Default::default()
+    };
+    let sols = run(&cfg).unwrap();
+    let (first, later) = (&sols[1], &sols[2]);
+    assert_eq!((first.objective.as_str(), later.objective.as_str(), later.nodes), ("metabolic", "metabolic", 28));
+    let coarse = cfg.eps_schedule.len();
+    assert_eq!(later.stages.len(), coarse + 1);
+    for (a, b) in first.stages[..coarse].iter().zip(&later.stages[..coarse]) {
+        assert!(!a.reused && b.reused, "the first solve runs the coarse stages, the later one reuses them");
+        assert_eq!((a.nodes, a.iterations, a.objective_value), (b.nodes, b.iterations, b.objective_value));
+    }
+    assert!(!later.stages[coarse].reused);
+    assert_eq!(later.iterations, later.stages[coarse].iterations, "only the stage it ran is counted");
+    let fresh = solve(&cfg, "metabolic", 28, "fresh").unwrap();
+    assert!(fresh.stages.iter().all(|s| !s.reused));
+    assert_eq!(fresh.stages[coarse].iterations, later.stages[coarse].iterations);
+    assert_eq!(fresh.objective_value, later.objective_value, "the same path to the same point");
     std::fs::remove_dir_all(&out).ok();
 }
 

@@ -181,6 +181,9 @@ fn main() {
         );
     }
     println!("(metabolic rates in W/kg arm mass; peak angular acceleration in rad/s²)");
+    if sols.iter().any(|s| s.stages.iter().any(|st| st.reused)) {
+        println!("(iter and time count the stages each solve ran: the later metabolic solves start from the first one's coarse-mesh stages)");
+    }
     match figures(&cfg, &sols) {
         Ok(f) => {
             println!("\nwrote {}/summary.json, one CSV per solution, and", cfg.output.display());
