@@ -24,7 +24,12 @@ fn summary_without_times(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     for o in ["effort", "metabolic"] {
-        v["objectives"][o].as_object_mut().unwrap().remove("median_time_per_start_s");
+        let summary = v["objectives"][o].as_object_mut().unwrap();
+        summary.remove("median_time_per_start_s");
+        // the profile's counts must agree, its times cannot
+        let profile = summary.get_mut("time_profile").and_then(|p| p.as_object_mut()).expect("a time profile");
+        profile.retain(|key, _| !key.ends_with("_s"));
+        assert!(profile.contains_key("iterations") && profile.contains_key("qp_solves"));
     }
     v
 }
