@@ -355,7 +355,7 @@ pub(crate) fn median(mut v: Vec<f64>) -> Option<f64> {
 
 /// Where the starts' time went, summed over every start whose record has all the timings
 /// (records written before 2026-12-20 lack the Newton-system and trial-point times).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct TimeProfile {
     /// Starts counted.
     pub starts: usize,
@@ -369,7 +369,7 @@ pub struct TimeProfile {
     pub newton_systems_s: f64,
     /// Trial points (objective and constraints) \[s\].
     pub trial_points_s: f64,
-    /// SQP iterations, QPs and Newton steps of those starts.
+    /// SQP iterations of those starts.
     pub iterations: usize,
     /// QP subproblems solved.
     pub qp_solves: usize,
@@ -380,17 +380,7 @@ pub struct TimeProfile {
 impl TimeProfile {
     /// The profile of `records` (none if no record has all the timings).
     pub fn of(records: &[&StartRecord]) -> Option<Self> {
-        let mut p = Self {
-            starts: 0,
-            total_s: 0.0,
-            derivatives_s: 0.0,
-            qp_s: 0.0,
-            newton_systems_s: 0.0,
-            trial_points_s: 0.0,
-            iterations: 0,
-            qp_solves: 0,
-            newton_steps: 0,
-        };
+        let mut p = Self::default();
         for r in records {
             let complete = r.stages.iter().all(|s| {
                 s.time_newton_systems_s.is_some() && s.time_trial_points_s.is_some() && s.newton_steps.is_some()
@@ -891,8 +881,6 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
 mod tests {
     use super::*;
 
-    /// The figures' cycles start at the right heel strike; a foot that never lands leaves
-    /// the trajectory as it is.
     #[test]
     fn the_time_profile_counts_only_records_with_every_timing() {
         // a record as written before the Newton-system and trial-point times were kept
@@ -916,6 +904,8 @@ mod tests {
         assert!(p.line().contains("time over 2 starts: derivatives 43 %"), "{}", p.line());
     }
 
+    /// The figures' cycles start at the right heel strike; a foot that never lands leaves
+    /// the trajectory as it is.
     #[test]
     fn a_cycle_is_plotted_from_the_right_heel_strike() {
         let bw = 700.0;

@@ -335,6 +335,11 @@ pub fn solve_reusing(
             }
         }
     };
+    // An earlier stage only provides the next stage's initial guess: a feasible end short of
+    // the dual tolerance is good enough for that (the final stage decides the status). An
+    // infeasible end stops the continuation.
+    let usable =
+        |r: &solvers::SqpResult| r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal;
     let mut last: Option<(Transcription<TwoMuscleArm>, solvers::SqpResult, Option<f64>)> = None;
     let (mut iterations, mut qps) = (0, 0);
     let mut solver_stats = solvers::SqpStats::default();
@@ -347,10 +352,7 @@ pub fn solve_reusing(
         last = Some((build_stage(c.nodes, eps)?, r, eps));
         records = c.records.iter().map(|r| StageRecord { reused: true, ..r.clone() }).collect();
         first = coarse_count;
-        let usable = last
-            .as_ref()
-            .is_some_and(|(_, r, _)| r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal);
-        if !usable {
+        if !last.as_ref().is_some_and(|(_, r, _)| usable(r)) {
             first = stages.len();
         }
     }
@@ -391,10 +393,7 @@ pub fn solve_reusing(
             solve_time_s: r.stats.time_total,
             reused: false,
         });
-        // An earlier stage only provides the next stage's initial guess: a feasible end
-        // short of the dual tolerance is good enough for that (the final stage decides
-        // the status). An infeasible end stops the continuation.
-        let usable = r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal;
+        let usable = usable(&r);
         if s + 1 == coarse_count {
             *coarse = Some(CoarseStages {
                 objective: objective.into(),
