@@ -1,18 +1,24 @@
 //! The solver benchmark of issue 10: the reaching problems (effort and metabolic at 50,
 //! 100 and 200 nodes, from the specified guess, solved as the study solves them) and the
-//! first stage of the 30-node gait effort problem from seeded random guesses; per solve the
-//! iterations, QPs, interior-point iterations and the time split into derivatives, trial
-//! functions, QP assembly, clarabel, faer (the Newton steps' factorisations) and the rest.
+//! gait effort problem from seeded random guesses along the gait study's own path (the
+//! shipped `gait_effort_coarse_mesh.toml`: the contact continuation, 5 cm then 1 cm, and
+//! stage 1, all on 10 nodes; `--gait-stages 5` adds stage 2 on 15 nodes and the last stage
+//! on 30, i.e. a whole start). Per solve (per gait stage) the iterations, QPs,
+//! interior-point iterations, Newton steps, factorisations and the time split into
+//! derivatives, trial functions, QP assembly, clarabel, faer (Newton systems and
+//! projections) and the rest.
 //!
-//! `cargo run --release -p studies --example solver_benchmark [-- --gait-seeds 3 --gait-iter 100 --no-newton --gait-qdldl --no-reaching]`
-//! (`--no-newton`: without the SQP's Newton steps, for a same-run comparison;
-//! `--gait-qdldl`: every gait row also with clarabel's QDLDL factorisation instead of faer)
-//! (a benchmark, not a test: nothing here asserts a time).
+//! `cargo run --release -p studies --example solver_benchmark [-- --gait-seeds 3 --gait-stages 3 --no-newton --no-reaching]`
+//! (`--no-newton`: the reaching solves without the SQP's Newton steps, for a same-run
+//! comparison) (a benchmark, not a test: nothing here asserts a time).
 
-use models::gait2d::Gait2dParams;
-use solvers::{KktFactor, NoObserver, Sqp, SqpSettings, SqpStats};
-use studies::gait::{build, GaitObjective, GaitProblemConfig};
+use solvers::{NoObserver, SqpStats};
+use studies::gait::{solve_start, GaitObjective, InitialGuess, StageOutcome};
+use studies::gait_study::GaitStudyConfig;
 use studies::reaching::{solve, ReachingConfig};
+
+/// The gait configuration whose path the gait rows follow.
+const GAIT_CONFIG: &str = include_str!("../configs/gait_effort_coarse_mesh.toml");
 
 fn row(name: &str, status: &str, s: &SqpStats, extra: &str) {
     println!(
@@ -33,6 +39,24 @@ fn row(name: &str, status: &str, s: &SqpStats, extra: &str) {
     );
 }
 
+/// A gait stage's record as solver statistics (the parts a record keeps).
+fn stage_stats(s: &StageOutcome) -> SqpStats {
+    SqpStats {
+        iterations: s.iterations,
+        qp_solves: s.qp_solves,
+        qp_iterations: s.qp_iterations.unwrap_or(0),
+        newton_steps: s.newton_steps.unwrap_or(0),
+        factorisations: s.factorisations.unwrap_or(0),
+        time_total: s.time_s,
+        time_derivatives: s.time_derivatives_s,
+        time_functions: s.time_trial_points_s.unwrap_or(0.0),
+        time_qp_assembly: s.time_qp_assembly_s,
+        time_qp_solve: s.time_qp_solve_s,
+        time_kkt: s.time_newton_systems_s.unwrap_or(0.0),
+        ..SqpStats::default()
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let arg = |name: &str, default: usize| {
@@ -42,7 +66,7 @@ fn main() {
             .and_then(|v| v.parse().ok())
             .unwrap_or(default)
     };
-    let (gait_seeds, gait_iter) = (arg("--gait-seeds", 3), arg("--gait-iter", 100));
+    let gait_seeds = arg("--gait-seeds", 3);
     let flag = |name: &str| args.iter().any(|a| a == name);
     let newton = !flag("--no-newton");
     println!(
@@ -71,38 +95,68 @@ fn main() {
             match solve(&cfg, objective, nodes, &name) {
                 Ok(s) => {
                     let rate = s.metabolic_rate.iter().find(|(k, _)| k == "CONT18").map_or(f64::NAN, |r| r.1);
-                    let extra = format!("objective {:.6e}, CONT18 {rate:.3} W/kg", s.objective_value);
+                    // the stages on the solution's own mesh, apart from the coarse ones
+                    let (its, time) = s
+                        .stages
+                        .iter()
+                        .filter(|st| st.nodes == nodes && !st.reused)
+                        .fold((0, 0.0), |(i, t), st| (i + st.iterations, t + st.solve_time_s));
+                    let extra = format!(
+                        "objective {:.6e}, CONT18 {rate:.3} W/kg; on {nodes} nodes {its} iterations, {:.1} ms each",
+                        s.objective_value,
+                        1e3 * time / its.max(1) as f64
+                    );
                     row(&name, s.status.as_str(), &s.solver_stats, &extra);
                 }
                 Err(e) => println!("{name}: {e}"),
             }
         }
     }
-    let gcfg = GaitProblemConfig::default();
-    let params = Gait2dParams::recommended();
+    let study = match GaitStudyConfig::from_toml(GAIT_CONFIG, "gait_effort_coarse_mesh.toml") {
+        Ok(c) => c,
+        Err(e) => {
+            println!("{e}");
+            return;
+        }
+    };
+    let mut problem = study.problem.clone();
+    let path = problem.stages_for(true);
+    let keep = arg("--gait-stages", 3).clamp(1, path.len());
+    if keep < path.len() {
+        // the study's stages up to `keep`, the last of them to its intermediate tolerance
+        problem.tolerance = problem.intermediate_tolerance;
+    }
+    problem.random_guess_stages.clear();
+    problem.stages = path[..keep].to_vec();
+    let params = models::gait2d::Gait2dParams::recommended();
     for seed in 1..=gait_seeds as u64 {
-        let name = format!("gait effort stage 1 seed {seed}");
-        let t = match build(&gcfg, &params, GaitObjective::Effort, &gcfg.stages[0]) {
-            Ok(t) => t,
-            Err(e) => {
-                println!("{name}: {e}");
-                continue;
+        let name = format!("gait effort seed {seed}");
+        match solve_start(&problem, &params, GaitObjective::Effort, &InitialGuess::Random(seed), &mut |_| {
+            Box::new(NoObserver)
+        }) {
+            Ok(sol) => {
+                let mut total = SqpStats::default();
+                for (k, s) in sol.stages.iter().enumerate() {
+                    let stats = stage_stats(s);
+                    total.accumulate(&stats);
+                    let label = match s.contact_y0_m {
+                        Some(y0) => format!("contact {:.0} cm", 100.0 * y0),
+                        None => format!("stage {}", k + 1 - study.problem.random_guess_stages.len().min(k)),
+                    };
+                    let extra = format!(
+                        "{label}, {} nodes: violation {:.2e}, objective {:.6e}, {:.1} ms per IP iteration",
+                        s.nodes.unwrap_or(problem.nodes),
+                        s.primal_infeasibility,
+                        s.objective_value,
+                        1e3 * s.time_qp_solve_s / s.qp_iterations.unwrap_or(0).max(1) as f64
+                    );
+                    row(&format!("{name} [{}]", k + 1), &s.status, &stats, &extra);
+                }
+                // accumulate keeps the last stage's final values; the time is the start's
+                total.time_total = sol.time_s;
+                row(&format!("{name} (all)"), sol.status.as_str(), &total, "");
             }
-        };
-        let factors: &[KktFactor] =
-            if flag("--gait-qdldl") { &[KktFactor::Faer, KktFactor::Qdldl] } else { &[KktFactor::Faer] };
-        for &factor in factors {
-            let settings = SqpSettings { max_iter: gait_iter, newton_steps: newton, ..Default::default() };
-            let mut sqp = Sqp::new(settings);
-            sqp.qp.factor = factor;
-            let r = sqp.solve(&t, &t.random_guess(seed), &mut NoObserver);
-            let extra = format!(
-                "violation {:.2e}, objective {:.4e}, {:.1} ms per IP iteration ({factor:?})",
-                r.stats.primal_infeasibility,
-                r.objective,
-                1e3 * r.stats.time_qp_solve / r.stats.qp_iterations.max(1) as f64
-            );
-            row(&name, r.status.as_str(), &r.stats, &extra);
+            Err(e) => println!("{name}: {e}"),
         }
     }
     println!(

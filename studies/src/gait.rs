@@ -649,6 +649,12 @@ pub struct StageOutcome {
     /// Newton steps taken (none in older records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub newton_steps: Option<usize>,
+    /// Interior-point iterations over the stage's QPs (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp_iterations: Option<u64>,
+    /// Sparse LDLᵀ factorisations of Newton systems and projections (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub factorisations: Option<usize>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -772,12 +778,14 @@ pub fn solve_stages<'o>(
             primal_infeasibility: r.stats.primal_infeasibility,
             dual_infeasibility: r.stats.dual_infeasibility,
             time_s: r.stats.time_total,
-            time_derivatives_s: r.stats.time_derivatives,
+            time_derivatives_s: r.stats.time_derivatives + r.stats.time_convexify,
             time_qp_assembly_s: r.stats.time_qp_assembly,
             time_qp_solve_s: r.stats.time_qp_solve,
             time_newton_systems_s: Some(r.stats.time_kkt),
             time_trial_points_s: Some(r.stats.time_functions),
             newton_steps: Some(r.stats.newton_steps),
+            qp_iterations: Some(r.stats.qp_iterations),
+            factorisations: Some(r.stats.factorisations),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
