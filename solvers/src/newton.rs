@@ -477,6 +477,22 @@ pub(crate) struct Counters {
 /// 0.16265 with 714 QPs, 12 rounds at 0.158160 with 434 QPs (but 4534 instead of 2073
 /// factorisations: each round is a new symbolic analysis).
 const MAX_ACTIVE_SET_ROUNDS: usize = 12;
+/// An attempt is given up when a round changes more than this many bounds and rows and
+/// more than twice the round before: its step is far longer than the region where the
+/// linearisation holds, and it crosses bounds all over the trajectory. Measured on the gait
+/// effort start from seed 1 (`gait_last_stage`, the 30-node stage: 294 attempts): all 30
+/// attempts with a round of more than 100 changes failed (their rounds grow, e.g. 37, 424,
+/// 1670, …, then shrink over the remaining rounds, and the line search rejects the step),
+/// no accepted step had a round of more than 91; a failed attempt cost 11.8
+/// factorisations on average, an accepted one 3.5.
+const DIVERGING_ROUND_FLOOR: usize = 100;
+
+/// Whether a round that changes `changes` bounds and rows, after a round that changed
+/// `before` (none: this is the first round), shows a diverging active set
+/// ([`DIVERGING_ROUND_FLOOR`]).
+fn active_set_diverges(before: Option<usize>, changes: usize) -> bool {
+    before.is_some_and(|b| changes > DIVERGING_ROUND_FLOOR && changes > 2 * b)
+}
 /// The proximal shift δ_p: the Newton matrix is W + max(δ_p, inertia shift)·I. A Newton
 /// step whose active set does not settle raises δ_p to at least `PROX_FIRST` and by
 /// `PROX_GROWTH`; a full step accepted lowers it by that factor (to 0 below
@@ -522,6 +538,8 @@ pub(crate) fn newton_iteration(
     let mut round_shift = 0.0;
     let mut unsettled = false;
     let (mut released_var, mut released_row) = (vec![false; n], vec![false; m]);
+    // bounds and rows the previous round changed
+    let mut last_changes: Option<usize> = None;
     let (d, lambda, wd) = loop {
         if cache.as_ref().is_none_or(|s| s.active != active) {
             let ts = Instant::now();
@@ -590,6 +608,17 @@ pub(crate) fn newton_iteration(
         let settled = match corrected {
             None => !overridden,
             Some(next) => {
+                let changes = (0..n).filter(|&j| active.var[j] != next.var[j]).count()
+                    + (0..m).filter(|&i| active.row[i] != next.row[i]).count();
+                if active_set_diverges(last_changes, changes) {
+                    // as for a step that does not settle: the next attempt is shorter
+                    *prox = (PROX_GROWTH * *prox).max(PROX_FIRST);
+                    return Err(format!(
+                        "the active set diverges: round {rounds} changes {changes} bounds and rows (the round before {})",
+                        last_changes.unwrap_or(0)
+                    ));
+                }
+                last_changes = Some(changes);
                 if crate::sqp::debug_enabled() {
                     let mut held = Vec::new();
                     let mut released = Vec::new();
@@ -811,6 +840,18 @@ mod tests {
 
     /// min ½(x0² + x1²) − x0 s.t. x0 + x1 = 1, x1 ≥ 0.8 (active): the Newton step from
     /// any point lands on the solution (0.2, 0.8) with λ = 0.8.
+    #[test]
+    fn only_a_round_that_grows_past_the_floor_ends_an_attempt() {
+        // the first round's change says nothing about divergence, however large
+        assert!(!active_set_diverges(None, 1800));
+        // measured pattern of failed attempts: 37, 424, 1670, ...
+        assert!(active_set_diverges(Some(37), 424));
+        // large but shrinking rounds are a set settling
+        assert!(!active_set_diverges(Some(1670), 1091));
+        // growth below the floor is the usual node-by-node settling
+        assert!(!active_set_diverges(Some(20), 90));
+    }
+
     #[test]
     fn newton_step_of_a_quadratic_program_is_its_solution() {
         let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
