@@ -96,15 +96,14 @@ fn main() {
                 Ok(s) => {
                     let rate = s.metabolic_rate.iter().find(|(k, _)| k == "CONT18").map_or(f64::NAN, |r| r.1);
                     // the stages on the solution's own mesh, apart from the coarse ones
-                    let (its, time) = s
-                        .stages
-                        .iter()
-                        .filter(|st| st.nodes == nodes && !st.reused)
-                        .fold((0, 0.0), |(i, t), st| (i + st.iterations, t + st.solve_time_s));
+                    let fine: Vec<_> = s.stages.iter().filter(|st| st.nodes == nodes && !st.reused).collect();
+                    let its: usize = fine.iter().map(|st| st.iterations).sum();
+                    let time: f64 = fine.iter().map(|st| st.solve_time_s).sum();
+                    let median = fine.last().map_or(f64::NAN, |st| st.median_iteration_s);
                     let extra = format!(
-                        "objective {:.6e}, CONT18 {rate:.3} W/kg; on {nodes} nodes {its} iterations, {:.1} ms each",
+                        "objective {:.6e}, CONT18 {rate:.3} W/kg; on {nodes} nodes {its} iterations in {time:.2} s, median {:.1} ms",
                         s.objective_value,
-                        1e3 * time / its.max(1) as f64
+                        1e3 * median
                     );
                     row(&name, s.status.as_str(), &s.solver_stats, &extra);
                 }

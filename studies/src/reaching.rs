@@ -180,6 +180,10 @@ pub struct StageRecord {
     pub objective_value: f64,
     /// Wall time of the stage's solve \[s\].
     pub solve_time_s: f64,
+    /// Median wall time of one SQP iteration of the stage, from one iteration's report to
+    /// the next \[s\] (NaN without iterations). Unlike `solve_time_s / iterations` it leaves
+    /// out the setup before the first iteration (sparsity analysis, first derivatives).
+    pub median_iteration_s: f64,
     /// Taken from an earlier solve of the study with the same coarse stages instead of
     /// solved again (its time is that solve's; [`ReachingSolution::solve_time_s`] does not
     /// count it).
@@ -268,10 +272,30 @@ pub fn evaluate(t: &Transcription<TwoMuscleArm>, y: &[f64], eps: f64) -> Result<
 struct Progress {
     table: solvers::TablePrinter,
     verbose: bool,
+    /// Time of each iteration's report since the solve began \[s\].
+    times: Vec<f64>,
+}
+
+impl Progress {
+    /// Median time from one iteration's report to the next \[s\] (NaN with none).
+    fn median_iteration_s(&self) -> f64 {
+        let mut d: Vec<f64> = self.times.windows(2).map(|w| w[1] - w[0]).collect();
+        if d.is_empty() {
+            return f64::NAN;
+        }
+        d.sort_by(f64::total_cmp);
+        let k = d.len() / 2;
+        if d.len() % 2 == 1 {
+            d[k]
+        } else {
+            0.5 * (d[k - 1] + d[k])
+        }
+    }
 }
 
 impl Observer for Progress {
     fn on_iter(&mut self, i: &solvers::IterInfo) -> std::ops::ControlFlow<()> {
+        self.times.push(i.time);
         if self.verbose {
             return self.table.on_iter(i);
         }
@@ -368,6 +392,7 @@ pub fn solve_reusing(
         let mut obs = Progress {
             table: solvers::TablePrinter::with_prefix(format!("[{name} stage {}] ", s + 1)),
             verbose: cfg.verbose,
+            times: Vec::new(),
         };
         let r = Sqp::new(settings.clone()).solve_warm(&t, &y0, lambda0.as_deref(), &mut obs);
         eprintln!(
@@ -391,6 +416,7 @@ pub fn solve_reusing(
             iterations: r.stats.iterations,
             objective_value: r.objective,
             solve_time_s: r.stats.time_total,
+            median_iteration_s: obs.median_iteration_s(),
             reused: false,
         });
         let usable = usable(&r);
@@ -452,7 +478,8 @@ pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_js
             "final_infeasibility": { "primal": s.infeasibility.0, "dual": s.infeasibility.1 },
             "stages": s.stages.iter().map(|st| serde_json::json!({
                 "nodes": st.nodes, "epsilon": st.epsilon, "status": st.status.as_str(), "iterations": st.iterations,
-                "objective_value": st.objective_value, "solve_time_s": st.solve_time_s, "reused": st.reused,
+                "objective_value": st.objective_value, "solve_time_s": st.solve_time_s,
+                "median_iteration_s": st.median_iteration_s, "reused": st.reused,
             })).collect::<Vec<_>>(),
             "scheme": "backward_euler", "model_preset": if s.objective == "metabolic" { cfg.preset.as_str() } else { "none" },
         })).collect::<Vec<_>>(),
@@ -505,4 +532,21 @@ pub fn dynamics_residual_of(traj: &Trajectory, duration: f64) -> Result<f64, Str
         }
     }
     Ok(worst)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn progress(times: &[f64]) -> Progress {
+        Progress { table: solvers::TablePrinter::with_prefix(String::new()), verbose: false, times: times.to_vec() }
+    }
+
+    #[test]
+    fn the_median_iteration_leaves_out_the_setup_before_the_first_report() {
+        // setup 5 s before iteration 0, then iterations of 1, 3 and 2 s
+        assert_eq!(progress(&[5.0, 6.0, 9.0, 11.0]).median_iteration_s(), 2.0);
+        assert_eq!(progress(&[5.0, 6.0, 9.0]).median_iteration_s(), 2.0);
+        assert!(progress(&[5.0]).median_iteration_s().is_nan());
+    }
 }

@@ -95,6 +95,14 @@ fn later_metabolic_solves_reuse_the_coarse_stages_and_end_where_a_fresh_solve_en
     assert_eq!(later.iterations, later.stages[coarse].iterations, "only the stage it ran is counted");
     let fresh = solve(&cfg, "metabolic", 28, "fresh").unwrap();
     assert!(fresh.stages.iter().all(|s| !s.reused));
+    for s in &fresh.stages {
+        let m = s.median_iteration_s;
+        assert!(
+            s.iterations == 0 || (m > 0.0 && m <= s.solve_time_s),
+            "median iteration {m} s of a {} s stage",
+            s.solve_time_s
+        );
+    }
     assert_eq!(fresh.stages[coarse].iterations, later.stages[coarse].iterations);
     assert_eq!(fresh.objective_value, later.objective_value, "the same path to the same point");
     std::fs::remove_dir_all(&out).ok();
