@@ -838,8 +838,6 @@ impl Projector {
 mod tests {
     use super::*;
 
-    /// min ½(x0² + x1²) − x0 s.t. x0 + x1 = 1, x1 ≥ 0.8 (active): the Newton step from
-    /// any point lands on the solution (0.2, 0.8) with λ = 0.8.
     #[test]
     fn only_a_round_that_grows_past_the_floor_ends_an_attempt() {
         // the first round's change says nothing about divergence, however large
@@ -852,6 +850,8 @@ mod tests {
         assert!(!active_set_diverges(Some(20), 90));
     }
 
+    /// min ½(x0² + x1²) − x0 s.t. x0 + x1 = 1, x1 ≥ 0.8 (active): the Newton step from
+    /// any point lands on the solution (0.2, 0.8) with λ = 0.8.
     #[test]
     fn newton_step_of_a_quadratic_program_is_its_solution() {
         let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);

@@ -279,17 +279,7 @@ struct Progress {
 impl Progress {
     /// Median time from one iteration's report to the next \[s\] (NaN with none).
     fn median_iteration_s(&self) -> f64 {
-        let mut d: Vec<f64> = self.times.windows(2).map(|w| w[1] - w[0]).collect();
-        if d.is_empty() {
-            return f64::NAN;
-        }
-        d.sort_by(f64::total_cmp);
-        let k = d.len() / 2;
-        if d.len() % 2 == 1 {
-            d[k]
-        } else {
-            0.5 * (d[k - 1] + d[k])
-        }
+        crate::gait_study::median(self.times.windows(2).map(|w| w[1] - w[0]).collect()).unwrap_or(f64::NAN)
     }
 }
 
