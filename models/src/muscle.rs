@@ -193,6 +193,26 @@ impl HillMuscle {
         }
     }
 
+    /// The normalised CE length that gives this muscle, at muscle–tendon length `lmt` \[m\],
+    /// the tendon strain relative to its strain at F_max that `from` has at `lmt_from` with
+    /// normalised CE length `lce_from`: the same SEE force in units of F_max (exactly on the
+    /// quadratic branch). Used to move a solved trajectory onto a muscle with other
+    /// parameters: keeping l̃ instead moves the tendon's elongation by the change in L0 and
+    /// in SEE slack length, which for 5 % changes is more than its whole elongation at F_max
+    /// (u_max ≈ 4 % of the slack length), so the tendon forces of such a guess are off by
+    /// several F_max.
+    pub fn fibre_length_for_same_tendon_strain(
+        &self,
+        lmt: f64,
+        from: &HillMuscle,
+        lmt_from: f64,
+        lce_from: f64,
+    ) -> f64 {
+        let elongation_from = lmt_from - lce_from * from.lceopt - from.see_slack;
+        let elongation = elongation_from * (self.umax * self.see_slack) / (from.umax * from.see_slack);
+        (lmt - self.see_slack - elongation) / self.lceopt
+    }
+
     /// Normalised CE length at which the muscle is in static equilibrium (ṽ = 0) for
     /// activation `a` and muscle–tendon length `lmt` (bisection on the residual, which
     /// decreases monotonically in l̃). Used for initial guesses and sanity tables.

@@ -18,6 +18,16 @@ pub struct PathMuscle {
     pub moment_arms: Vec<f64>,
 }
 
+impl PathMuscle {
+    /// Muscle–tendon length L0 − Σ_k d_k φ_k \[m\] at the joint angles `angles` \[rad\] (one
+    /// per joint of the model, in the order of the moment arms); for tables and guesses, the
+    /// NLP's own residuals compute it in their generic scalar. Joints beyond the shorter
+    /// of `angles` and the moment arms are left out.
+    pub fn length(&self, angles: &[f64]) -> f64 {
+        self.moment_arms.iter().zip(angles).fold(self.l0, |l, (d, phi)| l - d * phi)
+    }
+}
+
 /// Columns every muscle row must have, besides `name` and the moment arms.
 const REQUIRED: [&str; 16] = [
     "Fmax_N",
@@ -165,6 +175,32 @@ mod tests {
         assert_eq!(m[0].hill.name, "iliopsoas_r");
         assert_eq!(m[0].moment_arms.len(), 6);
         assert_eq!(m[3].moment_arms[..2], [0.034, 0.05]);
+    }
+
+    /// The path length is L0 − Σ d·φ, and moving a fibre onto a muscle with other
+    /// parameters keeps its tendon force in units of F_max (identity for the same muscle).
+    #[test]
+    fn path_length_and_fibre_length_at_the_same_tendon_strain() {
+        let m = &gait2d_muscles()[5]; // gastrocnemius_r: knee and ankle
+        let angles = [0.3, -0.4, 0.2, 0.0, 0.0, 0.0];
+        let expected = m.l0 - m.moment_arms.iter().zip(&angles).map(|(d, q)| d * q).sum::<f64>();
+        assert!((m.length(&angles) - expected).abs() < 1e-15);
+        assert_ne!(m.length(&angles), m.l0);
+        let lmt = m.length(&angles);
+        let taut = (lmt - m.hill.see_slack * (1.0 + 0.5 * m.hill.umax)) / m.hill.lceopt;
+        assert!((m.hill.fibre_length_for_same_tendon_strain(lmt, &m.hill, lmt, taut) - taut).abs() < 1e-12);
+        let mut other = m.clone();
+        other.hill.see_slack *= 1.05;
+        other.hill.lceopt *= 0.96;
+        other.hill.umax *= 1.03;
+        other.l0 *= 1.02;
+        let lmt_other = other.length(&angles);
+        let lce = other.hill.fibre_length_for_same_tendon_strain(lmt_other, &m.hill, lmt, taut);
+        let (f, f_other) = (m.hill.see_force(lmt, taut), other.hill.see_force(lmt_other, lce));
+        assert!(f > 0.1 && (f_other - f).abs() < 1e-3 * f, "{f_other} against {f}");
+        // keeping l̃ instead would change the force by more than half
+        let kept = other.hill.see_force(lmt_other, taut);
+        assert!((kept - f).abs() > 0.5 * f, "{kept} against {f}");
     }
 
     #[test]

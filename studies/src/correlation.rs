@@ -682,8 +682,12 @@ pub fn speed_continuation_guess(
     Ok(scaled_hip_motion(t, y, speed_ratio, 1.0))
 }
 
-/// `y` with the hip's forward position and velocity × `speed_ratio` and its height ×
-/// `height_ratio` at every node, clamped into `t`'s bounds.
+/// `y` with the hip's forward position and velocity × `speed_ratio`, then moved onto a
+/// body `height_ratio` times as tall, clamped into `t`'s bounds. For another height the
+/// motion is scaled geometrically when the duration is free: the hip's position and the
+/// duration × `height_ratio`, the joint angles and the hip's linear velocities kept, the
+/// angular velocities ÷ `height_ratio`, so the feet of the longer legs do not slide during
+/// stance. With a fixed duration only the hip height is scaled.
 fn scaled_hip_motion(
     t: &transcription::Transcription<Gait2d>,
     mut y: Vec<f64>,
@@ -691,10 +695,21 @@ fn scaled_hip_motion(
     height_ratio: f64,
 ) -> Vec<f64> {
     let nv = t.variable_names().len();
+    let nodes_end = t.nodes() * nv;
+    let free_duration = y.len() > nodes_end;
+    let (position, angular_velocity) = if free_duration { (height_ratio, 1.0 / height_ratio) } else { (1.0, 1.0) };
     for k in 0..t.nodes() {
-        y[k * nv] *= speed_ratio; // trunk_x
+        y[k * nv] *= speed_ratio * position; // trunk_x
         y[k * nv + 1] *= height_ratio; // trunk_y
         y[k * nv + 9] *= speed_ratio; // trunk_x velocity
+        for v in &mut y[k * nv + 11..k * nv + 18] {
+            *v *= angular_velocity; // trunk angle and the six joints
+        }
+    }
+    if free_duration {
+        for d in &mut y[nodes_end..] {
+            *d *= height_ratio;
+        }
     }
     let b = solvers::Nlp::bounds(t);
     for (j, v) in y.iter_mut().enumerate() {
@@ -733,17 +748,22 @@ pub fn reference_subject(cfg: &CorrelationConfig) -> Result<Subject, String> {
     Ok(Subject { id: 0, height_m, mass_kg, params })
 }
 
-/// The guess for a subject from the reference subject's solution `y_ref` of a problem
-/// with the same variables: the hip height scaled by the ratio of the heights, the hip's
-/// forward position and velocity by the ratio of the speeds (when the reference's
-/// solution is of another speed of the same gait), every other variable kept, clamped into
-/// the subject's bounds.
+/// The guess for a subject from a solution `y_ref`, for the muscles of `from`, of a
+/// problem with the same variables (the reference subject's, or a nearby subject's in a
+/// subject continuation): the fibre lengths moved to keep every tendon's strain
+/// ([`with_tendon_strains_kept`]), the motion scaled geometrically by the ratio of the
+/// heights and the hip's forward position and velocity by the ratio of the speeds (when
+/// the solution is of another speed of the same gait) ([`scaled_hip_motion`]), every
+/// other variable kept, clamped into the subject's bounds. Measured (running 3.6 m/s,
+/// subject 9 of the mirrored draw): an initial violation (l1) of 3.0e3 with only the hip
+/// height scaled, 4.1e2 with the fibres moved and the motion scaled.
 ///
 /// # Errors
-/// A solution of another size than the problem's.
+/// A solution of another size than the problem's, or for another number of muscles.
 pub fn reference_guess(
     t: &transcription::Transcription<Gait2d>,
     y_ref: &[f64],
+    from: &Gait2dParams,
     height_ratio: f64,
     speed_ratio: f64,
 ) -> Result<Vec<f64>, String> {
@@ -751,7 +771,60 @@ pub fn reference_guess(
     if y_ref.len() != n {
         return Err(format!("reference solution has {} variables, the problem {n}", y_ref.len()));
     }
-    Ok(scaled_hip_motion(t, y_ref.to_vec(), speed_ratio, height_ratio))
+    let y = with_tendon_strains_kept(t, y_ref, from)?;
+    Ok(scaled_hip_motion(t, y, speed_ratio, height_ratio))
+}
+
+/// `y`, a point solved for the muscles of `from`, with every fibre length moved so that
+/// each of `t`'s muscles has the tendon strain (relative to its strain at F_max) that the
+/// muscle of `from` had at the same joint angles
+/// ([`models::muscle::HillMuscle::fibre_length_for_same_tendon_strain`]); every other
+/// variable kept. Why: a virtual subject's L0 and SEE slack length differ from the
+/// reference's by 5 % SD each, and the same normalised fibre lengths then put the tendon
+/// forces off by several F_max. Measured (subject 9, running 3.6 m/s, from the reference
+/// subject's solution): an initial constraint violation of 3.4e3 (l1 norm) with the fibre
+/// lengths kept.
+///
+/// # Errors
+/// `from` with another number of muscles than `t`'s model, or a point of another size.
+pub fn with_tendon_strains_kept(
+    t: &transcription::Transcription<Gait2d>,
+    y: &[f64],
+    from: &Gait2dParams,
+) -> Result<Vec<f64>, String> {
+    let to = &t.problem().model().params;
+    if from.muscles.len() != to.muscles.len() {
+        return Err(format!(
+            "a solution for {} muscles cannot start a model of {}",
+            from.muscles.len(),
+            to.muscles.len()
+        ));
+    }
+    let names = t.variable_names();
+    let column = |name: &str| names.iter().position(|n| n == name).ok_or_else(|| format!("no variable {name}"));
+    let angles: Vec<usize> = ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
+        .iter()
+        .map(|n| column(n))
+        .collect::<Result<_, _>>()?;
+    let fibres: Vec<usize> =
+        to.muscles.iter().map(|m| column(&format!("lce_{}", m.hill.name))).collect::<Result<_, _>>()?;
+    let mut trajectory = t.unpack(y);
+    for row in &mut trajectory.values {
+        let phi: Vec<f64> = angles.iter().map(|&i| row[i]).collect();
+        for ((m_to, m_from), &i) in to.muscles.iter().zip(&from.muscles).zip(&fibres) {
+            row[i] = m_to.hill.fibre_length_for_same_tendon_strain(
+                m_to.length(&phi),
+                &m_from.hill,
+                m_from.length(&phi),
+                row[i],
+            );
+        }
+    }
+    let mut moved = t.pack(&trajectory.values);
+    // the duration (after the node variables) as it was: `pack` puts it at its initial value
+    let nodes_end = t.nodes() * names.len();
+    moved[nodes_end..].copy_from_slice(&y[nodes_end..]);
+    Ok(moved)
 }
 
 /// Solve one subject at one condition from `start` (from the data when that start did
@@ -770,6 +843,7 @@ pub fn run_simulation(
 ) -> Result<Solved, String> {
     let problem = cfg.problem_for(condition);
     let data = guess_data(condition.gait)?;
+    let reference = reference_subject(cfg)?;
     let label = format!("{:.2} m/s", condition.speed_m_per_s);
     let gave_up = std::cell::RefCell::new(None);
     let mut observer = |_stage: usize| -> Box<dyn Observer + '_> {
@@ -794,17 +868,19 @@ pub fn run_simulation(
             Start::Reference(r) if r.converged() => {
                 let (height_ratio, speed_ratio) =
                     (subject.height_m / cfg.subjects.height_m[0], condition.speed_m_per_s / r.speed_m_per_s);
-                reference_guess(t, &r.solution, height_ratio, speed_ratio)
+                reference_guess(t, &r.solution, &reference.params, height_ratio, speed_ratio)
                     .ok()
                     .map(|y| (y, format!("reference subject's {:.2} m/s solution", r.speed_m_per_s)))
             }
             Start::OwnSpeed(r) if r.converged() => {
-                reference_guess(t, &r.solution, 1.0, condition.speed_m_per_s / r.speed_m_per_s)
+                reference_guess(t, &r.solution, &subject.params, 1.0, condition.speed_m_per_s / r.speed_m_per_s)
                     .ok()
                     .map(|y| (y, format!("{:.2} m/s solution {OWN_SOLUTION}", r.speed_m_per_s)))
             }
             Start::Continued(p, height_ratio) if p.record.converged() => {
-                reference_guess(t, &p.y, height_ratio, 1.0).ok().map(|y| (y, CONTINUED.to_string()))
+                reference_guess(t, &p.y, &p.transcription.problem().model().params, height_ratio, 1.0)
+                    .ok()
+                    .map(|y| (y, CONTINUED.to_string()))
             }
             _ => None,
         };
@@ -1791,20 +1867,42 @@ mod tests {
         let t1 = build_tracking(&cfg, subject, c, &stage).unwrap();
         let y0 = data_guess(&t0, &cfg.problem_for(c), &guess_data(GaitKind::Walking).unwrap());
         let ratio = subject.height_m / reference.height_m;
-        let y1 = reference_guess(&t1, &y0, ratio, 1.0).unwrap();
+        let y1 = reference_guess(&t1, &y0, &reference.params, ratio, 1.0).unwrap();
         let (a, b) = (t0.unpack(&y0), t1.unpack(&y1));
-        assert_eq!(t1.duration(&y1), t0.duration(&y0));
+        // geometric similarity: lengths and the duration × the height ratio, joint angles
+        // and linear velocities kept, angular velocities ÷ the ratio
+        assert!((t1.duration(&y1) - ratio * t0.duration(&y0)).abs() < 1e-12);
+        let (fibres, angular_velocities) = (18..34, 11..18);
+        let mut kept_worst: f64 = 0.0;
         for (ra, rb) in a.values.iter().zip(&b.values) {
             assert!((rb[1] - ratio * ra[1]).abs() < 1e-12, "hip height {} from {}", rb[1], ra[1]);
-            assert!((0..66).filter(|&j| j != 1).all(|j| ra[j] == rb[j]));
+            assert!((rb[0] - ratio * ra[0]).abs() < 1e-12, "hip position {} from {}", rb[0], ra[0]);
+            for j in angular_velocities.clone() {
+                assert!((rb[j] - ra[j] / ratio).abs() < 1e-12, "variable {j}: {} from {}", rb[j], ra[j]);
+            }
+            let moved = |j: &usize| *j <= 1 || fibres.contains(j) || angular_velocities.contains(j);
+            assert!((0..66).filter(|j| !moved(j)).all(|j| ra[j] == rb[j]));
+            // the fibre lengths move so that every tendon keeps its force in units of
+            // F_max (on the quadratic branch; the linear one is 1e-5 of it), not its l̃
+            for (j, (m0, m1)) in reference.params.muscles.iter().zip(&subject.params.muscles).enumerate() {
+                let (l0, l1) = (m0.length(&ra[3..9]), m1.length(&rb[3..9]));
+                let (f0, f1) = (m0.hill.see_force(l0, ra[18 + j]), m1.hill.see_force(l1, rb[18 + j]));
+                assert!((f1 - f0).abs() < 1e-4 * (1.0 + f0.abs()), "muscle {j}: SEE force {f1} from {f0}");
+                let kept = m1.hill.see_force(l1, ra[18 + j]);
+                if f0 > 0.05 {
+                    kept_worst = kept_worst.max((kept - f0).abs() / f0);
+                }
+            }
         }
+        // with l̃ kept instead some tendon force would be off by more than 10 %
+        assert!(kept_worst > 0.1, "{kept_worst}");
         // from another speed the forward motion is scaled too
-        let y2 = reference_guess(&t1, &y0, ratio, 1.25).unwrap();
+        let y2 = reference_guess(&t1, &y0, &reference.params, ratio, 1.25).unwrap();
         for (ra, rb) in a.values.iter().zip(&t1.unpack(&y2).values) {
-            assert!((rb[0] - 1.25 * ra[0]).abs() < 1e-12 && (rb[9] - 1.25 * ra[9]).abs() < 1e-12);
+            assert!((rb[0] - 1.25 * ratio * ra[0]).abs() < 1e-12 && (rb[9] - 1.25 * ra[9]).abs() < 1e-12);
         }
         // a solution of another problem is an error, not a guess
-        let e = reference_guess(&t1, &y0[1..], ratio, 1.0).unwrap_err();
+        let e = reference_guess(&t1, &y0[1..], &reference.params, ratio, 1.0).unwrap_err();
         assert!(e.contains("variables"), "{e}");
     }
 

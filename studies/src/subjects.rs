@@ -89,11 +89,59 @@ pub struct SubjectDistribution {
     pub mass_kg: [f64; 2],
     /// SD of every muscle parameter relative to its nominal value.
     pub muscle_parameter_cv: f64,
+    /// How the muscles' factors are drawn ([`MuscleDraw`]). Not serialised when
+    /// `independent`, so a folder of records drawn before this setting existed keeps
+    /// matching its settings.
+    #[serde(skip_serializing_if = "MuscleDraw::is_independent")]
+    pub muscle_draw: MuscleDraw,
+}
+
+/// How a virtual subject's muscle parameters are drawn around the nominal ones.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MuscleDraw {
+    /// One set of factors per left/right pair of muscles, and the path length L0 not
+    /// drawn but set so that the fibre keeps its nominal place on the force–length curve
+    /// when the tendon is at its slack length: L0 − SEEslack = (L0 − SEEslack)_nominal ·
+    /// L_CE,opt / L_CE,opt,nominal.
+    ///
+    /// Why the pairs: the gait problem transcribes half a cycle of a left/right symmetric
+    /// gait (the node after the last is the first with the sides swapped, so the right
+    /// muscle's dynamics are evaluated on the left muscle's states there), which muscles
+    /// that differ between the sides cannot follow without a jump in fibre length there.
+    ///
+    /// Why L0: L0 − SEEslack, the fibre's share of the path, is a small difference of two
+    /// lengths that 5 % changes each move far: for the gastrocnemius (L0 ≈ 0.48 m,
+    /// SEEslack 0.42 m, L_CE,opt 0.055 m) its SD is ~50 % of itself. Measured with both
+    /// drawn (subject 9 of the independent draw, the reference's running solution moved
+    /// onto it at the same tendon forces): gastrocnemius fibres at l̃ ≈ 0.27 instead of
+    /// 1.05 and the tibialis anterior at its bound of 0.2, where the force–length factor
+    /// is near zero; 19 of the 21 simulations of that draw that did not converge to a
+    /// plausible gait were running.
+    #[default]
+    Mirrored,
+    /// Every parameter of each of the 16 muscles drawn on its own, L0 and the moment arms
+    /// included: the draw of the records made before [`MuscleDraw::Mirrored`] existed.
+    Independent,
+}
+
+impl MuscleDraw {
+    /// Whether this is [`MuscleDraw::Independent`].
+    pub fn is_independent(&self) -> bool {
+        *self == MuscleDraw::Independent
+    }
 }
 
 impl Default for SubjectDistribution {
     fn default() -> Self {
-        Self { subjects: 20, seed: 1, height_m: [1.76, 0.053], mass_kg: [73.5, 6.2], muscle_parameter_cv: 0.05 }
+        Self {
+            subjects: 20,
+            seed: 1,
+            height_m: [1.76, 0.053],
+            mass_kg: [73.5, 6.2],
+            muscle_parameter_cv: 0.05,
+            muscle_draw: MuscleDraw::Mirrored,
+        }
     }
 }
 
@@ -142,8 +190,21 @@ impl SubjectDistribution {
                 let scaled = nominal.scaled(height, mass).map_err(|e| format!("subject {id}: {e}"))?;
                 for _ in 0..100 {
                     let mut p = scaled.clone();
-                    for m in &mut p.muscles {
-                        let mut f = || 1.0 + cv * rng.normal();
+                    // each muscle's factors, in the order they are applied
+                    let mut drawn: Vec<Vec<f64>> = Vec::with_capacity(p.muscles.len());
+                    for i in 0..p.muscles.len() {
+                        let mirrored = self.muscle_draw == MuscleDraw::Mirrored;
+                        let partner = if mirrored { mirror_partner(&p.muscles, i) } else { None };
+                        let factors = match partner {
+                            Some(j) => drawn[j].clone(),
+                            None => {
+                                let count = 14 + p.muscles[i].moment_arms.iter().filter(|d| **d != 0.0).count();
+                                (0..count).map(|_| 1.0 + cv * rng.normal()).collect()
+                            }
+                        };
+                        let m = &mut p.muscles[i];
+                        let mut next = factors.iter().copied();
+                        let mut f = || next.next().unwrap_or(1.0);
                         let h = &mut m.hill;
                         let (fmax0, lceopt0) = (h.fmax, h.lceopt);
                         for v in [
@@ -164,10 +225,18 @@ impl SubjectDistribution {
                             *v *= f();
                         }
                         h.mass *= (h.fmax * h.lceopt) / (fmax0 * lceopt0);
-                        m.l0 *= f();
+                        // drawn in either case, so the independent draw's sequence is kept
+                        let l0_factor = f();
+                        m.l0 = if mirrored {
+                            let nominal = &scaled.muscles[i];
+                            h.see_slack + (nominal.l0 - nominal.hill.see_slack) * h.lceopt / nominal.hill.lceopt
+                        } else {
+                            m.l0 * l0_factor
+                        };
                         for d in m.moment_arms.iter_mut().filter(|d| **d != 0.0) {
                             *d *= f();
                         }
+                        drawn.push(factors);
                     }
                     let ok = p.validate().is_ok()
                         && p.muscles
@@ -181,6 +250,19 @@ impl SubjectDistribution {
             })
             .collect()
     }
+}
+
+/// The muscle before `i` in `muscles` that is `i`'s mirror image: the same name with the
+/// side suffix `_l` swapped for `_r` (or the other way round) and as many joints crossed.
+fn mirror_partner(muscles: &[models::muscle_table::PathMuscle], i: usize) -> Option<usize> {
+    let name = &muscles[i].hill.name;
+    let other = if let Some(stem) = name.strip_suffix("_l") {
+        format!("{stem}_r")
+    } else {
+        format!("{}_l", name.strip_suffix("_r")?)
+    };
+    let crossed = |m: &models::muscle_table::PathMuscle| m.moment_arms.iter().filter(|d| **d != 0.0).count();
+    muscles[..i].iter().position(|m| m.hill.name == other && crossed(m) == crossed(&muscles[i]))
 }
 
 /// Write the subjects' body sizes and muscle parameters (`subjects.csv`,
@@ -248,6 +330,34 @@ mod tests {
             a.iter().map(|s| s.params.muscles[0].hill.fmax / nominal.muscles[0].hill.fmax - 1.0).collect();
         let sd = (rel.iter().map(|r| r * r).sum::<f64>() / 20.0).sqrt();
         assert!((0.025..0.08).contains(&sd), "relative SD of F_max {sd}");
+        // a muscle's parameters are the same on both sides, unless drawn independently
+        for s in &a {
+            let m = &s.params.muscles;
+            for (r, l) in m[..8].iter().zip(&m[8..]) {
+                assert_eq!(l.hill.name.strip_suffix("_l"), r.hill.name.strip_suffix("_r"));
+                assert_eq!(
+                    (l.hill.fmax, l.hill.see_slack, l.l0),
+                    (r.hill.fmax, r.hill.see_slack, r.l0),
+                    "{}",
+                    l.hill.name
+                );
+                assert_eq!(l.moment_arms[3..], r.moment_arms[..3], "{}", l.hill.name);
+            }
+        }
+        // the fibre's share of the path follows the drawn fibre and tendon lengths
+        for (m, n) in a[0].params.muscles.iter().zip(&nominal.muscles) {
+            let (share, nominal_share) =
+                ((m.l0 - m.hill.see_slack) / m.hill.lceopt, (n.l0 - n.hill.see_slack) / n.hill.lceopt);
+            assert!((share - nominal_share).abs() < 1e-12, "{}: {share} against {nominal_share}", m.hill.name);
+        }
+        let legacy = SubjectDistribution { muscle_draw: MuscleDraw::Independent, ..d.clone() };
+        let independent = legacy.draw(&nominal).unwrap();
+        let m = &independent[0].params.muscles;
+        assert!(m[..8].iter().zip(&m[8..]).all(|(r, l)| r.hill.see_slack != l.hill.see_slack));
+        assert!(m.iter().zip(&nominal.muscles).all(|(m, n)| m.l0 != n.l0));
+        // only the new draw is written, so the settings files of older folders still match
+        assert_eq!(serde_json::to_value(&d).unwrap()["muscle_draw"], "mirrored");
+        assert!(serde_json::to_value(&legacy).unwrap().get("muscle_draw").is_none());
         let bad = SubjectDistribution { muscle_parameter_cv: -0.1, ..Default::default() };
         assert!(bad.draw(&nominal).unwrap_err().contains("muscle_parameter_cv"));
     }
