@@ -292,7 +292,8 @@ pub struct CorrelationConfig {
     /// simulations (progress lines of every attempt): every attempt that converged was
     /// below 0.37 at iteration 150 and below 0.012 at 300; 11 of the 15 that ended at
     /// their iteration limit (500 from the reference, 1000 from the data, 10–60 min each)
-    /// were above 1 at 150 and 13 above 0.15 at 300. Empty: never.
+    /// were above 1 at 150 and 13 above 0.15 at 300. Empty: never. The reference subject's
+    /// solves are never given up (every subject starts from them).
     pub give_up: Vec<GiveUp>,
     /// Solve again from the data the simulations on disk that started from the
     /// reference's solution and did not converge to a plausible gait, unless already
@@ -1188,6 +1189,12 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
             reference.mass_kg,
             reference_jobs.len()
         );
+        // The reference's solves are not given up at the checkpoints: every subject starts
+        // from them, and the checkpoints were measured on subjects. Measured (this solver,
+        // from the data): the reference's running at 4.3 m/s was given up at iteration 150
+        // with a violation above 1, and without a running reference every running
+        // simulation starts from the data.
+        let reference_cfg = CorrelationConfig { give_up: Vec::new(), ..cfg.clone() };
         let earlier = |cs: &[&Condition]| {
             let id = format!("reference_{}", cs.first().map_or(GaitKind::Walking, |c| c.gait).as_str());
             read_record::<GroupRecord>(&dir, &id)
@@ -1197,7 +1204,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
             &dir,
             Shard::default(),
             threads,
-            |(s, cs), p| run_group(cfg, s, cs, true, earlier(cs).as_ref(), p),
+            |(s, cs), p| run_group(&reference_cfg, s, cs, true, earlier(cs).as_ref(), p),
             |g: &GroupRecord| g.runs.iter().all(RunRecord::converged),
             group_needs_second_pass,
         )?;
