@@ -11,13 +11,9 @@
 //! `SHOW_MUSCLES=1` it also prints, at nodes 0 and 10, each muscle's path length, tendon
 //! slack length, fibre length and tendon force before and after the move.
 
-use models::gait2d::Gait2dParams;
 use solvers::Nlp;
 use std::collections::BTreeMap;
-use studies::batch::read_record;
-use studies::correlation::{
-    build_tracking, nearest_in_speed, reference_guess, reference_subject, CorrelationConfig, GroupRecord,
-};
+use studies::correlation::{build_tracking, reference_guess, reference_subject, simulation_on_disk, CorrelationConfig};
 
 fn main() -> Result<(), String> {
     let a: Vec<String> = std::env::args().collect();
@@ -33,20 +29,8 @@ fn main() -> Result<(), String> {
         },
         ..Default::default()
     };
-    let c = cfg
-        .conditions
-        .get(condition)
-        .ok_or_else(|| format!("condition {condition}: the configuration has {}", cfg.conditions.len()))?;
-    let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
-    let s = subjects.get(subject.wrapping_sub(1)).ok_or_else(|| format!("subject {subject}: numbered from 1"))?;
-    let id = format!("reference_{}", c.gait.as_str());
-    let group: GroupRecord = read_record(&folder.join("runs"), &id)
-        .ok_or_else(|| format!("{}: no readable {id}.json (run the study first)", folder.join("runs").display()))?;
-    let r =
-        nearest_in_speed(group.runs.iter().filter(|r| r.converged() && !r.solution.is_empty()), c.speed_m_per_s, |r| {
-            r.speed_m_per_s
-        })
-        .ok_or_else(|| format!("{id}: no converged solution with its point stored"))?;
+    let (s, c, r) = simulation_on_disk(&cfg, subject, condition, &folder)?;
+    let (s, c, r) = (&s, &c, &r);
     let reference = reference_subject(&cfg)?;
     let stage = cfg.problem.stages[0];
     for (who, subj, from) in

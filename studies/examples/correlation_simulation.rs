@@ -10,9 +10,8 @@
 //! (1: directly from the reference's solution; default 3); FOLDER the study's output
 //! folder holding `runs/reference_<gait>.json` (default `results/correlation`).
 
-use models::gait2d::Gait2dParams;
-use studies::batch::{read_record, JobProgress};
-use studies::correlation::{nearest_in_speed, solve_by_subject_continuation, CorrelationConfig, GroupRecord};
+use studies::batch::JobProgress;
+use studies::correlation::{simulation_on_disk, solve_by_subject_continuation, CorrelationConfig};
 
 fn main() -> Result<(), String> {
     let a: Vec<String> = std::env::args().collect();
@@ -31,20 +30,8 @@ fn main() -> Result<(), String> {
         ..Default::default()
     };
     cfg.validate()?;
-    let c = cfg
-        .conditions
-        .get(condition)
-        .ok_or_else(|| format!("condition {condition}: the configuration has {}", cfg.conditions.len()))?;
-    let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
-    let s = subjects.get(subject.wrapping_sub(1)).ok_or_else(|| format!("subject {subject}: numbered from 1"))?;
-    let id = format!("reference_{}", c.gait.as_str());
-    let group: GroupRecord = read_record(&folder.join("runs"), &id)
-        .ok_or_else(|| format!("{}: no readable {id}.json (run the study first)", folder.join("runs").display()))?;
-    let reference =
-        nearest_in_speed(group.runs.iter().filter(|r| r.converged() && !r.solution.is_empty()), c.speed_m_per_s, |r| {
-            r.speed_m_per_s
-        })
-        .ok_or_else(|| format!("{id}: no converged solution with its point stored"))?;
+    let (s, c, reference) = simulation_on_disk(&cfg, subject, condition, &folder)?;
+    let (s, c, reference) = (&s, &c, &reference);
     std::fs::create_dir_all(cfg.output.join("runs")).map_err(|e| format!("{}: {e}", cfg.output.display()))?;
     eprintln!("subject {subject} ({:.3} m, {:.1} kg), {}, {steps} steps", s.height_m, s.mass_kg, c.label());
     let progress = JobProgress::quiet(&c.label());

@@ -737,6 +737,40 @@ pub enum Start<'a> {
     Continued(&'a Solved, f64),
 }
 
+/// One simulation of `cfg`'s study, for looking into it outside a run (the examples):
+/// subject `number` (1-based) of `cfg`'s draw, condition `index` of `cfg`'s conditions, and
+/// the reference's converged solution of that gait nearest in speed among the records in
+/// `folder` (a study's output folder).
+///
+/// # Errors
+/// A subject or condition that `cfg` does not have, or no reference solution on disk.
+pub fn simulation_on_disk(
+    cfg: &CorrelationConfig,
+    number: usize,
+    index: usize,
+    folder: &std::path::Path,
+) -> Result<(Subject, Condition, RunRecord), String> {
+    let c = cfg
+        .conditions
+        .get(index)
+        .ok_or_else(|| format!("condition {index}: the configuration has {}", cfg.conditions.len()))?;
+    let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
+    let s = subjects
+        .get(number.wrapping_sub(1))
+        .ok_or_else(|| format!("subject {number}: numbered from 1, the configuration draws {}", subjects.len()))?;
+    let runs = folder.join("runs");
+    let id = format!("reference_{}", c.gait.as_str());
+    let group: GroupRecord = read_record(&runs, &id)
+        .ok_or_else(|| format!("{}: no readable {id}.json (run the study first)", runs.display()))?;
+    let r = nearest_in_speed(
+        group.runs.into_iter().filter(|r| r.converged() && !r.solution.is_empty()),
+        c.speed_m_per_s,
+        |r| r.speed_m_per_s,
+    )
+    .ok_or_else(|| format!("{id}: no converged solution with its point stored"))?;
+    Ok((s.clone(), c.clone(), r))
+}
+
 /// The reference subject: mean height and mass of the distribution, segments scaled,
 /// nominal muscles (number 0).
 ///
