@@ -788,7 +788,7 @@ pub fn reference_subject(cfg: &CorrelationConfig) -> Result<Subject, String> {
 /// subject continuation): the fibre lengths moved to keep every tendon's strain
 /// ([`with_tendon_strains_kept`]), the motion scaled geometrically by the ratio of the
 /// heights and the hip's forward position and velocity by the ratio of the speeds (when
-/// the solution is of another speed of the same gait) ([`scaled_hip_motion`]), every
+/// the solution is of another speed of the same gait) (`scaled_hip_motion`), every
 /// other variable kept, clamped into the subject's bounds. Measured (running 3.6 m/s,
 /// subject 9 of the mirrored draw): an initial violation (l1) of 3.0e3 with only the hip
 /// height scaled, 4.1e2 with the fibres moved and the motion scaled.
