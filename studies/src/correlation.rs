@@ -275,6 +275,14 @@ pub struct CorrelationConfig {
     /// iterations; the one that did not (subject 20, running 4.3 m/s) ended at the limit of
     /// 1000 after 32 min at an objective of 60.8 (subject 1: 7.86).
     pub reference_start_max_iter: usize,
+    /// Iteration limit of the reference subject's own solves, which replaces `problem`'s
+    /// `max_iter_per_stage` for them (0: that one). Not part of the settings a folder is
+    /// tied to: it decides how long the one reference is tried, and a reference solution
+    /// that converged is a solution of the same problem whatever the limit. Measured
+    /// (2026-12-20, from the data, no give-up): the reference's running at 3.6 m/s
+    /// converged in 1103 iterations (at 1000 it had a violation of ~1e-2 and a falling
+    /// objective), 4.3 m/s from it in 303; walking 1.3 m/s in 824.
+    pub reference_max_iter: usize,
     /// Solve a subject again from the data when its solve from the reference's solution
     /// does not converge (the record lists the earlier attempt).
     pub retry_from_data: bool,
@@ -340,6 +348,7 @@ impl Default for CorrelationConfig {
             running_max_penetration_m: 0.03,
             reference_start: true,
             reference_start_max_iter: 500,
+            reference_max_iter: 3000,
             retry_from_data: true,
             subject_continuation_steps: 3,
             give_up: vec![GiveUp { iteration: 150, violation: 1.0 }, GiveUp { iteration: 300, violation: 0.1 }],
@@ -1228,7 +1237,10 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         // from the data): the reference's running at 4.3 m/s was given up at iteration 150
         // with a violation above 1, and without a running reference every running
         // simulation starts from the data.
-        let reference_cfg = CorrelationConfig { give_up: Vec::new(), ..cfg.clone() };
+        let mut reference_cfg = CorrelationConfig { give_up: Vec::new(), ..cfg.clone() };
+        if cfg.reference_max_iter > 0 {
+            reference_cfg.problem.max_iter_per_stage = cfg.reference_max_iter;
+        }
         let earlier = |cs: &[&Condition]| {
             let id = format!("reference_{}", cs.first().map_or(GaitKind::Walking, |c| c.gait).as_str());
             read_record::<GroupRecord>(&dir, &id)
@@ -1782,6 +1794,7 @@ mod tests {
         more.threads = 7;
         more.retry_failed = true;
         more.subject_continuation_steps = 5;
+        more.reference_max_iter = 10;
         more.original_model = "KDB18".into();
         assert_eq!(base.record_settings(), more.record_settings());
         let mut other = base.clone();
