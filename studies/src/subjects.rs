@@ -175,7 +175,9 @@ impl SubjectDistribution {
     /// e.g. a deactivation faster than the activation). The muscle mass, which the energy
     /// models take as F_max·L_CE,opt·ρ/σ, follows F_max and L_CE,opt instead of being
     /// drawn on its own. The linear stiffnesses and the damping are numerical
-    /// regularisations of the model, not muscle properties, and are kept.
+    /// regularisations of the model, not muscle properties, and are kept. With
+    /// [`MuscleDraw::Mirrored`] (the default) a left muscle gets its right twin's factors
+    /// and L0 follows the drawn SEE slack and fibre lengths instead of its own factor.
     ///
     /// # Errors
     /// An invalid distribution, or a subject for which no valid set was found in 100 draws.
