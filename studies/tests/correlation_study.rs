@@ -18,6 +18,8 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     ];
     cfg.problem.nodes = 6;
     cfg.problem.max_iter_per_stage = 15;
+    // the reference's own limit, kept small so the test stays short
+    cfg.reference_max_iter = 200;
     cfg.threads = 2;
     cfg.output = dir.clone();
     let out = run(&cfg, Shard::default()).unwrap();
@@ -36,11 +38,17 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     for r in &out.records {
         let reference = refs.iter().flat_map(|g| &g.runs).find(|q| q.speed_m_per_s == r.speed_m_per_s).unwrap();
         // from the reference's solution where it converged, else from the data; a start
-        // from the reference that fails is followed by one from the data
+        // from the reference that fails is followed by a subject continuation (its steps
+        // listed, up to the first that does not converge) and, if that fails too, by a
+        // start from the data
         let first = r.earlier_attempts.first().map_or(&r.initial_guess, |a| &a.initial_guess);
         assert_eq!(first.starts_with("reference"), reference.converged(), "{first}");
         if !r.earlier_attempts.is_empty() {
-            assert!(!r.initial_guess.starts_with("reference") && r.earlier_attempts.len() == 1, "{r:?}");
+            let steps = &r.earlier_attempts[1..];
+            assert!(steps.iter().all(|a| a.initial_guess.contains("subject continuation")), "{r:?}");
+            assert!(steps.len() <= cfg.subject_continuation_steps, "{r:?}");
+            let continued = r.initial_guess.contains("subject continuation");
+            assert!(continued || !r.initial_guess.starts_with("reference"), "{r:?}");
         }
         // kept: a failed speed of the same subject may start from it
         assert_eq!(r.solution.len(), 6 * 66 + 1);
