@@ -799,8 +799,8 @@ pub fn reference_subject(cfg: &CorrelationConfig) -> Result<Subject, String> {
 /// heights and the hip's forward position and velocity by the ratio of the speeds (when
 /// the solution is of another speed of the same gait) (`scaled_hip_motion`), every
 /// other variable kept, clamped into the subject's bounds. Measured (running 3.6 m/s,
-/// subject 9 of the mirrored draw): an initial violation (l1) of 3.0e3 with only the hip
-/// height scaled, 4.1e2 with the fibres moved and the motion scaled.
+/// subject 9 of the mirrored draw, `correlation_guess 9 2`): an initial violation (l1) of
+/// 3.0e3 with the motion scaled but the fibres not moved, 4.1e2 with both.
 ///
 /// # Errors
 /// A solution of another size than the problem's, or for another number of muscles.
@@ -823,11 +823,12 @@ pub fn reference_guess(
 /// each of `t`'s muscles has the tendon strain (relative to its strain at F_max) that the
 /// muscle of `from` had at the same joint angles
 /// ([`models::muscle::HillMuscle::fibre_length_for_same_tendon_strain`]); every other
-/// variable kept. Why: a virtual subject's L0 and SEE slack length differ from the
-/// reference's by 5 % SD each, and the same normalised fibre lengths then put the tendon
-/// forces off by several F_max. Measured (subject 9, running 3.6 m/s, from the reference
-/// subject's solution): an initial constraint violation of 3.4e3 (l1 norm) with the fibre
-/// lengths kept.
+/// variable kept. Why: a virtual subject's SEE slack length (and so its L0) differs from
+/// the reference's by 5 % SD, which exceeds the tendon's whole elongation at F_max, so the
+/// same normalised fibre lengths put the tendon forces off by several F_max. Measured
+/// (running 3.6 m/s from the reference subject's solution, `correlation_guess 9 2`):
+/// subject 9 of the independent draw 2.4e5 (l1) with the fibre lengths kept, 1.8e4 moved;
+/// of the mirrored draw 3.0e3 kept, 4.1e2 moved (the motion scaled in both).
 ///
 /// # Errors
 /// `from` with another number of muscles than `t`'s model, or a point of another size.
@@ -911,7 +912,7 @@ pub fn run_simulation(
             }
             Start::Reference(r) if r.converged() => {
                 let (height_ratio, speed_ratio) =
-                    (subject.height_m / cfg.subjects.height_m[0], condition.speed_m_per_s / r.speed_m_per_s);
+                    (subject.height_m / reference.height_m, condition.speed_m_per_s / r.speed_m_per_s);
                 reference_guess(t, &r.solution, &reference.params, height_ratio, speed_ratio)
                     .ok()
                     .map(|y| (y, format!("reference subject's {:.2} m/s solution", r.speed_m_per_s)))

@@ -189,18 +189,18 @@ impl SubjectDistribution {
             .map(|id| {
                 let height = self.height_m[0] + self.height_m[1] * rng.normal();
                 let mass = self.mass_kg[0] + self.mass_kg[1] * rng.normal();
+                let mirrored = self.muscle_draw == MuscleDraw::Mirrored;
                 let scaled = nominal.scaled(height, mass).map_err(|e| format!("subject {id}: {e}"))?;
                 for _ in 0..100 {
                     let mut p = scaled.clone();
                     // each muscle's factors, in the order they are applied
                     let mut drawn: Vec<Vec<f64>> = Vec::with_capacity(p.muscles.len());
                     for i in 0..p.muscles.len() {
-                        let mirrored = self.muscle_draw == MuscleDraw::Mirrored;
                         let partner = if mirrored { mirror_partner(&p.muscles, i) } else { None };
                         let factors = match partner {
                             Some(j) => drawn[j].clone(),
                             None => {
-                                let count = 14 + p.muscles[i].moment_arms.iter().filter(|d| **d != 0.0).count();
+                                let count = 14 + joints_crossed(&p.muscles[i]);
                                 (0..count).map(|_| 1.0 + cv * rng.normal()).collect()
                             }
                         };
@@ -263,8 +263,12 @@ fn mirror_partner(muscles: &[models::muscle_table::PathMuscle], i: usize) -> Opt
     } else {
         format!("{}_l", name.strip_suffix("_r")?)
     };
-    let crossed = |m: &models::muscle_table::PathMuscle| m.moment_arms.iter().filter(|d| **d != 0.0).count();
-    muscles[..i].iter().position(|m| m.hill.name == other && crossed(m) == crossed(&muscles[i]))
+    muscles[..i].iter().position(|m| m.hill.name == other && joints_crossed(m) == joints_crossed(&muscles[i]))
+}
+
+/// How many joints a muscle crosses (its non-zero moment arms, one factor each).
+fn joints_crossed(m: &models::muscle_table::PathMuscle) -> usize {
+    m.moment_arms.iter().filter(|d| **d != 0.0).count()
 }
 
 /// Write the subjects' body sizes and muscle parameters (`subjects.csv`,
