@@ -1,7 +1,5 @@
-//! A sparse symmetric indefinite KKT matrix, factorised by faer's supernodal LDLᵀ in an
-//! AMD order, with an inertia test. (Supernodal instead of simplicial: on the gait NLP in
-//! the dual-first order, one factorisation took 64–68 ms instead of 112–120 ms, measured
-//! with relaxed supernodes, which are now off, see below.)
+//! A sparse symmetric indefinite KKT matrix, factorised by faer's supernodal LDLᵀ in a
+//! fill-reducing order, with an inertia test.
 //!
 //! The Newton steps of the SQP method (the private `newton` module) solve
 //!
@@ -14,9 +12,16 @@
 //! merit function only if W is positive definite on the null space of J, i.e. if the
 //! matrix has exactly `n_primal` positive and `dim − n_primal` negative eigenvalues
 //! (IPOPT's inertia test, Wächter & Biegler 2006, §3.1). An LDLᵀ factorisation with a
-//! diagonal D is a congruence, so the inertia is that of D: faer is told the expected sign
-//! of every pivot, and any pivot of the wrong sign (or near zero) is counted. A non-zero
-//! count means "raise δ_w and factorise again".
+//! diagonal D is a congruence, so the inertia is that of D. In the row-first orders faer
+//! is told the expected sign of every pivot, and any pivot of the wrong sign (or near
+//! zero) is counted; in the AMD orders the negative pivots are counted against the rows.
+//! A non-zero count means "raise δ_w and factorise again".
+//!
+//! What the factorisation costs is mostly the order: on the 30-node gait NLP's Newton
+//! system (3 480 rows, 27 720 non-zeros) AMD over the whole matrix needs 26 Mflop, the
+//! row-first orders 83 (rows before variables) and 341 (dual first), and with relaxed
+//! supernodes faer's dense kernels run the AMD factor in ~4 ms
+//! (`cargo bench -p transcription --bench kkt_factor`).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
@@ -45,9 +50,40 @@ pub enum KktOrder {
     /// Newton systems: ~300k factor non-zeros and 21–28 ms per numeric factorisation,
     /// against ~620k and 310–370 ms dual-first.
     RowsBeforeVariables,
-    /// AMD over the whole matrix. Only for quasi-definite matrices (a positive definite
-    /// primal block), whose LDLᵀ exists with the right signs in every order.
+    /// AMD over the whole matrix, the inertia read off the pivots' signs (Sylvester's law
+    /// of inertia holds in every order). Quasi-definite matrices (a positive definite
+    /// primal block) factorise in every order; for other KKT matrices see
+    /// [`KktOrder::AmdCurvedFirst`].
     Amd,
+    /// AMD over the whole matrix, except that every primal variable without a diagonal
+    /// entry among the given entries (no curvature of its own) is eliminated just after
+    /// the last of its rows, so that its pivot is not a structural zero; the inertia read
+    /// off the pivots' signs. The order of a Newton system: measured on the 30-node gait
+    /// NLP's (`cargo bench -p transcription --bench kkt_factor`) 26 Mflop and 243k factor
+    /// non-zeros against 83 Mflop and 363k in [`KktOrder::RowsBeforeVariables`], ~4
+    /// against ~22 ms. A pivot can still be numerically zero (a diagonal that cancels);
+    /// that reads as a wrong inertia and the Hessian shift is raised without need, never
+    /// the other way round.
+    AmdCurvedFirst,
+}
+
+/// How the columns of the factor are grouped into supernodes (dense column blocks).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Supernodes {
+    /// Only columns with identical structure below the diagonal.
+    Fundamental,
+    /// faer's default amalgamation: neighbouring supernodes merged when few explicit
+    /// zeros are added, so that the dense kernels work on larger blocks.
+    Relaxed,
+}
+
+impl Supernodes {
+    fn relax(self) -> Option<&'static [(usize, f64)]> {
+        match self {
+            Supernodes::Fundamental => None,
+            Supernodes::Relaxed => SymbolicSupernodalParams::default().relax,
+        }
+    }
 }
 
 /// The matrix, its fill-reducing order and its factor.
@@ -75,6 +111,9 @@ pub struct KktMatrix {
     l_values: Vec<f64>,
     mem: MemBuffer,
     factorised: bool,
+    /// Multiply-adds of one numeric factorisation with the exact (simplicial) fill.
+    flops: f64,
+    order: KktOrder,
 }
 
 /// Why the matrix could not be set up or factorised.
@@ -96,6 +135,17 @@ impl KktMatrix {
         n_primal: usize,
         entries: &[(usize, usize)],
         order: KktOrder,
+    ) -> Result<(Self, Vec<usize>), KktError> {
+        Self::with_options(dim, n_primal, entries, order, Supernodes::Fundamental)
+    }
+
+    /// [`KktMatrix::new`] in the given elimination order and supernode partition.
+    pub fn with_options(
+        dim: usize,
+        n_primal: usize,
+        entries: &[(usize, usize)],
+        order: KktOrder,
+        supernodes: Supernodes,
     ) -> Result<(Self, Vec<usize>), KktError> {
         if n_primal > dim {
             return Err(KktError(format!("{n_primal} primal rows in a {dim}×{dim} matrix")));
@@ -122,7 +172,7 @@ impl KktMatrix {
         let nnz = up_idx.len();
         let (mut perm, mut perm_inv) = (vec![0usize; dim], vec![0usize; dim]);
         // (the rows-before-variables order runs its own AMD, on the primal Schur pattern)
-        if order != KktOrder::RowsBeforeVariables {
+        if matches!(order, KktOrder::Amd | KktOrder::AmdCurvedFirst | KktOrder::DualFirst) {
             let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(dim, nnz))
                 .map_err(|e| KktError(format!("AMD workspace: {e:?}")))?;
             let a = SymbolicSparseColMatRef::new_checked(dim, dim, &up_ptr, None, &up_idx);
@@ -145,27 +195,42 @@ impl KktMatrix {
                 perm_inv[old] = k;
             }
         }
+        if order == KktOrder::AmdCurvedFirst {
+            let mut curved = vec![false; n_primal];
+            for &(r, c) in entries {
+                if r == c && r < n_primal {
+                    curved[r] = true;
+                }
+            }
+            for (k, old) in uncurved_after_their_rows(&perm, &cols, &curved).into_iter().enumerate() {
+                perm[k] = old;
+                perm_inv[old] = k;
+            }
+        }
         if order == KktOrder::RowsBeforeVariables {
             for (k, old) in rows_before_variables(&cols, n_primal)?.into_iter().enumerate() {
                 perm[k] = old;
                 perm_inv[old] = k;
             }
         }
-        // permuted upper triangle: entry (r, c) goes to (min, max) of (p[r], p[c])
-        let mut pcols: Vec<Vec<usize>> = vec![Vec::new(); dim];
-        for (c, rows) in cols.iter().enumerate() {
-            for &r in rows {
-                let (pr, pc) = (perm_inv[r], perm_inv[c]);
-                pcols[pr.max(pc)].push(pr.min(pc));
+        let (mut col_ptr, mut row_idx) = permuted_upper(&cols, &perm_inv);
+        // The elimination tree in postorder: the same pivots (a pivot depends only on its
+        // descendants in the tree, and a postorder keeps every column's descendants before
+        // it), so the sign test is unchanged, but the columns of each subtree are
+        // contiguous and supernodes can be amalgamated into dense blocks. The
+        // rows-before-variables order is far from a postorder: relaxed supernodes without
+        // it made one factorisation 21.8 → 20.3 ms on the gait NLP's Newton system.
+        if supernodes == Supernodes::Relaxed {
+            let etree = elimination_tree(dim, &col_ptr, &row_idx)?;
+            let post = postorder(&etree);
+            if post.iter().enumerate().any(|(k, &p)| k != p) {
+                let old_perm = perm.clone();
+                for (k, &p) in post.iter().enumerate() {
+                    perm[k] = old_perm[p];
+                    perm_inv[perm[k]] = k;
+                }
+                (col_ptr, row_idx) = permuted_upper(&cols, &perm_inv);
             }
-        }
-        let mut col_ptr = Vec::with_capacity(dim + 1);
-        let mut row_idx = Vec::with_capacity(nnz);
-        col_ptr.push(0);
-        for c in pcols.iter_mut() {
-            c.sort_unstable();
-            row_idx.extend_from_slice(c);
-            col_ptr.push(row_idx.len());
         }
         let slot = |r: usize, c: usize| -> usize {
             let (pr, pc) = (perm_inv[r], perm_inv[c]);
@@ -176,6 +241,7 @@ impl KktMatrix {
         let slots: Vec<usize> = entries.iter().map(|&(r, c)| slot(r, c)).collect();
         let diag_slot: Vec<usize> = (0..dim).map(|j| slot(j, j)).collect();
         let signs: Vec<i8> = (0..dim).map(|new| if perm[new] < n_primal { 1 } else { -1 }).collect();
+        let flops;
         let symbolic = {
             let mut mem = MemBuffer::try_new(StackReq::any_of(&[
                 simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(dim, nnz),
@@ -187,15 +253,18 @@ impl KktMatrix {
             let mut etree = vec![0isize; dim];
             let mut col_counts = vec![0usize; dim];
             simplicial::prefactorize_symbolic_cholesky(&mut etree, &mut col_counts, a, stack);
+            // column j of L has c_j entries below and on the diagonal: c_j² multiply-adds
+            flops = col_counts.iter().map(|&c| (c as f64) * (c as f64)).sum();
             supernodal::factorize_supernodal_symbolic_cholesky(
                 a,
                 // SAFETY: `etree` was just filled by `prefactorize_symbolic_cholesky` for `a`.
                 unsafe { simplicial::EliminationTreeRef::from_inner(&etree) },
                 &col_counts,
                 stack,
-                // no relaxed (amalgamated) supernodes: with them the sign test miscounted
-                // on HS106 (Newton steps refused: 207 instead of 21 iterations)
-                SymbolicSupernodalParams { relax: None },
+                // relaxed (amalgamated) supernodes only on a postordered tree (above): on the
+                // rows-before-variables order as it was, they made the sign test miscount on
+                // HS106 (Newton steps refused: 207 instead of 21 iterations)
+                SymbolicSupernodalParams { relax: supernodes.relax() },
             )
             .map_err(|e| KktError(format!("symbolic factorisation: {e:?}")))?
         };
@@ -249,6 +318,8 @@ impl KktMatrix {
             l_values,
             mem,
             factorised: false,
+            flops,
+            order,
         };
         Ok((kkt, slots))
     }
@@ -266,6 +337,12 @@ impl KktMatrix {
     /// Non-zeros of the factor L (fill included).
     pub fn factor_nnz(&self) -> usize {
         self.l_values.len()
+    }
+
+    /// Multiply-adds of one numeric factorisation (Σ of the squared column counts of L
+    /// with the exact fill; relaxed supernodes add explicit zeros on top).
+    pub fn factor_flops(&self) -> f64 {
+        self.flops
     }
 
     /// The value slots, to be filled through the slots [`KktMatrix::new`] returned.
@@ -286,6 +363,9 @@ impl KktMatrix {
     pub fn factorise(&mut self, pivot_tol: f64) -> Result<usize, KktError> {
         for (k, &v) in self.values.iter().enumerate() {
             self.lo_values[self.lo_slot[k]] = v;
+        }
+        if matches!(self.order, KktOrder::Amd | KktOrder::AmdCurvedFirst) {
+            return Ok(self.factorise_counting_negative_pivots(pivot_tol));
         }
         let a = SparseColMatRef::new(
             SymbolicSparseColMatRef::new_checked(self.dim, self.dim, &self.lo_col_ptr, None, &self.lo_row_idx),
@@ -313,6 +393,54 @@ impl KktMatrix {
         };
         self.factorised = wrong == 0;
         Ok(wrong)
+    }
+
+    /// The factorisation in an order without the rows-first property: no pivot is
+    /// replaced, and the inertia is read off D (Sylvester's law of inertia: an LDLᵀ
+    /// congruence keeps it, whatever the order). Returns |negative pivots − rows| plus the
+    /// pivots below `pivot_tol` in magnitude, or `dim` if a pivot is zero or not finite.
+    fn factorise_counting_negative_pivots(&mut self, pivot_tol: f64) -> usize {
+        let a = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_checked(self.dim, self.dim, &self.lo_col_ptr, None, &self.lo_row_idx),
+            &self.lo_values,
+        );
+        let reg = LdltRegularization {
+            dynamic_regularization_signs: None,
+            dynamic_regularization_delta: 0.0,
+            dynamic_regularization_epsilon: 0.0,
+        };
+        let info = supernodal::factorize_supernodal_numeric_ldlt::<usize, f64>(
+            &mut self.l_values,
+            a,
+            reg,
+            &self.symbolic,
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+            Default::default(),
+        );
+        if info.is_err() {
+            self.factorised = false;
+            return self.dim.max(1);
+        }
+        let (mut negative, mut tiny) = (0usize, 0usize);
+        let (begin, end) = (self.symbolic.supernode_begin(), self.symbolic.supernode_end());
+        let (row_ptr, val_ptr) = (self.symbolic.col_ptr_for_row_idx(), self.symbolic.col_ptr_for_val());
+        for s in 0..self.symbolic.n_supernodes() {
+            let ncols = end[s] - begin[s];
+            let nrows = ncols + (row_ptr[s + 1] - row_ptr[s]);
+            for j in 0..ncols {
+                let d = self.l_values[val_ptr[s] + j * nrows + j];
+                if d < 0.0 {
+                    negative += 1;
+                }
+                if d.abs() <= pivot_tol {
+                    tiny += 1;
+                }
+            }
+        }
+        let wrong = negative.abs_diff(self.dim - self.n_primal) + tiny;
+        self.factorised = wrong == 0;
+        wrong
     }
 
     /// Solves K x = b in place (original ordering), after a successful
@@ -352,6 +480,109 @@ impl KktMatrix {
             }
         }
     }
+}
+
+/// `order` (new position → old index) with every primal variable `j` that is not
+/// `curved[j]` moved to just after the last of its rows (a variable without rows stays).
+fn uncurved_after_their_rows(order: &[usize], cols: &[Vec<usize>], curved: &[bool]) -> Vec<usize> {
+    let (dim, n_primal) = (cols.len(), curved.len());
+    let mut position = vec![0usize; dim];
+    for (k, &old) in order.iter().enumerate() {
+        position[old] = k;
+    }
+    // the last row (in `order`) of each uncurved variable; entries (r, c) have r ≤ c
+    let mut last_row: Vec<Option<usize>> = vec![None; n_primal];
+    for (c, rows) in cols.iter().enumerate().skip(n_primal) {
+        for &r in rows.iter().filter(|&&r| r < n_primal && !curved[r]) {
+            if last_row[r].is_none_or(|l| position[c] > position[l]) {
+                last_row[r] = Some(c);
+            }
+        }
+    }
+    let mut after: Vec<Vec<usize>> = vec![Vec::new(); dim];
+    for (j, row) in last_row.iter().enumerate() {
+        if let Some(r) = row {
+            after[*r].push(j);
+        }
+    }
+    let mut out = Vec::with_capacity(dim);
+    for &old in order {
+        if old < n_primal && last_row[old].is_some() {
+            continue;
+        }
+        out.push(old);
+        out.extend_from_slice(&after[old]);
+    }
+    out
+}
+
+/// The upper triangle of P K Pᵀ (column pointers, sorted row indices) for the column
+/// lists `cols` of the unpermuted upper triangle and `perm_inv[old] = new`.
+fn permuted_upper(cols: &[Vec<usize>], perm_inv: &[usize]) -> (Vec<usize>, Vec<usize>) {
+    let dim = cols.len();
+    let mut pcols: Vec<Vec<usize>> = vec![Vec::new(); dim];
+    for (c, rows) in cols.iter().enumerate() {
+        for &r in rows {
+            let (pr, pc) = (perm_inv[r], perm_inv[c]);
+            pcols[pr.max(pc)].push(pr.min(pc));
+        }
+    }
+    let mut col_ptr = Vec::with_capacity(dim + 1);
+    let mut row_idx = Vec::with_capacity(cols.iter().map(Vec::len).sum());
+    col_ptr.push(0);
+    for c in pcols.iter_mut() {
+        c.sort_unstable();
+        row_idx.extend_from_slice(c);
+        col_ptr.push(row_idx.len());
+    }
+    (col_ptr, row_idx)
+}
+
+/// The elimination tree of the upper triangle (`parent[j]`, `None` for a root).
+fn elimination_tree(dim: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Vec<Option<usize>>, KktError> {
+    let mut mem = MemBuffer::try_new(simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(dim, row_idx.len()))
+        .map_err(|e| KktError(format!("elimination tree workspace: {e:?}")))?;
+    let a = SymbolicSparseColMatRef::new_checked(dim, dim, col_ptr, None, row_idx);
+    let mut etree = vec![0isize; dim];
+    let mut col_counts = vec![0usize; dim];
+    simplicial::prefactorize_symbolic_cholesky(&mut etree, &mut col_counts, a, MemStack::new(&mut mem));
+    Ok(etree.into_iter().map(|p| usize::try_from(p).ok()).collect())
+}
+
+/// A postorder of a forest given by its parents: `post[new] = old`, children in their
+/// original order, each subtree contiguous and ending at its root.
+fn postorder(parent: &[Option<usize>]) -> Vec<usize> {
+    let n = parent.len();
+    // children as linked lists, built backwards so that they come out in ascending order
+    let (mut head, mut next) = (vec![usize::MAX; n], vec![usize::MAX; n]);
+    let mut roots = Vec::new();
+    for j in (0..n).rev() {
+        match parent[j] {
+            Some(p) => {
+                next[j] = head[p];
+                head[p] = j;
+            }
+            None => roots.push(j),
+        }
+    }
+    roots.reverse();
+    let mut post = Vec::with_capacity(n);
+    let mut stack: Vec<usize> = Vec::new();
+    for root in roots {
+        stack.push(root);
+        while let Some(&top) = stack.last() {
+            let child = head[top];
+            if child == usize::MAX {
+                post.push(top);
+                stack.pop();
+            } else {
+                // detach the child so that the node is finished once all have been visited
+                head[top] = next[child];
+                stack.push(child);
+            }
+        }
+    }
+    post
 }
 
 /// The elimination order of [`KktOrder::RowsBeforeVariables`] (new position → old index)
@@ -517,11 +748,12 @@ mod tests {
         assert_eq!(k.factorise(1e-14).unwrap(), 0);
     }
 
-    /// The sign test of both row-first orders is the inertia test: on random KKT matrices
-    /// (W with zero diagonal entries, sparse J, δ_c = 1e-8) it passes exactly when K has
-    /// n positive and m negative eigenvalues (dense eigenvalues of the same K).
+    /// The sign test of both row-first orders, and the pivot count of the curved-first AMD
+    /// order, are the inertia test: on random KKT matrices (W with zero diagonal entries,
+    /// sparse J, δ_c = 1e-8) they pass exactly when K has n positive and m negative
+    /// eigenvalues (dense eigenvalues of the same K). Plain AMD never passes a wrong one.
     #[test]
-    fn row_first_orders_pass_the_sign_test_exactly_when_the_inertia_is_right() {
+    fn the_inertia_tests_pass_exactly_when_the_inertia_is_right() {
         let (n, m) = (7, 3);
         let mut state = 0x2545_f491_4f6c_dd1du64;
         let mut next = || {
@@ -531,6 +763,7 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
         let (mut right, mut wrong) = (0, 0);
+        let mut amd_zero_pivots = 0;
         for _ in 0..300 {
             let dim = n + m;
             let mut dense = nalgebra::DMatrix::<f64>::zeros(dim, dim);
@@ -573,8 +806,14 @@ mod tests {
             } else {
                 wrong += 1;
             }
-            for order in [KktOrder::DualFirst, KktOrder::RowsBeforeVariables] {
-                let (mut k, slots) = KktMatrix::with_order(dim, n, &entries, order).unwrap();
+            for (order, supernodes) in [
+                (KktOrder::DualFirst, Supernodes::Fundamental),
+                (KktOrder::RowsBeforeVariables, Supernodes::Fundamental),
+                (KktOrder::RowsBeforeVariables, Supernodes::Relaxed),
+                (KktOrder::Amd, Supernodes::Relaxed),
+                (KktOrder::AmdCurvedFirst, Supernodes::Relaxed),
+            ] {
+                let (mut k, slots) = KktMatrix::with_options(dim, n, &entries, order, supernodes).unwrap();
                 for (s, v) in slots.iter().zip(&vals) {
                     k.values_mut()[*s] += v;
                 }
@@ -582,10 +821,17 @@ mod tests {
                     k.add_to_diagonal(n + r, -1e-8);
                 }
                 let passed = k.factorise(1e-20).unwrap() == 0;
-                assert_eq!(passed, inertia_right, "{order:?}, eigenvalues {eig:?}");
+                if order == KktOrder::Amd && !passed && inertia_right {
+                    amd_zero_pivots += 1;
+                    continue;
+                }
+                assert_eq!(passed, inertia_right, "{order:?} {supernodes:?}, eigenvalues {eig:?}");
             }
         }
         assert!(right > 20 && wrong > 20, "both cases exercised: {right} right, {wrong} wrong");
+        // plain AMD eliminates some variables without curvature before their rows: a zero
+        // pivot, read as a wrong inertia (measured: 30 of 57 right inertias here)
+        assert!(amd_zero_pivots > 0, "the test exercises variables without curvature");
     }
 
     #[test]

@@ -23,7 +23,7 @@
 //! back to its QP step. Acceptance is an Armijo backtracking on the same ℓ1 merit
 //! function as the QP steps, with one second-order correction at the full step.
 
-use crate::kkt::{KktError, KktMatrix, KktOrder};
+use crate::kkt::{KktError, KktMatrix, KktOrder, Supernodes};
 use crate::qp::Csc;
 use ad::Pattern;
 
@@ -130,7 +130,7 @@ impl NewtonSystem {
                 j_owner.push(NONE);
             }
         }
-        let (kkt, slots) = KktMatrix::with_order(dim, n_free, &entries, order)?;
+        let (kkt, slots) = KktMatrix::with_options(dim, n_free, &entries, order, Supernodes::Relaxed)?;
         let map = |owner: Vec<usize>| owner.into_iter().map(|e| if e == NONE { NONE } else { slots[e] }).collect();
         Ok(Self {
             active,
@@ -543,9 +543,8 @@ pub(crate) fn newton_iteration(
     let (d, lambda, wd) = loop {
         if cache.as_ref().is_none_or(|s| s.active != active) {
             let ts = Instant::now();
-            *cache = Some(
-                NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::RowsBeforeVariables).map_err(|e| e.0)?,
-            );
+            *cache =
+                Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::AmdCurvedFirst).map_err(|e| e.0)?);
             if crate::sqp::debug_enabled() {
                 let s = cache.as_ref().expect("built");
                 eprintln!("  symbolic {:.1} ms, factor nnz {}", 1e3 * ts.elapsed().as_secs_f64(), s.factor_nnz());

@@ -1,0 +1,131 @@
+//! The sparse LDLᵀ of the SQP's Newton system on the 30-node gait NLP (effort goal,
+//! mirror periodicity, regularisation 0.012): factor non-zeros, symbolic analysis and
+//! numeric factorisation per elimination order and supernode partition, and the per
+//! interior-point cost of one clarabel QP shaped like the SQP's
+//! (`cargo bench -p transcription --bench kkt_factor`). A plain timing harness: every
+//! figure is the median of repeated runs in this process.
+
+use models::gait2d::{Gait2d, Gait2dParams};
+use solvers::kkt::{KktMatrix, KktOrder, Supernodes};
+use solvers::Nlp;
+use std::time::Instant;
+use transcription::{Boundary, OcpProblem, StateMap, Transcription};
+
+fn problem() -> Transcription<Gait2d> {
+    let gait = Gait2d::new(Gait2dParams::recommended());
+    let (xs, us) = gait.mirror();
+    let (v, t) = (1.325, 1.1396);
+    let mut shift = vec![0.0; 50];
+    shift[0] = 0.5 * v * t;
+    let map =
+        StateMap { x_index: xs, x_sign: vec![1.0; 50], x_shift: shift, x_shift_per_second: vec![0.0; 50], u_index: us };
+    let mut p = OcpProblem::new(gait, 30, 0.5 * t);
+    p.boundary(Boundary::Periodic(map)).add_regularization(0.012);
+    p.transcribe().expect("the gait NLP transcribes")
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn time(reps: usize, mut f: impl FnMut()) -> f64 {
+    median(
+        (0..reps)
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    )
+}
+
+fn main() {
+    let t = problem();
+    let (n, m) = (t.n(), t.m());
+    let y = t.random_guess(1);
+    let lambda: Vec<f64> = (0..m).map(|i| ((i * 7) % 11) as f64 / 11.0 - 0.5).collect();
+    let hp = t.hessian_pattern();
+    let jp = t.jacobian_pattern();
+    let mut hv = vec![0.0; hp.nnz()];
+    let mut jv = vec![0.0; jp.nnz()];
+    t.hessian_values(&y, 1.0, &lambda, &mut hv).expect("Hessian");
+    t.jacobian_values(&y, &mut jv).expect("Jacobian");
+    // the Newton system with every variable free and every row held
+    let mut entries: Vec<(usize, usize)> = hp.entries().map(|(r, c)| (r.min(c), r.max(c))).collect();
+    entries.extend(jp.entries().map(|(i, j)| (j, n + i)));
+    let vals: Vec<f64> = hv.iter().chain(&jv).copied().collect();
+    let non_finite = vals.iter().filter(|v| !v.is_finite()).count();
+    println!(
+        "non-finite values {non_finite}, max |H| {:.3e}, max |J| {:.3e}",
+        hv.iter().fold(0.0f64, |a, v| a.max(v.abs())),
+        jv.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+    );
+    let kkt_nnz = {
+        let mut e = entries.clone();
+        e.extend((0..n + m).map(|j| (j, j)));
+        e.sort_unstable();
+        e.dedup();
+        e.len()
+    };
+    println!(
+        "Newton KKT of the 30-node gait NLP: order {} ({n} primal, {m} rows), {kkt_nnz} non-zeros in its upper triangle",
+        n + m
+    );
+    // the smallest shift δ_w of the ladder 1e-4·8^k that gives the inertia of a minimum
+    let shift = {
+        let (mut k, slots) = KktMatrix::with_order(n + m, n, &entries, KktOrder::RowsBeforeVariables).expect("KKT");
+        let mut delta = 1e-4;
+        loop {
+            let v = k.values_mut();
+            v.fill(0.0);
+            for (s, x) in slots.iter().zip(&vals) {
+                v[*s] += x;
+            }
+            for j in 0..n {
+                k.add_to_diagonal(j, delta);
+            }
+            for r in n..n + m {
+                k.add_to_diagonal(r, -1e-8);
+            }
+            if k.factorise(1e-20).expect("factorise") == 0 || delta > 1e12 {
+                break delta;
+            }
+            delta *= 8.0;
+        }
+    };
+    println!("Hessian shift for the inertia of a minimum: {shift:.3e}");
+    println!(
+        "{:>22} {:>12} {:>10} {:>14} {:>14} {:>8} {:>8}",
+        "order", "supernodes", "nnz(L)", "symbolic [ms]", "numeric [ms]", "wrong", "Mflop"
+    );
+    for order in [KktOrder::RowsBeforeVariables, KktOrder::DualFirst, KktOrder::Amd, KktOrder::AmdCurvedFirst] {
+        for sn in [Supernodes::Fundamental, Supernodes::Relaxed] {
+            let mut built = None;
+            let ts = time(5, || built = Some(KktMatrix::with_options(n + m, n, &entries, order, sn).expect("KKT")));
+            let (mut k, slots) = built.expect("built");
+            for (s, v) in slots.iter().zip(&vals) {
+                k.values_mut()[*s] += v;
+            }
+            for j in 0..n {
+                k.add_to_diagonal(j, shift);
+            }
+            for r in n..n + m {
+                k.add_to_diagonal(r, -1e-8);
+            }
+            let mut wrong = 0;
+            let tf = time(21, || wrong = k.factorise(1e-20).expect("factorise"));
+            println!(
+                "{:>22} {:>12} {:>10} {:>14.2} {:>14.2} {:>8} {:>8.1}",
+                format!("{order:?}"),
+                format!("{sn:?}"),
+                k.factor_nnz(),
+                ts * 1e3,
+                tf * 1e3,
+                wrong,
+                k.factor_flops() * 1e-6
+            );
+        }
+    }
+}
