@@ -545,6 +545,8 @@ pub(crate) fn newton_iteration(
             let ts = Instant::now();
             *cache =
                 Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::AmdCurvedFirst).map_err(|e| e.0)?);
+            // the symbolic analysis is part of the Newton systems' time
+            counters.time_kkt += ts.elapsed().as_secs_f64();
             if crate::sqp::debug_enabled() {
                 let s = cache.as_ref().expect("built");
                 eprintln!("  symbolic {:.1} ms, factor nnz {}", 1e3 * ts.elapsed().as_secs_f64(), s.factor_nnz());

@@ -11,7 +11,7 @@ use solvers::Nlp;
 use std::time::Instant;
 use transcription::{Boundary, OcpProblem, StateMap, Transcription};
 
-fn problem() -> Transcription<Gait2d> {
+fn problem(regularization: f64) -> Transcription<Gait2d> {
     let gait = Gait2d::new(Gait2dParams::recommended());
     let (xs, us) = gait.mirror();
     let (v, t) = (1.325, 1.1396);
@@ -20,7 +20,10 @@ fn problem() -> Transcription<Gait2d> {
     let map =
         StateMap { x_index: xs, x_sign: vec![1.0; 50], x_shift: shift, x_shift_per_second: vec![0.0; 50], u_index: us };
     let mut p = OcpProblem::new(gait, 30, 0.5 * t);
-    p.boundary(Boundary::Periodic(map)).add_regularization(0.012);
+    p.boundary(Boundary::Periodic(map));
+    if regularization > 0.0 {
+        p.add_regularization(regularization);
+    }
     p.transcribe().expect("the gait NLP transcribes")
 }
 
@@ -42,7 +45,16 @@ fn time(reps: usize, mut f: impl FnMut()) -> f64 {
 }
 
 fn main() {
-    let t = problem();
+    newton_systems(0.012);
+    // without regularisation (the gait study's last stage) some variables have no
+    // curvature of their own: plain AMD meets zero pivots there
+    newton_systems(0.0);
+}
+
+/// The Newton system of the gait NLP with the given regularisation weight, per order, and
+/// (with regularisation) clarabel's KKT of the elastic QP.
+fn newton_systems(regularization: f64) {
+    let t = problem(regularization);
     let (n, m) = (t.n(), t.m());
     let y = t.random_guess(1);
     let lambda: Vec<f64> = (0..m).map(|i| ((i * 7) % 11) as f64 / 11.0 - 0.5).collect();
@@ -56,12 +68,6 @@ fn main() {
     let mut entries: Vec<(usize, usize)> = hp.entries().map(|(r, c)| (r.min(c), r.max(c))).collect();
     entries.extend(jp.entries().map(|(i, j)| (j, n + i)));
     let vals: Vec<f64> = hv.iter().chain(&jv).copied().collect();
-    let non_finite = vals.iter().filter(|v| !v.is_finite()).count();
-    println!(
-        "non-finite values {non_finite}, max |H| {:.3e}, max |J| {:.3e}",
-        hv.iter().fold(0.0f64, |a, v| a.max(v.abs())),
-        jv.iter().fold(0.0f64, |a, v| a.max(v.abs()))
-    );
     let kkt_nnz = {
         let mut e = entries.clone();
         e.extend((0..n + m).map(|j| (j, j)));
@@ -69,8 +75,13 @@ fn main() {
         e.dedup();
         e.len()
     };
+    let curved = {
+        let mut d = vec![false; n];
+        hp.entries().filter(|(r, c)| r == c).for_each(|(r, _)| d[r] = true);
+        d.iter().filter(|&&x| x).count()
+    };
     println!(
-        "Newton KKT of the 30-node gait NLP: order {} ({n} primal, {m} rows), {kkt_nnz} non-zeros in its upper triangle",
+        "\nNewton KKT of the 30-node gait NLP, regularisation {regularization}: order {} ({n} primal, {curved} with a Hessian diagonal, {m} rows), {kkt_nnz} non-zeros in its upper triangle",
         n + m
     );
     // the smallest shift δ_w of the ladder 1e-4·8^k that gives the inertia of a minimum
@@ -95,7 +106,10 @@ fn main() {
             delta *= 8.0;
         }
     };
-    println!("Hessian shift for the inertia of a minimum: {shift:.3e}");
+    println!(
+        "Hessian shift for the inertia of a minimum: {shift:.3e}; wrong: pivots off that inertia (all {}: a zero pivot stopped the factorisation)",
+        n + m
+    );
     println!(
         "{:>22} {:>12} {:>10} {:>14} {:>14} {:>8} {:>8}",
         "order", "supernodes", "nnz(L)", "symbolic [ms]", "numeric [ms]", "wrong", "Mflop"
@@ -128,4 +142,35 @@ fn main() {
             );
         }
     }
+
+    // clarabel's KKT of the SQP's elastic QP: variables [d, p, q] (two slacks per
+    // equality row), rows [J d − p + q = −c | ±d ≤ box | −p, −q ≤ 0]; every row of A
+    // becomes a dual row of the quasi-definite KKT matrix, as clarabel assembles it
+    let nz = n + 2 * m;
+    let mut qe: Vec<(usize, usize)> = hp.entries().map(|(r, c)| (r.min(c), r.max(c))).collect();
+    let mut row = nz;
+    for (i, j) in jp.entries() {
+        qe.push((j, row + i));
+    }
+    for i in 0..m {
+        qe.push((n + 2 * i, row + i));
+        qe.push((n + 2 * i + 1, row + i));
+    }
+    row += m;
+    for j in 0..n {
+        qe.push((j, row + 2 * j));
+        qe.push((j, row + 2 * j + 1));
+    }
+    row += 2 * n;
+    for k in 0..2 * m {
+        qe.push((n + k, row + k));
+    }
+    row += 2 * m;
+    let (k, _) = KktMatrix::with_options(row, nz, &qe, KktOrder::Amd, Supernodes::Relaxed).expect("QP KKT");
+    println!(
+        "clarabel's KKT of the elastic QP (AMD, relaxed supernodes): order {row} ({nz} variables, {} rows), nnz(L) {}, {:.1} Mflop",
+        row - nz,
+        k.factor_nnz(),
+        k.factor_flops() * 1e-6
+    );
 }
