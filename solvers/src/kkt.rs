@@ -24,7 +24,7 @@
 //! (`cargo bench -p transcription --bench kkt_factor`).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::linalg::cholesky::ldlt::factor::{LdltError, LdltInfo, LdltRegularization};
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{simplicial, supernodal};
 use faer::sparse::linalg::SymbolicSupernodalParams;
@@ -367,25 +367,14 @@ impl KktMatrix {
         if matches!(self.order, KktOrder::Amd | KktOrder::AmdCurvedFirst) {
             return Ok(self.factorise_counting_negative_pivots(pivot_tol));
         }
-        let a = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_checked(self.dim, self.dim, &self.lo_col_ptr, None, &self.lo_row_idx),
-            &self.lo_values,
-        );
-        let reg = LdltRegularization {
-            dynamic_regularization_signs: Some(&self.signs),
+        let signs = std::mem::take(&mut self.signs);
+        let info = self.numeric(LdltRegularization {
+            dynamic_regularization_signs: Some(&signs),
             // a wrong pivot is replaced (and counted) so that the factorisation completes
             dynamic_regularization_delta: 1.0,
             dynamic_regularization_epsilon: pivot_tol,
-        };
-        let info = supernodal::factorize_supernodal_numeric_ldlt::<usize, f64>(
-            &mut self.l_values,
-            a,
-            reg,
-            &self.symbolic,
-            Par::Seq,
-            MemStack::new(&mut self.mem),
-            Default::default(),
-        );
+        });
+        self.signs = signs;
         // a pivot that grew to infinity after an earlier wrong one is a wrong inertia too
         let wrong = match info {
             Ok(info) => info.dynamic_regularization_count,
@@ -395,21 +384,13 @@ impl KktMatrix {
         Ok(wrong)
     }
 
-    /// The factorisation in an order without the rows-first property: no pivot is
-    /// replaced, and the inertia is read off D (Sylvester's law of inertia: an LDLᵀ
-    /// congruence keeps it, whatever the order). Returns |negative pivots − rows| plus the
-    /// pivots below `pivot_tol` in magnitude, or `dim` if a pivot is zero or not finite.
-    fn factorise_counting_negative_pivots(&mut self, pivot_tol: f64) -> usize {
+    /// faer's numeric factorisation of the current lower-triangle values into `l_values`.
+    fn numeric(&mut self, reg: LdltRegularization<'_, f64>) -> Result<LdltInfo, LdltError> {
         let a = SparseColMatRef::new(
             SymbolicSparseColMatRef::new_checked(self.dim, self.dim, &self.lo_col_ptr, None, &self.lo_row_idx),
             &self.lo_values,
         );
-        let reg = LdltRegularization {
-            dynamic_regularization_signs: None,
-            dynamic_regularization_delta: 0.0,
-            dynamic_regularization_epsilon: 0.0,
-        };
-        let info = supernodal::factorize_supernodal_numeric_ldlt::<usize, f64>(
+        supernodal::factorize_supernodal_numeric_ldlt::<usize, f64>(
             &mut self.l_values,
             a,
             reg,
@@ -417,7 +398,19 @@ impl KktMatrix {
             Par::Seq,
             MemStack::new(&mut self.mem),
             Default::default(),
-        );
+        )
+    }
+
+    /// The factorisation in an order without the rows-first property: no pivot is
+    /// replaced, and the inertia is read off D (Sylvester's law of inertia: an LDLᵀ
+    /// congruence keeps it, whatever the order). Returns |negative pivots − rows| plus the
+    /// pivots below `pivot_tol` in magnitude, or `dim` if a pivot is zero or not finite.
+    fn factorise_counting_negative_pivots(&mut self, pivot_tol: f64) -> usize {
+        let info = self.numeric(LdltRegularization {
+            dynamic_regularization_signs: None,
+            dynamic_regularization_delta: 0.0,
+            dynamic_regularization_epsilon: 0.0,
+        });
         if info.is_err() {
             self.factorised = false;
             return self.dim.max(1);

@@ -13,6 +13,10 @@ use std::sync::Arc;
 use std::time::Instant;
 use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, StateMap, Transcription};
 
+#[path = "common/timing.rs"]
+mod timing;
+use timing::time;
+
 /// gait2d without its elements: the transcription differentiates it as one dense block.
 struct Dense(Gait2d);
 impl Model for Dense {
@@ -71,23 +75,6 @@ fn problem<M: Model>(model: M, structured: bool, convex: bool) -> Transcription<
         .add_regularization(0.012)
         .convexify_blocks(convex);
     p.transcribe().unwrap()
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-fn time(reps: usize, mut f: impl FnMut()) -> f64 {
-    median(
-        (0..reps)
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed().as_secs_f64()
-            })
-            .collect(),
-    )
 }
 
 fn report<M: Model>(label: &str, t: &Transcription<M>, reps: usize) -> f64 {

@@ -8,8 +8,11 @@
 use models::gait2d::{Gait2d, Gait2dParams};
 use solvers::kkt::{KktMatrix, KktOrder, Supernodes};
 use solvers::Nlp;
-use std::time::Instant;
 use transcription::{Boundary, OcpProblem, StateMap, Transcription};
+
+#[path = "common/timing.rs"]
+mod timing;
+use timing::time;
 
 fn problem(regularization: f64) -> Transcription<Gait2d> {
     let gait = Gait2d::new(Gait2dParams::recommended());
@@ -25,23 +28,6 @@ fn problem(regularization: f64) -> Transcription<Gait2d> {
         p.add_regularization(regularization);
     }
     p.transcribe().expect("the gait NLP transcribes")
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-fn time(reps: usize, mut f: impl FnMut()) -> f64 {
-    median(
-        (0..reps)
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed().as_secs_f64()
-            })
-            .collect(),
-    )
 }
 
 fn main() {
