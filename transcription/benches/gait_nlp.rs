@@ -11,8 +11,10 @@ use solvers::qp::Csc;
 use solvers::{ClarabelQp, KktFactor, Nlp, Qp, QpSolver};
 use std::sync::Arc;
 use std::time::Instant;
-use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, StateMap, Transcription};
+use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, Transcription};
 
+#[path = "common/gait_cycle.rs"]
+mod gait_cycle;
 #[path = "common/timing.rs"]
 mod timing;
 use timing::time;
@@ -62,13 +64,8 @@ impl<M: Model> Goal<M> for Effort {
 }
 
 fn problem<M: Model>(model: M, structured: bool, convex: bool) -> Transcription<M> {
-    let gait = Gait2d::new(Gait2dParams::recommended());
-    let (xs, us) = gait.mirror();
-    let (v, t) = (1.325, 1.1396);
-    let mut shift = vec![0.0; 50];
-    shift[0] = 0.5 * v * t;
-    let map =
-        StateMap { x_index: xs, x_sign: vec![1.0; 50], x_shift: shift, x_shift_per_second: vec![0.0; 50], u_index: us };
+    let map = gait_cycle::mirror_map(&Gait2d::new(Gait2dParams::recommended()));
+    let t = gait_cycle::CYCLE_S;
     let mut p = OcpProblem::new(model, 30, 0.5 * t);
     p.boundary(Boundary::Periodic(map))
         .add_goal(Effort { structured }, 1.0 / t)

@@ -8,21 +8,18 @@
 use models::gait2d::{Gait2d, Gait2dParams};
 use solvers::kkt::{KktMatrix, KktOrder, Supernodes};
 use solvers::Nlp;
-use transcription::{Boundary, OcpProblem, StateMap, Transcription};
+use transcription::{Boundary, OcpProblem, Transcription};
 
+#[path = "common/gait_cycle.rs"]
+mod gait_cycle;
 #[path = "common/timing.rs"]
 mod timing;
 use timing::time;
 
 fn problem(regularization: f64) -> Transcription<Gait2d> {
     let gait = Gait2d::new(Gait2dParams::recommended());
-    let (xs, us) = gait.mirror();
-    let (v, t) = (1.325, 1.1396);
-    let mut shift = vec![0.0; 50];
-    shift[0] = 0.5 * v * t;
-    let map =
-        StateMap { x_index: xs, x_sign: vec![1.0; 50], x_shift: shift, x_shift_per_second: vec![0.0; 50], u_index: us };
-    let mut p = OcpProblem::new(gait, 30, 0.5 * t);
+    let map = gait_cycle::mirror_map(&gait);
+    let mut p = OcpProblem::new(gait, 30, 0.5 * gait_cycle::CYCLE_S);
     p.boundary(Boundary::Periodic(map));
     if regularization > 0.0 {
         p.add_regularization(regularization);
@@ -32,13 +29,13 @@ fn problem(regularization: f64) -> Transcription<Gait2d> {
 
 fn main() {
     newton_systems(0.012);
-    // without regularisation (the gait study's last stage) some variables have no
-    // curvature of their own: plain AMD meets zero pivots there
+    // without regularisation (the gait study's last stage) 30 variables have no Hessian
+    // diagonal entry; here the shift δ_w gives them a pivot, in the SQP δ_w may be 0
     newton_systems(0.0);
 }
 
 /// The Newton system of the gait NLP with the given regularisation weight, per order, and
-/// (with regularisation) clarabel's KKT of the elastic QP.
+/// clarabel's KKT of the SQP's elastic QP on the same Hessian and Jacobian patterns.
 fn newton_systems(regularization: f64) {
     let t = problem(regularization);
     let (n, m) = (t.n(), t.m());
