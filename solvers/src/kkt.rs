@@ -217,9 +217,9 @@ impl KktMatrix {
         // The elimination tree in postorder: the same pivots (a pivot depends only on its
         // descendants in the tree, and a postorder keeps every column's descendants before
         // it), so the sign test is unchanged, but the columns of each subtree are
-        // contiguous and supernodes can be amalgamated into dense blocks. The
-        // rows-before-variables order is far from a postorder: relaxed supernodes without
-        // it made one factorisation 21.8 → 20.3 ms on the gait NLP's Newton system.
+        // contiguous and faer can amalgamate neighbouring supernodes into dense blocks.
+        // (On the gait NLP's Newton system the AMD orders come out of AMD in postorder
+        // already; the dual-first order does not: 790k → 830k factor non-zeros with it.)
         if supernodes == Supernodes::Relaxed {
             let etree = elimination_tree(dim, &col_ptr, &row_idx)?;
             let post = postorder(&etree);
