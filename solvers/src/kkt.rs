@@ -218,8 +218,8 @@ impl KktMatrix {
         // descendants in the tree, and a postorder keeps every column's descendants before
         // it), so the sign test is unchanged, but the columns of each subtree are
         // contiguous and faer can amalgamate neighbouring supernodes into dense blocks.
-        // (On the gait NLP's Newton system the AMD orders come out of AMD in postorder
-        // already; the dual-first order does not: 790k → 830k factor non-zeros with it.)
+        // (On the gait NLP's Newton system the AMD and rows-before-variables orders are
+        // postorders already; the dual-first one is not: 790k → 830k factor non-zeros.)
         if supernodes == Supernodes::Relaxed {
             let etree = elimination_tree(dim, &col_ptr, &row_idx)?;
             let post = postorder(&etree);
