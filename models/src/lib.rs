@@ -15,6 +15,31 @@
 //!   switches and presets of the literature), the continuous model of Koelewijn, Dorschky
 //!   & van den Bogert (2018), and Bhargava, Houdijk, Lichtwark & Wilson, Margaria,
 //!   Minetti & Alexander — and whole-body rates of a trajectory.
+//!
+//! The continuous energy model's rate of one muscle and its exact derivative with respect
+//! to the fibre velocity, from the same generic code (a dual number carries the
+//! derivative):
+//!
+//! ```
+//! use ad::Dual64;
+//! use models::metabolics::{AnyEnergyModel, EnergyModel, MuscleEnergyParams, MuscleState};
+//!
+//! let model = AnyEnergyModel::from_name("CONT18", 1e-3).unwrap();
+//! let p = MuscleEnergyParams {
+//!     fmax: 1000.0, lceopt: 0.1, mass: 0.4, fast_twitch: 0.5, vmax_ft: 12.0, arel: 0.25, gmax: 1.5,
+//! };
+//! let state = |v: Dual64| MuscleState {
+//!     excitation: Dual64::from(0.6), activation: Dual64::from(0.5), lce_norm: Dual64::from(1.0),
+//!     vce_norm: v, fce_norm: Dual64::from(0.4), fiso: Dual64::from(1.0),
+//! };
+//! // shortening at 2 L_CE,opt/s, with dv/dv = 1 in the dual part
+//! let rate = model.rate(&p, &state(Dual64::new(-2.0, 1.0))).total;
+//! assert!(rate.re > 0.0, "W per kg muscle");
+//! let h = 1e-6;
+//! let fd = (model.rate(&p, &state(Dual64::from(-2.0 + h))).total.re
+//!     - model.rate(&p, &state(Dual64::from(-2.0 - h))).total.re) / (2.0 * h);
+//! assert!((rate.eps - fd).abs() < 1e-5 * fd.abs().max(1.0));
+//! ```
 #![warn(missing_docs)]
 // Index loops mirror the equations (joint k, muscle j) in the model code.
 #![allow(clippy::needless_range_loop)]

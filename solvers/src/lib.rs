@@ -49,6 +49,32 @@
 //!   filter used here.
 //! * Ph. L. Toint, "Non-monotone trust-region algorithms for nonlinear optimization subject
 //!   to convex constraints", Math. Programming 77 (1997).
+//!
+//! # Example
+//!
+//! min x₀² + x₁² subject to x₀ + x₁ = 1, written once as a generic function (outputs
+//! `[f, c]`) and solved from (3, −1):
+//!
+//! ```
+//! use ad::{Scalar, VectorFn};
+//! use solvers::{DenseNlp, NoObserver, Sqp, SqpSettings, SqpStatus};
+//!
+//! struct Problem;
+//! impl VectorFn for Problem {
+//!     fn n_in(&self) -> usize { 2 }
+//!     fn n_out(&self) -> usize { 2 }
+//!     fn eval<D: Scalar>(&self, x: &[D], y: &mut [D]) {
+//!         y[0] = x[0] * x[0] + x[1] * x[1];
+//!         y[1] = x[0] + x[1];
+//!     }
+//! }
+//! let inf = f64::INFINITY;
+//! let nlp = DenseNlp::new(Problem, vec![-inf; 2], vec![inf; 2], vec![1.0], vec![1.0]);
+//! let r = Sqp::new(SqpSettings::default()).solve(&nlp, &[3.0, -1.0], &mut NoObserver);
+//! assert_eq!(r.status, SqpStatus::Converged);
+//! assert!((r.x[0] - 0.5).abs() < 1e-6 && (r.x[1] - 0.5).abs() < 1e-6);
+//! assert!((r.objective - 0.5).abs() < 1e-6);
+//! ```
 #![warn(missing_docs)]
 // Index loops mirror the mathematics of sparse and dense linear algebra here.
 #![allow(clippy::needless_range_loop)]

@@ -1349,8 +1349,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     write_json(&path, &summary_json(cfg, &records))?;
     files.push(path);
     let path = cfg.output.join("cot_continuous_vs_original.svg");
-    scatter(cfg, &records).save(&path)?;
-    files.push(path);
+    files.extend(scatter(cfg, &records).save(&path)?);
     let table = table(cfg, &records);
     let path = cfg.output.join("report.md");
     write_atomic(&path, report_markdown(cfg, &records, &table).as_bytes())?;

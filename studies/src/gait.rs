@@ -360,6 +360,32 @@ impl Default for GaitProblemConfig {
 }
 
 impl GaitProblemConfig {
+    /// The settings with which the paper's 50-start study is solved best so far, the gait
+    /// study's defaults (`GaitStudyConfig::default`): the problem's, plus **mesh
+    /// continuation** (the contact continuation and stage 1 on 10 nodes, stage 2 on 15, the
+    /// last stage on the problem's 30) and a bound of −0.05 body weights on every contact
+    /// point's vertical ground force (`GaitBounds::min_vertical_grf_bw`), neither of which
+    /// is in the paper. Measured over 50 random starts per objective: effort 50 converged
+    /// (49 plausible), metabolic 40 (all plausible); without the bound a third of the
+    /// converged starts let the ground pull on a foot, and on the single 30-node mesh a
+    /// start takes 2–3× as long (`docs/studies.md`).
+    pub fn paper_study() -> Self {
+        let coarse = |s: GaitStage| s.on_mesh(10);
+        Self {
+            random_guess_stages: vec![
+                coarse(GaitStage::new(1e-2, 0.012).with_soft_contact(0.05, 150)),
+                coarse(GaitStage::new(1e-2, 0.012).with_soft_contact(0.01, 300)),
+            ],
+            stages: vec![
+                coarse(GaitStage::new(1e-2, 0.012)),
+                GaitStage::new(1e-2, 1.2e-4).on_mesh(15),
+                GaitStage::new(1e-3, 0.0),
+            ],
+            bounds: GaitBounds { min_vertical_grf_bw: Some(-0.05), ..GaitBounds::default() },
+            ..Self::default()
+        }
+    }
+
     /// The QP factorisation `qp_factor` names.
     ///
     /// # Errors

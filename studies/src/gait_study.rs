@@ -48,17 +48,17 @@ impl Default for GaitStudyConfig {
     fn default() -> Self {
         Self {
             starts: 1,
-            initial_guess: GuessKind::Auto,
+            // seeded random guesses and the paper-study stages: one start per objective is
+            // the demo (a few minutes), `--starts 50` the paper's study
+            initial_guess: GuessKind::Random,
             first_seed: 1,
             objectives: vec![GaitObjective::Effort, GaitObjective::Metabolic],
             threads: 0,
             output: PathBuf::from("results/gait"),
-            // The problem's own defaults (at most 1000 iterations per stage, no time limit),
-            // so that a config file with a partial `[problem]` table, whose missing keys come
-            // from `GaitProblemConfig::default`, changes only what it names. (The demo had
-            // 600 iterations per stage here while a `[problem]` table brought 1000 back.)
-            // Limited by iterations, not wall time: the same result on every machine.
-            problem: GaitProblemConfig::default(),
+            // At most 1000 iterations per stage and no time limit: the same result on every
+            // machine. A config file's partial `[problem]` table keeps the rest of these
+            // (`from_toml` merges it onto them).
+            problem: GaitProblemConfig::paper_study(),
             plausibility: PlausibilityLimits::default(),
         }
     }
@@ -112,8 +112,26 @@ impl GaitStudyConfig {
     ///
     /// # Errors
     /// The TOML error with the file named.
+    ///
+    /// Every key the file leaves out keeps the study's default, also inside a table it
+    /// sets in part (`[problem]` with only `nodes` keeps the paper-study stages and bounds
+    /// of [`GaitProblemConfig::paper_study`]). TOML has no "none": `min_vertical_grf_bw =
+    /// -inf` in `[problem.bounds]` removes the default bound on the ground's pull.
     pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
-        toml::from_str(text).map_err(|e| format!("config {file}: {e}"))
+        let err = |e: &dyn std::fmt::Display| format!("config {file}: {e}");
+        // a plain parse first: its errors name the line, the key and the expected type
+        toml::from_str::<Self>(text).map_err(|e| err(&e))?;
+        let given: toml::Table = text.parse().map_err(|e: toml::de::Error| err(&e))?;
+        let mut merged = match toml::Value::try_from(Self::default()).map_err(|e| err(&e))? {
+            toml::Value::Table(t) => t,
+            _ => return Err(err(&"the default settings are not a table")),
+        };
+        merge_tables(&mut merged, given);
+        let mut cfg: Self = toml::Value::Table(merged).try_into().map_err(|e: toml::de::Error| err(&e))?;
+        if cfg.problem.bounds.min_vertical_grf_bw == Some(f64::NEG_INFINITY) {
+            cfg.problem.bounds.min_vertical_grf_bw = None;
+        }
+        Ok(cfg)
     }
     /// Check every setting.
     ///
@@ -137,6 +155,18 @@ impl GaitStudyConfig {
         }
         self.plausibility.validate()?;
         self.problem.validate()
+    }
+}
+
+/// `over`'s keys into `base`, tables key by key (arrays and values replace).
+fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
     }
 }
 
@@ -332,14 +362,18 @@ fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOut
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
     let records: Vec<StartRecord> = records.into_iter().filter(|(id, _)| wanted.contains(id)).map(|(_, r)| r).collect();
     let mut files = Vec::new();
-    let summary = summary_json(cfg, &records);
+    let minima = lowest_minima(cfg, &params, &records);
+    let mut summary = summary_json(cfg, &records);
+    for (o, m) in &minima {
+        summary["objectives"][o.as_str()]["lowest_minima"] = serde_json::json!(m);
+    }
     let path = cfg.output.join("summary.json");
     write_json(&path, &summary)?;
     files.push(path);
     files.extend(figures(cfg, &params, &records)?);
     let table = table(cfg, &records);
     let path = cfg.output.join("report.md");
-    write_atomic(&path, report_markdown(cfg, &records, &table, &files).as_bytes())?;
+    write_atomic(&path, report_markdown(cfg, &records, &table, &minima, &files).as_bytes())?;
     files.push(path);
     Ok(StudyOutcome { records, unreadable, errors, files, time_s })
 }
@@ -519,6 +553,32 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
         },
         "objectives": objectives,
     })
+}
+
+/// The five lowest distinct minima of each objective among its converged, plausible
+/// starts, compared with the lowest ([`crate::gait_minima`]).
+fn lowest_minima(
+    cfg: &GaitStudyConfig,
+    params: &Gait2dParams,
+    records: &[StartRecord],
+) -> Vec<(GaitObjective, Vec<crate::gait_minima::MinimumLikeness>)> {
+    let bw = params.body.1 * params.gravity;
+    cfg.objectives
+        .iter()
+        .map(|&o| {
+            let cycles: Vec<(u64, f64, transcription::Trajectory)> = records
+                .iter()
+                .filter(|r| r.objective == o && r.converged() && r.plausibility.plausible)
+                .filter_map(|r| {
+                    read_trajectory(cfg, r)
+                        .map(|t| (r.seed, r.objective_value, aligned_to_heel_strike(&t, &cfg.plausibility, bw)))
+                })
+                .collect();
+            let refs: Vec<(u64, f64, &transcription::Trajectory)> =
+                cycles.iter().map(|(s, v, t)| (*s, *v, t)).collect();
+            (o, crate::gait_minima::lowest_minima(&refs, 5, bw))
+        })
+        .collect()
 }
 
 /// The printed table, one block per objective.
@@ -736,9 +796,7 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
         }
         fig = fig.panel(p);
     }
-    let path = cfg.output.join("gait_kinematics_kinetics.svg");
-    fig.save(&path)?;
-    files.push(path);
+    files.extend(fig.save(&cfg.output.join("gait_kinematics_kinetics.svg"))?);
     // muscle forces and activations of the 8 right-leg muscles
     let mut fig = Figure::new("Right-leg muscle forces and activations", 4);
     for m in params.muscles.iter().take(8) {
@@ -754,33 +812,88 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
             fig = fig.panel(p);
         }
     }
-    let path = cfg.output.join("gait_muscles.svg");
-    fig.save(&path)?;
-    files.push(path);
+    files.extend(fig.save(&cfg.output.join("gait_muscles.svg"))?);
     let model = Gait2d::new(params.clone());
     for (o, r, ok, t) in &shown {
         let path = cfg.output.join(format!("stick_{}.svg", o.as_str()));
         write_atomic(&path, stick_animation(&model, t, &label(*o, r, *ok)).as_bytes())?;
         files.push(path);
+        let strip = stick_strip(&model, &aligned_to_heel_strike(t, &cfg.plausibility, bw), &label(*o, r, *ok));
+        files.extend(crate::render::write_svg_and_png(
+            &cfg.output.join(format!("stick_strip_{}.svg", o.as_str())),
+            &strip,
+        )?);
     }
     Ok(files)
 }
 
-/// An animated SVG stick figure (SMIL, loops over the cycle; opens in any browser).
-pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &str) -> String {
+/// Poses of a stick figure in points of [`Gait2d::stick_points`] at every row of `t`.
+fn stick_frames(model: &Gait2d, t: &transcription::Trajectory) -> Vec<Vec<[f64; 2]>> {
     let q_cols: Vec<Option<usize>> =
         ["trunk_x", "trunk_y", "trunk_angle", "hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
             .iter()
             .map(|n| t.column(n))
             .collect();
-    let frames: Vec<Vec<[f64; 2]>> = t
-        .values
+    t.values
         .iter()
         .map(|row| {
             let q: Vec<f64> = q_cols.iter().map(|c| c.map_or(0.0, |c| row[c])).collect();
             model.stick_points(&q)
         })
-        .collect();
+        .collect()
+}
+
+/// The stick figure's segments: trunk, right leg (red), left leg (blue), as chains of
+/// [`Gait2d::stick_points`] indices (0 trunk COM, 1 hip, 2 knee r, 3 ankle r, 4 heel r, 5
+/// toe r, 6 knee l, 7 ankle l, 8 heel l, 9 toe l, 10 shoulder).
+const STICK_CHAINS: [(&[usize], &str); 3] =
+    [(&[10, 1], "#333"), (&[1, 2, 3, 4, 5, 3], "#d62728"), (&[1, 6, 7, 8, 9, 7], "#1f77b4")];
+
+/// A static strip of stick figures over one cycle (from the right heel strike when `t` is
+/// aligned), each pose moved back by its hip's forward travel and set at even spacing, so
+/// that the poses do not overlap: what the animation shows, on one page and in a PNG.
+pub fn stick_strip(model: &Gait2d, t: &transcription::Trajectory, title: &str) -> String {
+    const POSES: usize = 10;
+    let frames = stick_frames(model, t);
+    let n = frames.len();
+    let period = cycle_period(t);
+    // 150 px per metre; poses 0.9 m apart (a leg reaches ~0.45 m either side of the hip)
+    let (s, spacing, h) = (150.0, 0.9, 360.0);
+    let w = POSES as f64 * spacing * s + 40.0;
+    let mut out = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w:.0}\" height=\"{h}\" viewBox=\"0 0 {w:.0} {h}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-family=\"sans-serif\" font-size=\"16\">{title}: one gait cycle ({period:.2} s) from the right heel strike, every {:.0} % (right leg red, left leg blue)</text>\n<line x1=\"0\" y1=\"{}\" x2=\"{w:.0}\" y2=\"{}\" stroke=\"#555\" stroke-width=\"2\"/>\n",
+        100.0 / POSES as f64,
+        h - 30.0,
+        h - 30.0
+    );
+    if n == 0 {
+        out.push_str("</svg>\n");
+        return out;
+    }
+    for j in 0..POSES {
+        let k = (j * n) / POSES;
+        let f = &frames[k];
+        let ox = 20.0 + (j as f64 + 0.5) * spacing * s - f[1][0] * s;
+        let map = |p: &[f64; 2]| (ox + p[0] * s, h - 30.0 - p[1] * s);
+        for (chain, color) in STICK_CHAINS {
+            let pts: Vec<String> = chain.iter().map(|&i| map(&f[i])).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+            let _ = write!(out, "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"4\" stroke-linejoin=\"round\"/>", pts.join(" "));
+        }
+        let _ = writeln!(
+            out,
+            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-family=\"sans-serif\" font-size=\"12\">{:.0} %</text>",
+            ox + f[1][0] * s,
+            h - 10.0,
+            100.0 * t.time[k] / period
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
+/// An animated SVG stick figure (SMIL, loops over the cycle; opens in any browser).
+pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &str) -> String {
+    let frames = stick_frames(model, t);
     let n = frames.len().max(1);
     let period = cycle_period(t);
     let (xmin, xmax) =
@@ -796,14 +909,10 @@ pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &st
         w.max(ox + xmax * s + 40.0),
         h - 40.0
     );
-    // points: 0 trunk COM, 1 hip, 2 knee r, 3 ankle r, 4 heel r, 5 toe r, 6 knee l, 7 ankle l,
-    // 8 heel l, 9 toe l, 10 shoulder
-    let chains: [(&[usize], &str); 3] =
-        [(&[10, 1], "#333"), (&[1, 2, 3, 4, 5, 3], "#d62728"), (&[1, 6, 7, 8, 9, 7], "#1f77b4")];
     for (k, f) in frames.iter().enumerate() {
         let values: Vec<&str> = (0..n).map(|j| if j == k { "visible" } else { "hidden" }).collect();
         let _ = write!(out, "<g visibility=\"{}\">", if k == 0 { "visible" } else { "hidden" });
-        for (chain, color) in chains {
+        for (chain, color) in STICK_CHAINS {
             let pts: Vec<String> = chain.iter().map(|&i| map(&f[i])).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
             let _ = write!(out, "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"4\" stroke-linejoin=\"round\"/>", pts.join(" "));
         }
@@ -818,7 +927,13 @@ pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &st
 }
 
 /// The one-page report: the table and links to every figure and file.
-fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, files: &[PathBuf]) -> String {
+fn report_markdown(
+    cfg: &GaitStudyConfig,
+    records: &[StartRecord],
+    table: &str,
+    minima: &[(GaitObjective, Vec<crate::gait_minima::MinimumLikeness>)],
+    files: &[PathBuf],
+) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Predictive gait: minimum metabolic rate versus minimum effort\n");
     let _ = writeln!(
@@ -846,6 +961,18 @@ fn report_markdown(cfg: &GaitStudyConfig, records: &[StartRecord], table: &str, 
             .join(", ")
     );
     let _ = writeln!(s, "```text\n{table}```\n");
+    if minima.iter().any(|(_, m)| !m.is_empty()) {
+        let _ = writeln!(
+            s,
+            "## The lowest minima\n\nThe five lowest distinct minima of each objective (converged, plausible starts; \
+             starts whose objectives agree to 1e-5 count as one minimum), each against the lowest: RMS differences \
+             of the right leg's joint angles, joint moments and ground reaction forces over the cycle from the \
+             right heel strike.\n"
+        );
+        for (o, m) in minima.iter().filter(|(_, m)| !m.is_empty()) {
+            let _ = writeln!(s, "{}", crate::gait_minima::markdown(o.as_str(), m));
+        }
+    }
     let _ = writeln!(s, "## Figures\n");
     for f in files {
         if let Some(name) = f.file_name().and_then(|n| n.to_str()) {

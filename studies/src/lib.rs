@@ -6,14 +6,29 @@
 //! resumable, shardable jobs), [`subjects`] (virtual subjects), [`stats`]
 //! (repeated-measures correlation), [`plot`] (SVG figures without any system library) and
 //! [`output`] (CSV and JSON files).
+//!
+//! # Example
+//!
+//! The repeated-measures correlation the correlation study reports, on three subjects
+//! measured twice each (within each subject y rises with x):
+//!
+//! ```
+//! let subject = ["a", "a", "b", "b", "c", "c"];
+//! let x = [1.0, 2.0, 5.0, 6.0, 3.0, 4.0];
+//! let y = [2.0, 3.1, 1.0, 2.0, 7.0, 7.9];
+//! let r = studies::stats::rm_corr(&subject, &x, &y).unwrap();
+//! assert!(r.r > 0.99 && r.dof == 2);
+//! ```
 #![warn(missing_docs)]
 
 pub mod batch;
 pub mod correlation;
 pub mod gait;
+pub mod gait_minima;
 pub mod gait_study;
 pub mod output;
 pub mod plot;
 pub mod reaching;
+pub mod render;
 pub mod stats;
 pub mod subjects;

@@ -434,12 +434,12 @@ impl Figure {
         s.push_str("</svg>\n");
         s
     }
-    /// Write the SVG file.
+    /// Write the SVG file and its PNG rendering beside it ([`crate::render`]); both paths.
     ///
     /// # Errors
-    /// An I/O error, with the file named.
-    pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
-        std::fs::write(path, self.to_svg()).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    /// An I/O or rendering error, with the file named.
+    pub fn save(&self, path: &std::path::Path) -> Result<Vec<std::path::PathBuf>, String> {
+        crate::render::write_svg_and_png(path, &self.to_svg())
     }
 }
 

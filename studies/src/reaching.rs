@@ -245,7 +245,7 @@ pub fn evaluate(t: &Transcription<TwoMuscleArm>, y: &[f64], eps: f64) -> Result<
     let params = arm.energy_params().to_vec();
     let q = Quadrature::uniform_periodic(n, t.step() * n as f64);
     let mut rates = Vec::new();
-    for name in ["CONT18", "UMB10", "KDB18"] {
+    for name in ["CONT18", "UMB10", "KDB18", "CONT18TR"] {
         let m = AnyEnergyModel::from_name(name, eps).map_err(|e| e.to_string())?;
         let r = whole_body_rate(&m, &params, &states, &q, arm.mass).map_err(|e| format!("{name}: {e}"))?;
         if name == "CONT18" {

@@ -391,6 +391,22 @@ fn shipped_configurations_are_valid() {
     assert_eq!(metabolic.objectives, vec![GaitObjective::Metabolic]);
     assert_eq!(metabolic.problem, cfg.problem);
     assert_ne!(metabolic.output, cfg.output);
+    // both are the study's defaults written out: `--starts 50` runs the same study
+    let default = GaitStudyConfig::default();
+    assert_eq!(cfg.problem, default.problem);
+    assert_eq!((default.initial_guess, default.starts), (GuessKind::Random, 1));
+    // the Winter-guess configuration: the problem's single-mesh stages, no bound on the pull
+    let text = include_str!("../configs/gait_winter_guess.toml");
+    let winter = GaitStudyConfig::from_toml(text, "gait_winter_guess.toml").unwrap();
+    winter.validate().unwrap();
+    assert!(winter.winter_guess());
+    assert_eq!(winter.problem.stages, studies::gait::GaitProblemConfig::default().stages);
+    assert_eq!(winter.problem.bounds.min_vertical_grf_bw, None);
+    // the threshold-recruitment configuration changes the energy model alone
+    let text = include_str!("../configs/gait_metabolic_threshold_recruitment.toml");
+    let tr = GaitStudyConfig::from_toml(text, "gait_metabolic_threshold_recruitment.toml").unwrap();
+    tr.validate().unwrap();
+    assert_eq!(tr.problem, studies::gait::GaitProblemConfig { energy_model: "CONT18TR".into(), ..default.problem });
 }
 
 /// A config file that sets part of `[problem]` changes only what it names: every other

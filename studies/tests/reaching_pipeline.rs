@@ -33,7 +33,7 @@ fn reduced_reaching_study_writes_consistent_results() {
         ] {
             assert!(js.get(key).is_some(), "summary of {} lacks `{key}`", s.name);
         }
-        for model in ["CONT18", "UMB10", "KDB18"] {
+        for model in ["CONT18", "UMB10", "KDB18", "CONT18TR"] {
             assert!(js["metabolic_rate_W_per_kg"][model].as_f64().is_some_and(f64::is_finite));
         }
         assert_eq!(js["status"], "converged", "{} did not converge: {:?}", s.name, s.status);

@@ -22,6 +22,49 @@
 //! be convexified *per interval block* before assembly ([`solvers::Nlp::convex_hessian_values`]):
 //! the sum of PSD blocks is PSD and the banded sparsity survives. Variables are scaled by
 //! the model's scales; residual rows by the model's residual scales.
+//!
+//! # Example
+//!
+//! A double integrator (ẍ = u) moved from rest at 0 to rest at 1 in 1 s with minimal
+//! ∫u² dt, whose continuous optimum is 12:
+//!
+//! ```
+//! use ad::Scalar;
+//! use models::{Layout, Model, VarInfo};
+//! use solvers::{NoObserver, Sqp, SqpSettings, SqpStatus};
+//! use transcription::{Goal, IntervalPoint, OcpProblem};
+//!
+//! struct DoubleIntegrator(Layout);
+//! impl Model for DoubleIntegrator {
+//!     fn layout(&self) -> &Layout { &self.0 }
+//!     fn residual<D: Scalar>(&self, x: &[D], xd: &[D], u: &[D], f: &mut [D]) {
+//!         f[0] = xd[0] - x[1]; // ẋ = v
+//!         f[1] = xd[1] - u[0]; // v̇ = u
+//!     }
+//! }
+//! struct Effort;
+//! impl Goal<DoubleIntegrator> for Effort {
+//!     fn name(&self) -> &str { "u^2" }
+//!     fn integrand<D: Scalar>(&self, _: &DoubleIntegrator, p: &IntervalPoint<'_, D>) -> D { p.u[0] * p.u[0] }
+//! }
+//!
+//! let layout = Layout {
+//!     states: vec![VarInfo::new("x", -2.0, 2.0, 1.0), VarInfo::new("v", -5.0, 5.0, 1.0)],
+//!     controls: vec![VarInfo::new("u", -50.0, 50.0, 10.0)],
+//!     residuals: vec![VarInfo::new("kinematics", 0.0, 0.0, 1.0), VarInfo::new("dynamics", 0.0, 0.0, 1.0)],
+//! };
+//! let nodes = 21;
+//! let mut p = OcpProblem::new(DoubleIntegrator(layout), nodes, 1.0);
+//! p.add_goal(Effort, 1.0);
+//! p.set_node_bounds(0, "x", 0.0, 0.0)?.set_node_bounds(0, "v", 0.0, 0.0)?;
+//! p.set_node_bounds(nodes - 1, "x", 1.0, 1.0)?.set_node_bounds(nodes - 1, "v", 0.0, 0.0)?;
+//! let nlp = p.transcribe()?;
+//! let guess = nlp.pack(&vec![vec![0.0; 3]; nodes]);
+//! let r = Sqp::new(SqpSettings::default()).solve(&nlp, &guess, &mut NoObserver);
+//! assert_eq!(r.status, SqpStatus::Converged);
+//! assert!((r.objective - 12.0).abs() < 2.0, "{}", r.objective);
+//! # Ok::<(), transcription::ProblemError>(())
+//! ```
 #![warn(missing_docs)]
 #![allow(clippy::needless_range_loop)]
 

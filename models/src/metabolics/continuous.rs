@@ -38,7 +38,8 @@ pub struct Continuous2018 {
     /// `PowerMax` work term).
     pub eps: f64,
     /// Koelewijn's threshold recruitment (no fast-twitch heat while a ≤ 1 − f_FT): a jump
-    /// discontinuity in a, off by default; on only to reproduce the authors' numbers.
+    /// discontinuity in a, off by default; on only to reproduce the authors' numbers (the
+    /// preset `CONT18TR`).
     pub threshold_recruitment: bool,
     /// Smooth form of the work term.
     pub work_form: WorkForm,
@@ -61,7 +62,11 @@ pub fn activation_factor<D: Scalar>(u: D, a: D, eps: f64) -> D {
 
 impl EnergyModel for Continuous2018 {
     fn name(&self) -> String {
-        "CONT18".into()
+        if self.threshold_recruitment {
+            "CONT18TR".into()
+        } else {
+            "CONT18".into()
+        }
     }
 
     fn rate<D: Scalar>(&self, p: &MuscleEnergyParams, st: &MuscleState<D>) -> EnergyRate<D> {

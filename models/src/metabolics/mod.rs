@@ -8,7 +8,7 @@
 //! | type | model | preset names |
 //! |---|---|---|
 //! | [`Umberger`] | Umberger et al. 2003, Umberger 2010, Uchida et al. 2016, Koelewijn's discontinuous code | `UMB10`, `UMB03`, `UCH16`, `KDB18` |
-//! | [`Continuous2018`] | Koelewijn, Dorschky & van den Bogert 2018 (C¹) | `CONT18` |
+//! | [`Continuous2018`] | Koelewijn, Dorschky & van den Bogert 2018 (C¹; with the authors' threshold recruitment, not C¹) | `CONT18`, `CONT18TR` |
 //! | [`Bhargava2004`] | Bhargava, Pandy & Anderson 2004 | `BHA04`, smoothed `BHA04S` |
 //! | [`Houdijk2006`] | Houdijk, Bobbert & de Haan 2006 | `HOU06`, `HOU06S` |
 //! | [`LichtwarkWilson2005`] | Lichtwark & Wilson 2005 | `LIC05`, `LIC05S` |
@@ -275,9 +275,9 @@ pub enum AnyEnergyModel {
 }
 
 /// Every preset name [`AnyEnergyModel::from_name`] accepts.
-pub const PRESET_NAMES: [&str; 13] = [
-    "UMB10", "UMB03", "UCH16", "KDB18", "CONT18", "BHA04", "BHA04S", "HOU06", "HOU06S", "LIC05", "LIC05S", "MAR68",
-    "MAR68S",
+pub const PRESET_NAMES: [&str; 14] = [
+    "UMB10", "UMB03", "UCH16", "KDB18", "CONT18", "CONT18TR", "BHA04", "BHA04S", "HOU06", "HOU06S", "LIC05", "LIC05S",
+    "MAR68", "MAR68S",
 ];
 
 /// Default smoothing ε of the smoothed variants of the other models.
@@ -300,6 +300,10 @@ impl AnyEnergyModel {
             "UCH16" => Self::Umberger(Umberger::uch16()),
             "KDB18" => Self::Umberger(Umberger::kdb18()),
             "CONT18" => Self::Continuous(Continuous2018::new(crate::require_positive(name, "eps", eps)?)),
+            "CONT18TR" => Self::Continuous(Continuous2018 {
+                threshold_recruitment: true,
+                ..Continuous2018::new(crate::require_positive(name, "eps", eps)?)
+            }),
             "BHA04" | "BHA04S" => Self::Bhargava(Bhargava2004 { smoothing: smooth, ..Default::default() }),
             "HOU06" | "HOU06S" => Self::Houdijk(Houdijk2006 { smoothing: smooth }),
             "LIC05" | "LIC05S" => Self::Lichtwark(LichtwarkWilson2005 { smoothing: smooth, ..Default::default() }),

@@ -124,8 +124,7 @@ fn run() -> Result<(), String> {
         files.push(csv);
     }
     let svg = dir.join("energy_vs_velocity.svg");
-    fig.save(&svg)?;
-    files.push(svg);
+    files.extend(fig.save(&svg)?);
 
     // Smooth shortening / lengthening velocity (paper Fig. 1), with a zoom at zero.
     let mut fig1 = Figure::new("Smooth lengthening and shortening velocities of the continuous model", 3);
@@ -151,8 +150,7 @@ fn run() -> Result<(), String> {
         fig1 = fig1.panel(p);
     }
     let svg1 = dir.join("smooth_velocities.svg");
-    fig1.save(&svg1)?;
-    files.push(svg1);
+    files.extend(fig1.save(&svg1)?);
     let summary = serde_json::json!({
         "study": "energy_curves", "version": VERSION, "epsilon": eps,
         "models": names, "muscles": MUSCLES.iter().map(|m| serde_json::json!({"name": m.name, "fast_twitch": m.fast_twitch, "k_w_J_per_kg": m.k_w})).collect::<Vec<_>>(),

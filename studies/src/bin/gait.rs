@@ -7,8 +7,12 @@ use studies::batch::Shard;
 use studies::gait::GaitObjective;
 use studies::gait_study::{report, run, GaitStudyConfig, GuessKind};
 
-/// Predictive gait with gait2d: random starts per objective, three homotopy stages each.
-/// Every option can also be set in a TOML config (`--config`); the command line overrides it.
+/// Predictive gait with gait2d (Koelewijn et al. 2018): minimum effort and minimum metabolic
+/// rate from seeded random initial guesses. The defaults are the paper's study as solved
+/// best so far (contact and mesh continuation, a bound on the ground's pull): with no
+/// options one start per objective (a few minutes), with `--starts 50` the paper's
+/// 50-start study (resumable; see docs/studies.md). Every option can also be set in a TOML
+/// config (`--config`); the command line overrides it.
 #[derive(Parser, Debug)]
 #[command(name = "gait", version)]
 struct Args {
@@ -22,8 +26,9 @@ struct Args {
     /// Seed of the first start.
     #[arg(long)]
     first_seed: Option<u64>,
-    /// Initial guess: auto (the Winter data for one start, random guesses for several),
-    /// random, or winter.
+    /// Initial guess: random (the default: seeded random guesses, the paper's study),
+    /// winter (the Winter mean joint angles; with studies/configs/gait_winter_guess.toml),
+    /// or auto (winter for one start, random for several).
     #[arg(long, value_parser = GuessKind::parse)]
     guess: Option<GuessKind>,
     /// Objectives, comma-separated: effort, metabolic.

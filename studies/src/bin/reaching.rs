@@ -121,8 +121,7 @@ fn figures(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> Result<Vec<PathBu
         fig = fig.panel(p);
     }
     let path = cfg.output.join("reaching.svg");
-    fig.save(&path)?;
-    Ok(vec![path])
+    fig.save(&path)
 }
 
 fn main() {
@@ -149,7 +148,7 @@ fn main() {
         }
     };
     println!(
-        "\n{:<22} {:>5} {:<16} {:>6} {:>9} {:>12} {:>9} {:>9} {:>9} {:>13} {:>11}",
+        "\n{:<22} {:>5} {:<16} {:>6} {:>9} {:>12} {:>9} {:>9} {:>9} {:>9} {:>13} {:>11}",
         "solution",
         "nodes",
         "status",
@@ -159,13 +158,14 @@ fn main() {
         "CONT18",
         "UMB10",
         "KDB18",
+        "CONT18TR",
         "peak a (f/e)",
         "peak acc"
     );
     for s in &sols {
         let rate = |k: &str| s.metabolic_rate.iter().find(|(n, _)| n == k).map_or(f64::NAN, |r| r.1);
         println!(
-            "{:<22} {:>5} {:<16} {:>6} {:>9.2} {:>12.5e} {:>9.4} {:>9.4} {:>9.4} {:>6.3}/{:<6.3} {:>11.2}",
+            "{:<22} {:>5} {:<16} {:>6} {:>9.2} {:>12.5e} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>6.3}/{:<6.3} {:>11.2}",
             s.name,
             s.nodes,
             s.status.as_str(),
@@ -175,12 +175,13 @@ fn main() {
             rate("CONT18"),
             rate("UMB10"),
             rate("KDB18"),
+            rate("CONT18TR"),
             s.peak_activation[0],
             s.peak_activation[1],
             s.peak_angular_acceleration
         );
     }
-    println!("(metabolic rates in W/kg arm mass; peak angular acceleration in rad/s²)");
+    println!("(metabolic rates in W/kg arm mass, 1.65 kg; CONT18TR: CONT18 with threshold recruitment; peak angular acceleration in rad/s²)");
     if sols.iter().any(|s| s.stages.iter().any(|st| st.reused)) {
         println!("(iter and time count the stages each solve ran: the later metabolic solves start from the first one's coarse-mesh stages)");
     }
