@@ -22,10 +22,7 @@ fn main() -> Result<(), String> {
     };
     let objective = GaitObjective::parse(objective)?;
     let study = match rest.first() {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("config {path}: {e}"))?;
-            GaitStudyConfig::from_toml(&text, path)?
-        }
+        Some(path) => GaitStudyConfig::read(std::path::Path::new(path))?,
         None => GaitStudyConfig::default(),
     };
     let GaitStudyConfig { problem: cfg, plausibility, .. } = study;

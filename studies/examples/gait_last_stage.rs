@@ -39,10 +39,7 @@ fn main() -> Result<(), String> {
         None => 1,
     };
     let study = match positional.get(2) {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("config {path}: {e}"))?;
-            GaitStudyConfig::from_toml(&text, path)?
-        }
+        Some(path) => GaitStudyConfig::read(std::path::Path::new(path))?,
         None => GaitStudyConfig::default(),
     };
     let GaitStudyConfig { problem: cfg, plausibility, .. } = study;

@@ -108,6 +108,14 @@ impl GaitStudyConfig {
             (0..self.starts as u64).map(|k| self.first_seed + k).collect()
         }
     }
+    /// Read a TOML config file ([`GaitStudyConfig::from_toml`]).
+    ///
+    /// # Errors
+    /// The file cannot be read, or its TOML error, with the file named.
+    pub fn read(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("config {}: {e}", path.display()))?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
     /// Parse a TOML config (unknown keys are errors).
     ///
     /// # Errors
@@ -849,6 +857,18 @@ fn stick_frames(model: &Gait2d, t: &transcription::Trajectory) -> Vec<Vec<[f64; 
 const STICK_CHAINS: [(&[usize], &str); 3] =
     [(&[10, 1], "#333"), (&[1, 2, 3, 4, 5, 3], "#d62728"), (&[1, 6, 7, 8, 9, 7], "#1f77b4")];
 
+/// One pose as SVG polylines, `map` taking model coordinates \[m\] to the page.
+fn stick_polylines(out: &mut String, pose: &[[f64; 2]], map: &dyn Fn(&[f64; 2]) -> (f64, f64)) {
+    for (chain, color) in STICK_CHAINS {
+        let pts: Vec<String> = chain.iter().map(|&i| map(&pose[i])).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        let _ = write!(
+            out,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"4\" stroke-linejoin=\"round\"/>",
+            pts.join(" ")
+        );
+    }
+}
+
 /// A static strip of stick figures over one cycle (from the right heel strike when `t` is
 /// aligned), each pose moved back by its hip's forward travel and set at even spacing, so
 /// that the poses do not overlap: what the animation shows, on one page and in a PNG.
@@ -875,10 +895,7 @@ pub fn stick_strip(model: &Gait2d, t: &transcription::Trajectory, title: &str) -
         let f = &frames[k];
         let ox = 20.0 + (j as f64 + 0.5) * spacing * s - f[1][0] * s;
         let map = |p: &[f64; 2]| (ox + p[0] * s, h - 30.0 - p[1] * s);
-        for (chain, color) in STICK_CHAINS {
-            let pts: Vec<String> = chain.iter().map(|&i| map(&f[i])).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
-            let _ = write!(out, "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"4\" stroke-linejoin=\"round\"/>", pts.join(" "));
-        }
+        stick_polylines(&mut out, f, &map);
         let _ = writeln!(
             out,
             "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-family=\"sans-serif\" font-size=\"12\">{:.0} %</text>",
@@ -912,10 +929,7 @@ pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &st
     for (k, f) in frames.iter().enumerate() {
         let values: Vec<&str> = (0..n).map(|j| if j == k { "visible" } else { "hidden" }).collect();
         let _ = write!(out, "<g visibility=\"{}\">", if k == 0 { "visible" } else { "hidden" });
-        for (chain, color) in STICK_CHAINS {
-            let pts: Vec<String> = chain.iter().map(|&i| map(&f[i])).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
-            let _ = write!(out, "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"4\" stroke-linejoin=\"round\"/>", pts.join(" "));
-        }
+        stick_polylines(&mut out, f, &map);
         let _ = writeln!(
             out,
             "<animate attributeName=\"visibility\" values=\"{}\" dur=\"{period:.3}s\" calcMode=\"discrete\" repeatCount=\"indefinite\"/></g>",

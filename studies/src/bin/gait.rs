@@ -63,10 +63,7 @@ struct Args {
 
 fn config(a: &Args) -> Result<GaitStudyConfig, String> {
     let mut cfg = match &a.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| format!("config {}: {e}", p.display()))?;
-            GaitStudyConfig::from_toml(&text, &p.display().to_string())?
-        }
+        Some(p) => GaitStudyConfig::read(p)?,
         None => GaitStudyConfig::default(),
     };
     if let Some(v) = a.starts {
