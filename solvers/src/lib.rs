@@ -80,6 +80,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod convexify;
+mod debug;
 pub mod dense;
 pub mod kkt;
 mod newton;

@@ -180,7 +180,7 @@ impl NewtonSystem {
             applied = delta_w;
             factorisations += 1;
             let wrong = self.kkt.factorise(1e-20)?;
-            if crate::sqp::debug_enabled() {
+            if crate::debug::debug_enabled() {
                 eprintln!("  factorise δw {delta_w:.2e}: {wrong} wrong pivots");
             }
             if wrong == 0 {
@@ -547,7 +547,7 @@ pub(crate) fn newton_iteration(
                 Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::AmdCurvedFirst).map_err(|e| e.0)?);
             // the symbolic analysis is part of the Newton systems' time
             counters.time_kkt += ts.elapsed().as_secs_f64();
-            if crate::sqp::debug_enabled() {
+            if crate::debug::debug_enabled() {
                 let s = cache.as_ref().expect("built");
                 eprintln!("  symbolic {:.1} ms, factor nnz {}", 1e3 * ts.elapsed().as_secs_f64(), s.factor_nnz());
             }
@@ -620,7 +620,7 @@ pub(crate) fn newton_iteration(
                     ));
                 }
                 last_changes = Some(changes);
-                if crate::sqp::debug_enabled() {
+                if crate::debug::debug_enabled() {
                     let mut held = Vec::new();
                     let mut released = Vec::new();
                     for j in 0..n {
@@ -660,7 +660,7 @@ pub(crate) fn newton_iteration(
         break (d, lambda, wd);
     };
     // --- merit function and its directional derivative
-    let (l0, _) = crate::sqp::violation(it.c, b.gl, b.gu);
+    let (l0, _) = crate::nlp::violation(it.c, b.gl, b.gu);
     let gd: f64 = it.grad.iter().zip(&d).map(|(g, d)| g * d).sum();
     let dwd: f64 = wd.iter().zip(&d).map(|(a, b)| a * b).sum();
     let mut nu = penalty;
@@ -683,12 +683,12 @@ pub(crate) fn newton_iteration(
         let r = eval(xs.clone());
         counters.time_functions += t0.elapsed().as_secs_f64();
         r.map(|(f, c)| {
-            let l1 = crate::sqp::violation(&c, b.gl, b.gu).0;
+            let l1 = crate::nlp::violation(&c, b.gl, b.gu).0;
             (xs, f, c, l1, f + nu * l1)
         })
     };
     let clamp = |j: usize, v: f64| v.clamp(b.xl[j], b.xu[j]);
-    let debug = crate::sqp::debug_enabled();
+    let debug = crate::debug::debug_enabled();
     let mut alpha = 1.0;
     for _ in 0..LINE_SEARCH_TRIALS {
         let armijo = phi0 + 1e-4 * alpha * dphi.min(0.0) + noise;
@@ -816,7 +816,7 @@ impl Projector {
         counters.factorisations += fact.as_ref().map_or(1, |(_, k)| *k);
         fact.ok()?;
         let (mut x, mut c) = (x, c);
-        let mut l1 = crate::sqp::violation(&c, gl, gu).0;
+        let mut l1 = crate::nlp::violation(&c, gl, gu).0;
         let mut best: Option<(Vec<f64>, f64, Vec<f64>)> = None;
         for _ in 0..max_steps {
             let Some(xp) = sys.projected(&x, &c, xl, xu, gl, gu, counters) else { break };
@@ -824,7 +824,7 @@ impl Projector {
             let r = eval(xp.clone());
             counters.time_functions += t0.elapsed().as_secs_f64();
             let Some((f, cp)) = r else { break };
-            let l1p = crate::sqp::violation(&cp, gl, gu).0;
+            let l1p = crate::nlp::violation(&cp, gl, gu).0;
             if l1p > 0.5 * l1 {
                 break;
             }

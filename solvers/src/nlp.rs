@@ -77,3 +77,14 @@ pub fn finite(what: &str, v: &[f64]) -> Result<(), EvalError> {
         Some(i) => Err(EvalError(format!("{what}[{i}] = {}", v[i]))),
     }
 }
+
+/// ℓ1 violation of g_L ≤ c ≤ g_U, and its max norm.
+pub(crate) fn violation(c: &[f64], gl: &[f64], gu: &[f64]) -> (f64, f64) {
+    let (mut l1, mut inf) = (0.0f64, 0.0f64);
+    for i in 0..c.len() {
+        let v = (gl[i] - c[i]).max(c[i] - gu[i]).max(0.0);
+        l1 += v;
+        inf = inf.max(v);
+    }
+    (l1, inf)
+}

@@ -1,7 +1,7 @@
 //! Interval blocks: the dynamics, each goal and the regularisation evaluated on the
 //! variables `[x_a, u_a, x_b, u_b]` of one mesh interval, as `ad::VectorFn`s.
 
-use crate::problem::{Scheme, StateMap};
+use crate::mesh::{Scheme, StateMap};
 use ad::{Affine, Composed, Element, ElementSum, Evaluator, Scalar, VectorFn};
 use models::Model;
 use std::sync::Arc;

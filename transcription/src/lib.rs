@@ -69,9 +69,11 @@
 #![allow(clippy::needless_range_loop)]
 
 mod blocks;
+mod mesh;
 mod problem;
 mod trajectory;
 
 pub use blocks::{EndpointGoal, Goal, IntervalPoint, NodeGoal, PathConstraint};
-pub use problem::{Boundary, OcpProblem, ProblemError, Scheme, StateMap, Transcription};
+pub use mesh::{Boundary, Scheme, StateMap};
+pub use problem::{OcpProblem, ProblemError, Transcription};
 pub use trajectory::{Trajectory, TrajectoryError};

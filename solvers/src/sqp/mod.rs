@@ -21,9 +21,10 @@ mod termination;
 pub use report::{IterInfo, NoObserver, Observer, SqpResult, SqpStats, SqpStatus, TablePrinter};
 pub use settings::SqpSettings;
 
+pub(crate) use crate::debug::debug_enabled;
+pub(crate) use crate::nlp::violation;
 use crate::nlp::{finite, EvalError, Nlp};
 use crate::qp::{ClarabelQp, QpSolver};
-pub(crate) use elastic::violation;
 use elastic::ElasticStructure;
 use globalisation::{stalled_penalty, update_radius, Filter, StepKind};
 use scaling::GradientScaled;
@@ -59,14 +60,6 @@ fn eval_point<P: Nlp>(nlp: &P, x: Vec<f64>) -> Result<Point, EvalError> {
     nlp.constraints(&x, &mut c)?;
     finite("constraint", &c)?;
     Ok(Point { x, f, c })
-}
-
-/// Whether `SQP_DEBUG` is set: the solver then prints to standard error why Newton
-/// attempts are given up, the reductions of every QP trial step and the largest dual
-/// residuals (read once per process).
-pub(crate) fn debug_enabled() -> bool {
-    static DEBUG: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *DEBUG.get_or_init(|| std::env::var_os("SQP_DEBUG").is_some())
 }
 
 impl Sqp<ClarabelQp> {
