@@ -366,9 +366,9 @@ impl GaitProblemConfig {
     /// last stage on the problem's 30) and a bound of −0.05 body weights on every contact
     /// point's vertical ground force (`GaitBounds::min_vertical_grf_bw`), neither of which
     /// is in the paper. Measured over 50 random starts per objective: effort 50 converged
-    /// (49 plausible), metabolic 40 (all plausible); without the bound a third of the
-    /// converged starts let the ground pull on a foot, and on the single 30-node mesh a
-    /// start takes 2–3× as long (`docs/studies.md`).
+    /// (49 plausible), metabolic 40 (all plausible); without the bound 3 of the first 6
+    /// converged effort starts let the ground pull on a foot, and on the single 30-node
+    /// mesh a start took 2–3× as long (`docs/studies.md`).
     pub fn paper_study() -> Self {
         let coarse = |s: GaitStage| s.on_mesh(10);
         Self {
