@@ -12,7 +12,7 @@
 //! `results/gait_from_solution/<csv name>`.
 
 use models::gait2d::Gait2dParams;
-use studies::gait::{build, evaluate, solve_stages, GaitObjective, GaitProblemConfig};
+use studies::gait::{build, evaluate, solve_stage_from, GaitObjective};
 use studies::gait_study::GaitStudyConfig;
 
 fn main() -> Result<(), String> {
@@ -33,14 +33,8 @@ fn main() -> Result<(), String> {
         transcription::Trajectory::read_csv(std::path::Path::new(csv)).map_err(|e| format!("{csv}: {e}"))?;
     let t = build(&cfg, &params, objective, &last)?;
     let y0 = t.guess_from(&trajectory).map_err(|e| format!("{csv}: {e}"))?;
-    let only_last = GaitProblemConfig { stages: vec![last], restore_at_start: false, ..cfg.clone() };
-    let mut built = Some(t);
-    let mut build_stage = |stage: &studies::gait::GaitStage| match built.take() {
-        Some(t) => Ok(t),
-        None => build(&cfg, &params, objective, stage),
-    };
     println!("solving the last stage (ε {}, energy model {}) from {csv} ...", last.epsilon, cfg.energy_model);
-    let r = solve_stages(&only_last, &mut build_stage, &|_| y0.clone(), &mut |_| Box::new(solvers::NoObserver))?;
+    let r = solve_stage_from(&cfg, last, t, y0, &mut |_| Box::new(solvers::NoObserver))?;
     let s = &r.stages[0];
     println!(
         "{} after {} iterations, {:.1} s: objective {:.6}, violation {:.2e}, scaled dual infeasibility {:.2e}",

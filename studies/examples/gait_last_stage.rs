@@ -8,9 +8,9 @@
 //! study's defaults). The first run solves every stage but the last from the random guess
 //! SEED and keeps the point in `results/gait_last_stage/` (keyed by objective, seed and the
 //! problem settings); later runs start from that file, so a solver change can be measured on
-//! the same last stage in ~1–2 minutes instead of a whole start. The stage is solved as
-//! [`solve_stages`] solves a stage after a change of mesh: from the point (interpolated if
-//! the meshes differ), without multipliers, from a trust radius of 1. A later stage on the
+//! the same last stage in ~1–2 minutes instead of a whole start. The stage is solved by
+//! [`solve_stage_from`], as a whole start solves a stage after a change of mesh: from the
+//! point (interpolated if the meshes differ), without multipliers, from a trust radius of 1. A later stage on the
 //! same mesh would carry multipliers and radius over in a whole start, so there the numbers
 //! differ from a start's. Caveat, measured: a solver change that speeds this stage up can
 //! slow whole starts down, because it changes the earlier stages' paths too (12 instead of 6
@@ -25,7 +25,7 @@ use std::hash::{Hash, Hasher};
 use models::gait2d::Gait2dParams;
 use solvers::Nlp;
 use studies::gait::{
-    build, check_plausibility, full_cycle, solve_stages, GaitObjective, GaitProblemConfig, InitialGuess,
+    build, check_plausibility, full_cycle, solve_stage_from, GaitObjective, GaitProblemConfig, InitialGuess,
 };
 use studies::gait_study::GaitStudyConfig;
 
@@ -92,14 +92,7 @@ fn main() -> Result<(), String> {
     }
     let t = build(&cfg, &params, objective, &last)?;
     let y0 = if previous.nodes() != t.nodes() { t.refine_from(&previous, &y).map_err(|e| e.to_string())? } else { y };
-    let only_last = GaitProblemConfig { stages: vec![last], restore_at_start: false, ..cfg.clone() };
-    // the transcription built above is the stage's: solve_stages takes it instead of building it again
-    let mut built = Some(t);
-    let mut build_stage = |stage: &studies::gait::GaitStage| match built.take() {
-        Some(t) => Ok(t),
-        None => build(&cfg, &params, objective, stage),
-    };
-    let r = solve_stages(&only_last, &mut build_stage, &|_| y0.clone(), &mut |_| {
+    let r = solve_stage_from(&cfg, last, t, y0, &mut |_| {
         if table {
             Box::new(solvers::TablePrinter::with_prefix("[last stage] ".to_string()))
         } else {

@@ -209,9 +209,16 @@ pub struct GaitBounds {
     /// point in the ground rises faster than 1/b = 1 m/s, and converged random starts use
     /// that (measured, effort with `gait_effort_coarse_mesh.toml`: 3 of seeds 1 and 46–50
     /// pull with −1.55 to −1.90 body weights); the plausibility check rejects them after
-    /// the fact, this keeps the solver out of them.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// the fact, this keeps the solver out of them. A config file writes "none" as `-inf`
+    /// (TOML has no null), which reads as `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "neg_infinity_is_none")]
     pub min_vertical_grf_bw: Option<f64>,
+}
+
+/// An optional lower bound where −∞ (the only way to write "no bound" in TOML) is none.
+fn neg_infinity_is_none<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    let v = Option::<f64>::deserialize(d)?;
+    Ok(v.filter(|v| *v != f64::NEG_INFINITY))
 }
 
 impl Default for GaitBounds {
@@ -727,6 +734,27 @@ pub fn solve_start<'o>(
         },
         observer,
     )
+}
+
+/// Solve one `stage` of `cfg` alone from the point `y0`, on the transcription `t` already
+/// built for it ([`build`]): as [`solve_stages`] solves a stage after a change of mesh, with
+/// no multipliers and a trust radius of 1. For re-solving a kept or written solution (the
+/// `gait_last_stage` and `gait_from_solution` examples).
+///
+/// # Errors
+/// As [`solve_stages`].
+pub fn solve_stage_from<'o>(
+    cfg: &GaitProblemConfig,
+    stage: GaitStage,
+    t: Transcription<Gait2d>,
+    y0: Vec<f64>,
+    observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
+) -> Result<StartSolution, String> {
+    let only = GaitProblemConfig { stages: vec![stage], restore_at_start: false, ..cfg.clone() };
+    let mut built = Some(t);
+    // solve_stages builds each stage once: the one stage takes the transcription given
+    let mut build_stage = |_: &GaitStage| built.take().ok_or_else(|| "the stage was built already".to_string());
+    solve_stages(&only, &mut build_stage, &|_| y0.clone(), observer)
 }
 
 /// Run the homotopy of `cfg.stages` on the problems `build_stage` makes, from the guess

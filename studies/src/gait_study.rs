@@ -124,7 +124,8 @@ impl GaitStudyConfig {
     /// Every key the file leaves out keeps the study's default, also inside a table it
     /// sets in part (`[problem]` with only `nodes` keeps the paper-study stages and bounds
     /// of [`GaitProblemConfig::paper_study`]). TOML has no "none": `min_vertical_grf_bw =
-    /// -inf` in `[problem.bounds]` removes the default bound on the ground's pull.
+    /// -inf` in `[problem.bounds]` removes the default bound on the ground's pull
+    /// ([`crate::gait::GaitBounds::min_vertical_grf_bw`]).
     pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
         let err = |e: &dyn std::fmt::Display| format!("config {file}: {e}");
         // a plain parse first: its errors name the line, the key and the expected type
@@ -135,11 +136,7 @@ impl GaitStudyConfig {
             _ => return Err(err(&"the default settings are not a table")),
         };
         merge_tables(&mut merged, given);
-        let mut cfg: Self = toml::Value::Table(merged).try_into().map_err(|e: toml::de::Error| err(&e))?;
-        if cfg.problem.bounds.min_vertical_grf_bw == Some(f64::NEG_INFINITY) {
-            cfg.problem.bounds.min_vertical_grf_bw = None;
-        }
-        Ok(cfg)
+        toml::Value::Table(merged).try_into().map_err(|e: toml::de::Error| err(&e))
     }
     /// Check every setting.
     ///
@@ -822,11 +819,11 @@ fn figures(cfg: &GaitStudyConfig, params: &Gait2dParams, records: &[StartRecord]
     }
     files.extend(fig.save(&cfg.output.join("gait_muscles.svg"))?);
     let model = Gait2d::new(params.clone());
-    for (o, r, ok, t) in &shown {
+    for ((o, r, ok, t), cycle) in shown.iter().zip(&aligned) {
         let path = cfg.output.join(format!("stick_{}.svg", o.as_str()));
         write_atomic(&path, stick_animation(&model, t, &label(*o, r, *ok)).as_bytes())?;
         files.push(path);
-        let strip = stick_strip(&model, &aligned_to_heel_strike(t, &cfg.plausibility, bw), &label(*o, r, *ok));
+        let strip = stick_strip(&model, cycle, &label(*o, r, *ok));
         files.extend(crate::render::write_svg_and_png(
             &cfg.output.join(format!("stick_strip_{}.svg", o.as_str())),
             &strip,

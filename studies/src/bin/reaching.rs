@@ -181,7 +181,10 @@ fn main() {
             s.peak_angular_acceleration
         );
     }
-    println!("(metabolic rates in W/kg arm mass, 1.65 kg; CONT18TR: CONT18 with threshold recruitment; peak angular acceleration in rad/s²)");
+    println!(
+        "(metabolic rates in W/kg arm mass, {} kg; CONT18TR: CONT18 with threshold recruitment; peak angular acceleration in rad/s²)",
+        models::arm::TwoMuscleArm::paper().mass
+    );
     if sols.iter().any(|s| s.stages.iter().any(|st| st.reused)) {
         println!("(iter and time count the stages each solve ran: the later metabolic solves start from the first one's coarse-mesh stages)");
     }
