@@ -12,8 +12,8 @@
 //! `results/gait_from_solution/<csv name>`.
 
 use models::gait2d::Gait2dParams;
+use studies::gait::GaitStudyConfig;
 use studies::gait::{build, evaluate, solve_stage_from, GaitObjective};
-use studies::gait_study::GaitStudyConfig;
 
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -24,10 +24,10 @@ use std::hash::{Hash, Hasher};
 
 use models::gait2d::Gait2dParams;
 use solvers::Nlp;
+use studies::gait::GaitStudyConfig;
 use studies::gait::{
     build, check_plausibility, full_cycle, solve_stage_from, GaitObjective, GaitProblemConfig, InitialGuess,
 };
-use studies::gait_study::GaitStudyConfig;
 
 fn main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -13,8 +13,8 @@
 //! comparison) (a benchmark, not a test: nothing here asserts a time).
 
 use solvers::{NoObserver, SqpStats};
+use studies::gait::GaitStudyConfig;
 use studies::gait::{solve_start, GaitObjective, InitialGuess, StageOutcome};
-use studies::gait_study::GaitStudyConfig;
 use studies::reaching::{solve, ReachingConfig};
 
 /// The gait configuration whose path the gait rows follow.

@@ -1,7 +1,7 @@
 //! # studies — the paper's studies as programs
 //!
 //! One binary per study (`energy_curves`, `reaching`, `gait`, `correlation`), each a thin
-//! command line over its module here ([`reaching`], [`gait`] with [`gait_study`],
+//! command line over its module here ([`reaching`], [`gait`],
 //! [`correlation`]), sharing the parts a user's own study needs too: [`batch`] (parallel,
 //! resumable, shardable jobs), [`subjects`] (virtual subjects), [`stats`]
 //! (repeated-measures correlation), [`plot`] (SVG figures without any system library) and
@@ -24,8 +24,6 @@
 pub mod batch;
 pub mod correlation;
 pub mod gait;
-pub mod gait_minima;
-pub mod gait_study;
 pub mod output;
 pub mod plot;
 pub mod reaching;

@@ -6,7 +6,7 @@ use models::Model;
 use std::path::Path;
 use studies::batch::Shard;
 use studies::gait::{check_plausibility, FullCycle, GaitObjective, PlausibilityLimits};
-use studies::gait_study::{report, run, GaitStudyConfig, GuessKind};
+use studies::gait::{report, run, GaitStudyConfig, GuessKind};
 
 fn reduced(dir: &str) -> GaitStudyConfig {
     let mut cfg = GaitStudyConfig { starts: 2, threads: 2, initial_guess: GuessKind::Random, ..Default::default() };

@@ -5,7 +5,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use studies::batch::Shard;
 use studies::gait::GaitObjective;
-use studies::gait_study::{report, run, GaitStudyConfig, GuessKind};
+use studies::gait::{report, run, GaitStudyConfig, GuessKind};
 
 /// Predictive gait with gait2d (Koelewijn et al. 2018): minimum effort and minimum metabolic
 /// rate from seeded random initial guesses. The defaults are the paper's study as solved
@@ -120,6 +120,6 @@ fn main() {
             std::process::exit(1);
         }
     };
-    println!("\n{}", studies::gait_study::table(&cfg, &out.records));
+    println!("\n{}", studies::gait::table(&cfg, &out.records));
     out.print_files(&format!("{}/starts/ (one JSON record and CSV trajectory per start)", cfg.output.display()));
 }

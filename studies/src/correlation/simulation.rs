@@ -1,0 +1,270 @@
+//! One simulation of one subject at one condition, from its starting trajectory, with its give-up checkpoints.
+
+use super::config::{CorrelationConfig, GiveUp};
+use super::continuation::{nearest_in_speed, CONTINUED};
+use super::data::{guess_data, Condition};
+use super::records::{run_id, GroupRecord, RunRecord};
+use super::reference::{reference_guess, reference_subject, OWN_SOLUTION};
+use super::tracking::build_tracking;
+use crate::batch::{read_record, JobProgress};
+use crate::gait::{data_guess, evaluate, solve_stages};
+use crate::subjects::Subject;
+use models::gait2d::{Gait2d, Gait2dParams};
+use solvers::Observer;
+
+/// Shows which speed of a job is being solved, and gives the solve up at a
+/// [`GiveUp`] checkpoint it misses (the reason goes to `gave_up`).
+pub(super) struct RunProgress<'a> {
+    pub(super) progress: &'a JobProgress,
+    pub(super) label: String,
+    pub(super) give_up: &'a [GiveUp],
+    /// (iteration, violation) of this stage's last [`GIVE_UP_WINDOW`] iterations.
+    pub(super) recent: Vec<(usize, f64)>,
+    pub(super) gave_up: &'a std::cell::RefCell<Option<String>>,
+}
+
+impl Observer for RunProgress<'_> {
+    fn on_iter(&mut self, i: &solvers::IterInfo) -> std::ops::ControlFlow<()> {
+        self.progress.set(&format!(
+            "{}, iteration {}, objective {:.4e}, infeasibility {:.1e}, {:.0} s",
+            self.label, i.iter, i.objective, i.primal_inf, i.time
+        ));
+        self.recent.retain(|(k, _)| k + GIVE_UP_WINDOW > i.iter);
+        self.recent.push((i.iter, i.primal_inf));
+        let recent = self.recent.iter().fold(f64::INFINITY, |m, &(_, v)| m.min(v));
+        match missed_checkpoint(self.give_up, i.iter, recent) {
+            Some(reason) => {
+                *self.gave_up.borrow_mut() = Some(reason);
+                std::ops::ControlFlow::Break(())
+            }
+            None => std::ops::ControlFlow::Continue(()),
+        }
+    }
+}
+
+/// A [`GiveUp`] checkpoint compares the smallest violation of the last this many
+/// iterations: near convergence the violation can jump for a few iterations (measured:
+/// 1.3e-5 at iteration 150, 0.33 at 170, converged at 181), and a solve that was nearly
+/// feasible once and has diverged since must not pass on that (measured: 0.075 at
+/// iteration 62, 21 from iteration 95 on).
+const GIVE_UP_WINDOW: usize = 50;
+
+/// Why a solve at `iter` whose smallest violation over the last [`GIVE_UP_WINDOW`]
+/// iterations is `recent` misses a checkpoint (`None`: it goes on).
+pub(super) fn missed_checkpoint(give_up: &[GiveUp], iter: usize, recent: f64) -> Option<String> {
+    give_up.iter().find(|g| iter == g.iteration && (recent > g.violation || recent.is_nan())).map(|g| {
+        format!(
+            "given up at iteration {iter}: smallest constraint violation of the last {GIVE_UP_WINDOW} iterations {recent:.2e} > {:e} (give_up)",
+            g.violation
+        )
+    })
+}
+
+/// A solved simulation: its record and the point, to continue from at the next speed.
+pub struct Solved {
+    /// The record.
+    pub record: RunRecord,
+    pub(super) transcription: transcription::Transcription<Gait2d>,
+    pub(super) y: Vec<f64>,
+}
+
+/// The guess at a new speed from a solution at another: the same nodes and duration, the
+/// hip's forward position and velocity scaled by the ratio of the speeds (every other
+/// variable kept), clamped into the new bounds.
+///
+/// # Errors
+/// Problems with different variables (from `Transcription::refine_from`).
+pub fn speed_continuation_guess(
+    t: &transcription::Transcription<Gait2d>,
+    from: &transcription::Transcription<Gait2d>,
+    y_from: &[f64],
+    speed_ratio: f64,
+) -> Result<Vec<f64>, String> {
+    let y = t.refine_from(from, y_from).map_err(|e| e.to_string())?;
+    Ok(scaled_hip_motion(t, y, speed_ratio, 1.0))
+}
+
+/// `y` with the hip's forward position and velocity × `speed_ratio`, then moved onto a
+/// body `height_ratio` times as tall, clamped into `t`'s bounds. For another height the
+/// motion is scaled geometrically when the duration is free: the hip's position and the
+/// duration × `height_ratio`, the joint angles and the hip's linear velocities kept, the
+/// angular velocities ÷ `height_ratio`, so the feet of the longer legs do not slide during
+/// stance. With a fixed duration only the hip height is scaled.
+pub(super) fn scaled_hip_motion(
+    t: &transcription::Transcription<Gait2d>,
+    mut y: Vec<f64>,
+    speed_ratio: f64,
+    height_ratio: f64,
+) -> Vec<f64> {
+    let nv = t.variable_names().len();
+    let nodes_end = t.nodes() * nv;
+    let free_duration = y.len() > nodes_end;
+    let (position, angular_velocity) = if free_duration { (height_ratio, 1.0 / height_ratio) } else { (1.0, 1.0) };
+    for k in 0..t.nodes() {
+        y[k * nv] *= speed_ratio * position; // trunk_x
+        y[k * nv + 1] *= height_ratio; // trunk_y
+        y[k * nv + 9] *= speed_ratio; // trunk_x velocity
+        for v in &mut y[k * nv + 11..k * nv + 18] {
+            *v *= angular_velocity; // trunk angle and the six joints
+        }
+    }
+    if free_duration {
+        for d in &mut y[nodes_end..] {
+            *d *= height_ratio;
+        }
+    }
+    let b = solvers::Nlp::bounds(t);
+    for (j, v) in y.iter_mut().enumerate() {
+        *v = v.clamp(b.x_lower[j], b.x_upper[j]);
+    }
+    y
+}
+
+/// Where a simulation starts.
+#[derive(Clone, Copy)]
+pub enum Start<'a> {
+    /// From the tracked data ([`data_guess`]).
+    Data,
+    /// From the same subject's solution at another speed of the same gait
+    /// ([`speed_continuation_guess`]).
+    OtherSpeed(&'a Solved),
+    /// From the reference subject's solution of the same gait, at this or another speed
+    /// ([`reference_guess`]).
+    Reference(&'a RunRecord),
+    /// From the same subject's stored solution at another speed of the same gait.
+    OwnSpeed(&'a RunRecord),
+    /// From the previous step of a subject continuation: the same condition solved for a
+    /// subject nearby, the hip height scaled by the ratio of the heights.
+    Continued(&'a Solved, f64),
+}
+
+/// One simulation of `cfg`'s study, for looking into it outside a run (the examples):
+/// subject `number` (1-based) of `cfg`'s draw, condition `index` of `cfg`'s conditions, and
+/// the reference's converged solution of that gait nearest in speed among the records in
+/// `folder` (a study's output folder).
+///
+/// # Errors
+/// A subject or condition that `cfg` does not have, or no reference solution on disk.
+pub fn simulation_on_disk(
+    cfg: &CorrelationConfig,
+    number: usize,
+    index: usize,
+    folder: &std::path::Path,
+) -> Result<(Subject, Condition, RunRecord), String> {
+    let c = cfg
+        .conditions
+        .get(index)
+        .ok_or_else(|| format!("condition {index}: the configuration has {}", cfg.conditions.len()))?;
+    let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
+    let s = subjects
+        .get(number.wrapping_sub(1))
+        .ok_or_else(|| format!("subject {number}: numbered from 1, the configuration draws {}", subjects.len()))?;
+    let runs = folder.join("runs");
+    let id = format!("reference_{}", c.gait.as_str());
+    let group: GroupRecord = read_record(&runs, &id)
+        .ok_or_else(|| format!("{}: no readable {id}.json (run the study first)", runs.display()))?;
+    let r = nearest_in_speed(
+        group.runs.into_iter().filter(|r| r.converged() && !r.solution.is_empty()),
+        c.speed_m_per_s,
+        |r| r.speed_m_per_s,
+    )
+    .ok_or_else(|| format!("{id}: no converged solution with its point stored"))?;
+    Ok((s.clone(), c.clone(), r))
+}
+
+/// Solve one subject at one condition from `start` (from the data when that start did
+/// not converge or does not fit) and write its trajectory. `keep_solution` stores the
+/// NLP solution in the record (for the reference subject).
+///
+/// # Errors
+/// A problem that cannot be built or a file that cannot be written.
+pub fn run_simulation(
+    cfg: &CorrelationConfig,
+    subject: &Subject,
+    condition: &Condition,
+    start: Start<'_>,
+    keep_solution: bool,
+    progress: &JobProgress,
+) -> Result<Solved, String> {
+    let problem = cfg.problem_for(condition);
+    let data = guess_data(condition.gait)?;
+    let reference = reference_subject(cfg)?;
+    let label = format!("{:.2} m/s", condition.speed_m_per_s);
+    let gave_up = std::cell::RefCell::new(None);
+    let mut observer = |_stage: usize| -> Box<dyn Observer + '_> {
+        Box::new(RunProgress {
+            progress,
+            label: label.clone(),
+            give_up: &cfg.give_up,
+            recent: Vec::new(),
+            gave_up: &gave_up,
+        })
+    };
+    let used = std::cell::RefCell::new(condition.gait.data().0.to_string());
+    let guess = |t: &transcription::Transcription<Gait2d>| {
+        let from = match start {
+            Start::Data => None,
+            Start::OtherSpeed(p) if p.record.converged() => {
+                let ratio = condition.speed_m_per_s / p.record.speed_m_per_s;
+                speed_continuation_guess(t, &p.transcription, &p.y, ratio)
+                    .ok()
+                    .map(|y| (y, format!("{:.2} m/s solution", p.record.speed_m_per_s)))
+            }
+            Start::Reference(r) if r.converged() => {
+                let (height_ratio, speed_ratio) =
+                    (subject.height_m / reference.height_m, condition.speed_m_per_s / r.speed_m_per_s);
+                reference_guess(t, &r.solution, &reference.params, height_ratio, speed_ratio)
+                    .ok()
+                    .map(|y| (y, format!("reference subject's {:.2} m/s solution", r.speed_m_per_s)))
+            }
+            Start::OwnSpeed(r) if r.converged() => {
+                reference_guess(t, &r.solution, &subject.params, 1.0, condition.speed_m_per_s / r.speed_m_per_s)
+                    .ok()
+                    .map(|y| (y, format!("{:.2} m/s solution {OWN_SOLUTION}", r.speed_m_per_s)))
+            }
+            Start::Continued(p, height_ratio) if p.record.converged() => {
+                reference_guess(t, &p.y, &p.transcription.problem().model().params, height_ratio, 1.0)
+                    .ok()
+                    .map(|y| (y, CONTINUED.to_string()))
+            }
+            _ => None,
+        };
+        match from {
+            Some((y, what)) => {
+                *used.borrow_mut() = what;
+                y
+            }
+            None => data_guess(t, &problem, &data),
+        }
+    };
+    let mut sol =
+        solve_stages(&problem, &mut |stage| build_tracking(cfg, subject, condition, stage), &guess, &mut observer)?;
+    if let (Some(reason), Some(stage)) = (gave_up.into_inner(), sol.stages.last_mut()) {
+        stage.message = Some(reason);
+    }
+    let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
+    let m = evaluate(&sol.transcription, &sol.y, &problem, eps, &cfg.limits_for(condition))?;
+    let id = run_id(subject.id, condition);
+    let csv = format!("{id}.csv");
+    crate::batch::write_trajectory_atomic(&cfg.output.join("runs"), &csv, &m.trajectory)?;
+    let record = RunRecord {
+        subject: subject.id,
+        gait: condition.gait,
+        speed_m_per_s: condition.speed_m_per_s,
+        status: sol.status.as_str().to_string(),
+        initial_guess: used.into_inner(),
+        objective_value: sol.stages.last().map_or(f64::NAN, |s| s.objective_value),
+        objective_terms: sol.transcription.goal_values(&sol.y).into_iter().collect(),
+        cycle_duration_s: 2.0 * sol.transcription.duration(&sol.y),
+        stages: sol.stages,
+        time_s: sol.time_s,
+        metabolic_rate_w_per_kg: m.metabolic_rate.into_iter().collect(),
+        cost_of_transport_j_per_kg_m: m.cost_of_transport.into_iter().collect(),
+        plausibility: m.plausibility,
+        energy_model_errors: m.energy_errors.into_iter().collect(),
+        trajectory_csv: format!("runs/{csv}"),
+        solution: if keep_solution { sol.y.clone() } else { Vec::new() },
+        earlier_attempts: Vec::new(),
+    };
+    Ok(Solved { record, transcription: sol.transcription, y: sol.y })
+}

@@ -1,0 +1,268 @@
+//! The correlation study as a batch of simulations, grouped by subject and gait.
+
+use super::config::CorrelationConfig;
+use super::continuation::{nearest_in_speed, retry_from_data};
+use super::data::{Condition, GaitKind};
+use super::figures::scatter;
+use super::records::{group_id, run_id, GroupRecord, RunRecord};
+use super::reference::{reference_subject, solve_from_reference};
+use super::report::{condition_of, report_markdown, summary_json, table};
+use super::retries::{solve_failed_by_subject_continuation, solve_failed_from_own_speeds};
+use super::simulation::{run_simulation, Solved, Start};
+use super::tracking::build_tracking;
+use crate::batch::{read_record, read_records, run_batch_redoing, write_atomic, JobProgress, Shard};
+use crate::gait::GaitStage;
+use crate::output::{ensure_dir, write_json};
+use crate::subjects::{write_subjects, Subject};
+use models::gait2d::Gait2dParams;
+
+/// One batch job: a subject's conditions of one gait kind, slowest first, each faster one
+/// continued from the one before (a speed continuation: measured, subject 3 running at
+/// 4.3 m/s from the data guess still had a violation of 9 after 328 iterations and 600 s,
+/// and subject 1 walking at 1.8 m/s one of 0.16 after 258 iterations); then each speed
+/// that did not converge is solved once more from the converged one nearest in speed
+/// (measured: the reference's running at 3.6 m/s from the data ended at the iteration
+/// limit, at 4.3 m/s it converged).
+///
+/// `earlier`: this group's record from an earlier run. Its runs with a stored solution,
+/// and those that did not converge, are kept instead of solved again, so a rerun only
+/// adds the second pass.
+///
+/// # Errors
+/// As [`run_simulation`].
+pub fn run_group(
+    cfg: &CorrelationConfig,
+    subject: &Subject,
+    conditions: &[&Condition],
+    keep_solutions: bool,
+    earlier: Option<&GroupRecord>,
+    progress: &JobProgress,
+) -> Result<GroupRecord, String> {
+    let mut sorted = conditions.to_vec();
+    sorted.sort_by(|a, b| a.speed_m_per_s.total_cmp(&b.speed_m_per_s));
+    let stage = cfg.problem.stages.last().copied().unwrap_or(GaitStage::new(1e-3, 0.0));
+    let mut solved: Vec<Solved> = Vec::new();
+    for c in &sorted {
+        let kept = earlier.and_then(|g| {
+            g.runs.iter().find(|r| condition_of(cfg, r) == Some(*c) && (!r.solution.is_empty() || !r.converged()))
+        });
+        if let Some(r) = kept {
+            let transcription = build_tracking(cfg, subject, c, &stage)?;
+            solved.push(Solved { record: r.clone(), transcription, y: r.solution.clone() });
+            continue;
+        }
+        let start = solved.last().map_or(Start::Data, Start::OtherSpeed);
+        solved.push(run_simulation(cfg, subject, c, start, keep_solutions, progress)?);
+    }
+    for i in 0..solved.len() {
+        let r = &solved[i].record;
+        if r.converged() || !r.earlier_attempts.is_empty() {
+            continue;
+        }
+        let speed = r.speed_m_per_s;
+        let nearest = nearest_in_speed(
+            (0..solved.len()).filter(|&j| j != i && solved[j].record.converged() && !solved[j].y.is_empty()),
+            speed,
+            |&j| solved[j].record.speed_m_per_s,
+        );
+        let Some(j) = nearest else { continue };
+        let mut again =
+            run_simulation(cfg, subject, sorted[i], Start::OtherSpeed(&solved[j]), keep_solutions, progress)?;
+        again.record = again.record.after(&solved[i].record);
+        solved[i] = again;
+    }
+    let gait = conditions.first().map_or(GaitKind::Walking, |c| c.gait);
+    Ok(GroupRecord { subject: subject.id, gait, runs: solved.into_iter().map(|s| s.record).collect() })
+}
+
+/// A group whose second pass is still to do: a speed that did not converge and was not
+/// retried, beside one that converged with its solution stored.
+pub(super) fn group_needs_second_pass(g: &GroupRecord) -> bool {
+    g.runs.iter().any(|r| !r.converged() && r.earlier_attempts.is_empty())
+        && g.runs.iter().any(|r| r.converged() && !r.solution.is_empty())
+}
+
+/// What a whole run produced.
+pub type CorrelationOutcome = crate::batch::StudyOutcome<RunRecord>;
+
+/// Run this shard's simulations (skipping finished ones), then rebuild the summary, table,
+/// figure and report from all records on disk.
+///
+/// # Errors
+/// An invalid configuration or an output folder that cannot be written.
+pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, String> {
+    run_or_report(cfg, Some(shard))
+}
+
+/// Rebuild the summary, table, figure and report from the records on disk without
+/// solving anything (e.g. after shards on several machines, or to look at a run that
+/// is still going).
+///
+/// # Errors
+/// An invalid configuration or an output folder that cannot be written.
+pub fn report(cfg: &CorrelationConfig) -> Result<CorrelationOutcome, String> {
+    run_or_report(cfg, None)
+}
+
+fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<CorrelationOutcome, String> {
+    cfg.validate()?;
+    ensure_dir(&cfg.output)?;
+    crate::batch::claim_settings(&cfg.output, &cfg.record_settings())?;
+    let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
+    let mut files = write_subjects(&cfg.output, &subjects)?;
+    let mut kinds: Vec<GaitKind> = cfg.conditions.iter().map(|c| c.gait).collect();
+    kinds.sort();
+    kinds.dedup();
+    let of_kind = |k: GaitKind| cfg.conditions.iter().filter(|c| c.gait == k).collect::<Vec<_>>();
+    // with reference starts a job is one simulation; otherwise a subject's speeds of one gait
+    let jobs: Vec<(String, (&Subject, Vec<&Condition>))> = subjects
+        .iter()
+        .flat_map(|s| {
+            if cfg.reference_start {
+                cfg.conditions.iter().map(|c| (run_id(s.id, c), (s, vec![c]))).collect::<Vec<_>>()
+            } else {
+                kinds.iter().map(|&k| (group_id(s.id, k), (s, of_kind(k)))).collect()
+            }
+        })
+        .collect();
+    let dir = cfg.output.join("runs");
+    let reference = reference_subject(cfg)?;
+    let reference_jobs: Vec<(String, (&Subject, Vec<&Condition>))> = if cfg.reference_start {
+        kinds.iter().map(|&k| (format!("reference_{}", k.as_str()), (&reference, of_kind(k)))).collect()
+    } else {
+        Vec::new()
+    };
+    let threads =
+        if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
+    let mut batch = crate::batch::BatchReport::default();
+    if shard.is_some() && !reference_jobs.is_empty() {
+        // every shard needs the references; one that finds them on disk skips them
+        eprintln!(
+            "correlation: the reference subject (height {:.3} m, mass {:.1} kg, nominal muscles) first, {} jobs",
+            reference.height_m,
+            reference.mass_kg,
+            reference_jobs.len()
+        );
+        // The reference's solves are not given up at the checkpoints: every subject starts
+        // from them, and the checkpoints were measured on subjects. Measured (this solver,
+        // from the data): the reference's running at 4.3 m/s was given up at iteration 150
+        // with a violation above 1, and without a running reference every running
+        // simulation starts from the data.
+        let mut reference_cfg = CorrelationConfig { give_up: Vec::new(), ..cfg.clone() };
+        if cfg.reference_max_iter > 0 {
+            reference_cfg.problem.max_iter_per_stage = cfg.reference_max_iter;
+        }
+        let earlier = |cs: &[&Condition]| {
+            let id = format!("reference_{}", cs.first().map_or(GaitKind::Walking, |c| c.gait).as_str());
+            read_record::<GroupRecord>(&dir, &id)
+        };
+        let r = run_batch_redoing(
+            &reference_jobs,
+            &dir,
+            Shard::default(),
+            threads,
+            |(s, cs), p| run_group(&reference_cfg, s, cs, true, earlier(cs).as_ref(), p),
+            |g: &GroupRecord| g.runs.iter().all(RunRecord::converged),
+            group_needs_second_pass,
+        )?;
+        batch.errors.extend(r.errors);
+        batch.time_s += r.time_s;
+    }
+    let reference_ids: std::collections::HashSet<&String> = reference_jobs.iter().map(|j| &j.0).collect();
+    let references: Vec<RunRecord> = read_records::<GroupRecord>(&dir)
+        .0
+        .into_iter()
+        .filter(|(id, _)| reference_ids.contains(id))
+        .flat_map(|(_, g)| g.runs)
+        .collect();
+    // the reference's converged solution of the same gait nearest in speed (measured: its
+    // running at 3.6 m/s from the data ended at the iteration limit, at 4.3 m/s it converged)
+    let reference_for = |c: &Condition| {
+        nearest_in_speed(
+            references.iter().filter(|r| r.gait == c.gait && r.converged() && !r.solution.is_empty()),
+            c.speed_m_per_s,
+            |r| r.speed_m_per_s,
+        )
+    };
+    if let Some(shard) = shard {
+        eprintln!(
+            "correlation: {} simulations ({} subjects × {} conditions) in {} jobs ({}), shard {}/{}, {threads} at \
+             a time; records in {}",
+            subjects.len() * cfg.conditions.len(),
+            subjects.len(),
+            cfg.conditions.len(),
+            jobs.len(),
+            if cfg.reference_start {
+                "one simulation each, from the reference subject's solution"
+            } else {
+                "a subject's speeds of one gait in turn"
+            },
+            shard.index,
+            shard.count,
+            dir.display()
+        );
+        let r = run_batch_redoing(
+            &jobs,
+            &dir,
+            shard,
+            threads,
+            |(s, cs), p| {
+                if cfg.reference_start {
+                    // a record from the reference that failed (what --retry-failed reruns):
+                    // its start is not tried again
+                    let failed = cfg
+                        .retry_failed
+                        .then(|| read_record::<GroupRecord>(&dir, &run_id(s.id, cs[0])))
+                        .flatten()
+                        .and_then(|g| g.runs.into_iter().next())
+                        .filter(|r| !r.included() && r.earlier_attempts.is_empty());
+                    let record = match failed {
+                        Some(first) => retry_from_data(cfg, s, cs[0], first, p)?,
+                        None => solve_from_reference(cfg, s, cs[0], reference_for(cs[0]), p)?,
+                    };
+                    Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![record] })
+                } else {
+                    run_group(cfg, s, cs, false, None, p)
+                }
+            },
+            |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
+            // solved again: a record started from the reference that failed and was not retried
+            |g: &GroupRecord| {
+                cfg.retry_failed
+                    && g.runs
+                        .iter()
+                        .any(|r| !r.included() && r.earlier_attempts.is_empty() && r.initial_guess != r.gait.data().0)
+            },
+        )?;
+        batch.errors.extend(r.errors);
+        batch.time_s += r.time_s;
+    }
+    if let (Some(shard), true) = (shard, cfg.reference_start && cfg.retry_from_data) {
+        let r = solve_failed_from_own_speeds(cfg, &jobs, &dir, shard, threads)?;
+        batch.errors.extend(r.errors);
+        batch.time_s += r.time_s;
+    }
+    if let (Some(shard), true) = (shard, cfg.reference_start && cfg.subject_continuation_steps >= 2) {
+        let r = solve_failed_by_subject_continuation(cfg, &jobs, &dir, shard, threads, &reference_for)?;
+        batch.errors.extend(r.errors);
+        batch.time_s += r.time_s;
+    }
+    let (groups, unreadable) = read_records::<GroupRecord>(&dir);
+    let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
+    let mut records: Vec<RunRecord> =
+        groups.into_iter().filter(|(id, _)| wanted.contains(id)).flat_map(|(_, g)| g.runs).collect();
+    // only this configuration's conditions, in subject then condition order
+    records.retain(|r| condition_of(cfg, r).is_some());
+    let position = |r: &RunRecord| cfg.conditions.iter().position(|c| Some(c) == condition_of(cfg, r));
+    records.sort_by_key(|r| (r.subject, position(r)));
+    let path = cfg.output.join("summary.json");
+    write_json(&path, &summary_json(cfg, &records))?;
+    files.push(path);
+    let path = cfg.output.join("cot_continuous_vs_original.svg");
+    files.extend(scatter(cfg, &records).save(&path)?);
+    let table = table(cfg, &records);
+    let path = cfg.output.join("report.md");
+    write_atomic(&path, report_markdown(cfg, &records, &table).as_bytes())?;
+    files.push(path);
+    Ok(CorrelationOutcome { records, unreadable, errors: batch.errors, files, time_s: batch.time_s })
+}

@@ -1,0 +1,128 @@
+//! Measured gait data shipped with the crate, and the CSV tables they come in.
+
+/// The mean joint angles of a gait data file (`winter_normal_walking.csv` layout: a
+/// `fraction` column over one cycle and `<joint>_angle_mean_rad` columns), as functions of
+/// the cycle fraction, for the data-based initial guess.
+pub struct GaitData {
+    fraction: Vec<f64>,
+    /// hip_r, knee_r, ankle_r, hip_l, knee_l, ankle_l.
+    angles: Vec<[f64; 6]>,
+}
+
+/// The Winter (2009) normal-walking data shipped with the studies.
+pub const WINTER_WALKING_CSV: &str = include_str!("../../../data/winter_normal_walking.csv");
+
+/// A CSV table of named numeric columns (the layout of the data files in `data/`:
+/// one header row, `#` comment lines allowed). The one reader of those files.
+pub struct DataTable {
+    file: String,
+    header: Vec<String>,
+    columns: Vec<Vec<f64>>,
+}
+
+impl DataTable {
+    /// Parse the CSV text of `file` (the name is for messages).
+    ///
+    /// # Errors
+    /// An empty file, or a cell that is not a finite number, naming the file, row and column.
+    pub fn parse(text: &str, file: &str) -> Result<Self, String> {
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+        let header: Vec<String> =
+            lines.next().ok_or(format!("{file}: empty"))?.split(',').map(|h| h.trim().to_string()).collect();
+        let mut columns = vec![Vec::new(); header.len()];
+        for (row, line) in lines.enumerate() {
+            let cells: Vec<&str> = line.split(',').collect();
+            for (c, col) in columns.iter_mut().enumerate() {
+                let v = cells.get(c).and_then(|s| s.trim().parse::<f64>().ok()).filter(|x| x.is_finite());
+                col.push(v.ok_or(format!("{file}: row {}: column `{}` is not a number", row + 2, header[c]))?);
+            }
+        }
+        Ok(Self { file: file.into(), header, columns })
+    }
+
+    /// The values of a column.
+    ///
+    /// # Errors
+    /// A missing column, naming the file.
+    pub fn column(&self, name: &str) -> Result<&[f64], String> {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .map(|c| self.columns[c].as_slice())
+            .ok_or(format!("{}: missing column `{name}`", self.file))
+    }
+}
+
+impl GaitData {
+    /// Parse the CSV text.
+    ///
+    /// # Errors
+    /// A missing column or a value that is not a number, naming the file and row.
+    pub fn parse(text: &str, file: &str) -> Result<Self, String> {
+        let table = DataTable::parse(text, file)?;
+        let fraction = cycle_fraction(&table)?;
+        let joints = ["hip_flexion", "knee_angle", "ankle_angle"];
+        let side = |s: &str| -> Result<Vec<&[f64]>, String> {
+            joints.iter().map(|j| table.column(&format!("{j}_{s}_angle_mean_rad"))).collect()
+        };
+        let right = side("r")?;
+        let angles = match side("l") {
+            Ok(left) => (0..fraction.len())
+                .map(|k| std::array::from_fn(|j| if j < 3 { right[j][k] } else { left[j - 3][k] }))
+                .collect(),
+            // right leg only (the P01 files): the left leg is the right half a cycle later
+            Err(_) => {
+                let r = Self {
+                    fraction: fraction.clone(),
+                    angles: (0..fraction.len()).map(|k| std::array::from_fn(|j| right[j % 3][k])).collect(),
+                };
+                fraction
+                    .iter()
+                    .map(|&f| {
+                        let (now, later) = (r.angles_at(f), r.angles_at(f + 0.5));
+                        std::array::from_fn(|j| if j < 3 { now[j] } else { later[j - 3] })
+                    })
+                    .collect()
+            }
+        };
+        Ok(Self { fraction, angles })
+    }
+
+    /// The six joint angles at cycle fraction `f` (period 1, linear interpolation; past
+    /// the last row the curve closes onto the first row one cycle later).
+    pub fn angles_at(&self, f: f64) -> [f64; 6] {
+        let (i, j, w) = cycle_interpolation(&self.fraction, f);
+        std::array::from_fn(|c| (1.0 - w) * self.angles[i][c] + w * self.angles[j][c])
+    }
+}
+
+/// The `fraction` column of a data file over one cycle.
+///
+/// # Errors
+/// A missing column, or fractions that do not increase within one cycle.
+pub(crate) fn cycle_fraction(table: &DataTable) -> Result<Vec<f64>, String> {
+    let fraction = table.column("fraction")?.to_vec();
+    if fraction.len() < 2
+        || fraction.windows(2).any(|w| w[1] <= w[0])
+        || fraction[fraction.len() - 1] >= fraction[0] + 1.0
+    {
+        return Err(format!("{}: `fraction` must increase over at least two rows within one cycle", table.file));
+    }
+    Ok(fraction)
+}
+
+/// Rows i, j and weight w such that a periodic (period 1) curve sampled at `fraction` is
+/// (1 − w)·row i + w·row j at the cycle fraction `f`; past the last row it closes onto
+/// the first one a cycle later.
+pub(crate) fn cycle_interpolation(fraction: &[f64], f: f64) -> (usize, usize, f64) {
+    let n = fraction.len();
+    let f0 = fraction[0];
+    let x = f0 + (f - f0).rem_euclid(1.0);
+    let k = fraction.partition_point(|&v| v <= x);
+    let (i, j, xi, xj) =
+        if k >= n { (n - 1, 0, fraction[n - 1], f0 + 1.0) } else { (k - 1, k, fraction[k - 1], fraction[k]) };
+    (i, j, (x - xi) / (xj - xi))
+}
+
+/// Measured joint moments for the figures (Dorschky et al. 2019, participant 1).
+pub const DORSCHKY_WALKING_CSV: &str = include_str!("../../../data/dorschky2019_P01_walking.csv");

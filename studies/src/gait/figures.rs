@@ -1,0 +1,311 @@
+//! The study's figures: joint angles, moments, forces and muscles against measured data; stick figures.
+
+use super::data::{DataTable, DORSCHKY_WALKING_CSV, WINTER_WALKING_CSV};
+use super::objective::GaitObjective;
+use super::plausibility::PlausibilityLimits;
+use super::records::{start_label, StartRecord};
+use super::report::shown;
+use super::study_config::GaitStudyConfig;
+use crate::batch::write_atomic;
+use crate::plot::{Band, Figure, Panel, Series};
+use models::gait2d::{Gait2d, Gait2dParams};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// Mean ± SD of a data column over the cycle in percent (none if the file lacks it).
+fn data_band(text: &str, mean_col: &str, scale: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let table = DataTable::parse(text, "data").ok()?;
+    let f = table.column("fraction").ok()?;
+    let m = table.column(mean_col).ok()?;
+    let sd = table.column(&mean_col.replace("_mean_", "_sd_")).ok()?;
+    let x = f.iter().map(|v| 100.0 * v).collect();
+    let lo = m.iter().zip(sd).map(|(m, s)| scale * (m - s)).collect();
+    let hi = m.iter().zip(sd).map(|(m, s)| scale * (m + s)).collect();
+    Some((x, lo, hi))
+}
+
+/// The cycle duration of a full-cycle trajectory (nodes at k·h, k < n, cover n·h).
+fn cycle_period(t: &transcription::Trajectory) -> f64 {
+    let n = t.time.len();
+    t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64
+}
+
+pub(super) fn read_trajectory(cfg: &GaitStudyConfig, r: &StartRecord) -> Option<transcription::Trajectory> {
+    transcription::Trajectory::read_csv(&cfg.output.join(&r.trajectory_csv)).ok()
+}
+
+/// Stance phases of the right foot (cyclic runs above the threshold) in percent of the cycle.
+fn stance_spans(t: &transcription::Trajectory, limits: &PlausibilityLimits, bw: f64) -> Vec<(f64, f64)> {
+    let Some(c) = t.column("grf_y_r_N") else { return Vec::new() };
+    let on = limits.stance(&t.column_values(c), bw);
+    let n = on.len();
+    let period = cycle_period(t);
+    let pct = |k: usize| 100.0 * t.time[k.min(n - 1)] / period;
+    let mut spans = Vec::new();
+    let mut start = None;
+    for (k, &s) in on.iter().enumerate() {
+        match (s, start) {
+            (true, None) => start = Some(k),
+            (false, Some(s)) => {
+                spans.push((pct(s), pct(k)));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        spans.push((pct(s), 100.0));
+    }
+    spans
+}
+
+/// `t` with its nodes rotated so that the cycle starts where the right foot's first stance
+/// phase starts (heel strike, as the measured data's cycle does), the times kept; `t`
+/// itself if the foot never leaves or never touches the ground. Why: a periodic solution
+/// from a random guess starts its cycle anywhere (measured: effort and metabolic best
+/// solutions with right heel strike at 57 % and 66 % of their cycles), so unaligned curves
+/// cannot be compared with the data or with each other. Only for plotting periodic
+/// quantities: the forward position `trunk_x` is not made continuous across the seam.
+pub(super) fn aligned_to_heel_strike(
+    t: &transcription::Trajectory,
+    limits: &PlausibilityLimits,
+    bw: f64,
+) -> transcription::Trajectory {
+    let Some(c) = t.column("grf_y_r_N") else { return t.clone() };
+    let on = limits.stance(&t.column_values(c), bw);
+    let n = on.len();
+    let Some(k0) = (0..n).find(|&k| on[k] && !on[(k + n - 1) % n]) else { return t.clone() };
+    let mut values = t.values.clone();
+    values.rotate_left(k0);
+    transcription::Trajectory { time: t.time.clone(), names: t.names.clone(), values }
+}
+
+/// The paper's Figure 6 for the shown start of each objective (each cycle from its right
+/// heel strike, [`aligned_to_heel_strike`]), and a stick-figure animation of each.
+pub(super) fn figures(
+    cfg: &GaitStudyConfig,
+    params: &Gait2dParams,
+    records: &[StartRecord],
+) -> Result<Vec<PathBuf>, String> {
+    let mut files = Vec::new();
+    let shown: Vec<(GaitObjective, &StartRecord, bool, transcription::Trajectory)> = cfg
+        .objectives
+        .iter()
+        .filter_map(|&o| shown(records, o).and_then(|(r, ok)| read_trajectory(cfg, r).map(|t| (o, r, ok, t))))
+        .collect();
+    if shown.is_empty() {
+        return Ok(files);
+    }
+    let bw = params.body.1 * params.gravity;
+    let aligned: Vec<transcription::Trajectory> =
+        shown.iter().map(|(_, _, _, t)| aligned_to_heel_strike(t, &cfg.plausibility, bw)).collect();
+    let label = |o: GaitObjective, r: &StartRecord, ok: bool| {
+        format!("{} ({}{})", o.as_str(), start_label(r.seed), if ok { "" } else { ", NOT converged" })
+    };
+    let pct = |t: &transcription::Trajectory| {
+        let period = cycle_period(t);
+        t.time.iter().map(|x| 100.0 * x / period).collect::<Vec<f64>>()
+    };
+    let col = |t: &transcription::Trajectory, name: &str| t.column(name).map(|c| t.column_values(c));
+    let spans = stance_spans(&aligned[0], &cfg.plausibility, bw);
+    let mut fig = Figure::new("Predicted gait (right leg) against measured data (mean ± SD)", 3);
+    let deg = 180.0 / std::f64::consts::PI;
+    let kinematics = [
+        ("hip angle", "hip_r", "hip_flexion_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
+        ("knee angle", "knee_r", "knee_angle_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
+        ("ankle angle", "ankle_r", "ankle_angle_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
+        ("hip moment", "moment_hip_r_Nm", "hip_flexion_r_moment_mean_Nm", DORSCHKY_WALKING_CSV, 1.0, "moment [N m]"),
+        ("knee moment", "moment_knee_r_Nm", "knee_angle_r_moment_mean_Nm", DORSCHKY_WALKING_CSV, 1.0, "moment [N m]"),
+        (
+            "ankle moment",
+            "moment_ankle_r_Nm",
+            "ankle_angle_r_moment_mean_Nm",
+            DORSCHKY_WALKING_CSV,
+            1.0,
+            "moment [N m]",
+        ),
+        ("horizontal GRF", "grf_x_r_N", "GRF_x_r_GRF_mean_BW", WINTER_WALKING_CSV, 1.0, "force [BW]"),
+        ("vertical GRF", "grf_y_r_N", "GRF_y_r_GRF_mean_BW", WINTER_WALKING_CSV, 1.0, "force [BW]"),
+    ];
+    for (title, sim_col, data_col, data, scale, unit) in kinematics {
+        let mut p = Panel::new(title, "gait cycle [%]", unit);
+        p.spans = spans.clone();
+        if let Some((x, lo, hi)) = data_band(data, data_col, scale) {
+            p = p.band(Band { label: "measured".into(), x, lower: lo, upper: hi });
+        }
+        let sim_scale = if sim_col.starts_with("grf") {
+            1.0 / bw
+        } else if unit.starts_with("angle") {
+            deg
+        } else {
+            1.0
+        };
+        for (k, ((o, r, ok, _), t)) in shown.iter().zip(&aligned).enumerate() {
+            if let Some(v) = col(t, sim_col) {
+                p = p.line(Series::new(label(*o, r, *ok), pct(t), v.iter().map(|x| x * sim_scale).collect(), k));
+            }
+        }
+        fig = fig.panel(p);
+    }
+    files.extend(fig.save(&cfg.output.join("gait_kinematics_kinetics.svg"))?);
+    // muscle forces and activations of the 8 right-leg muscles
+    let mut fig = Figure::new("Right-leg muscle forces and activations", 4);
+    for m in params.muscles.iter().take(8) {
+        for (what, prefix, unit) in [("force", "force_", "force [N]"), ("activation", "a_", "[-]")] {
+            let name = if prefix == "a_" { format!("a_{}", m.hill.name) } else { format!("force_{}_N", m.hill.name) };
+            let mut p = Panel::new(format!("{} {what}", m.hill.name.trim_end_matches("_r")), "gait cycle [%]", unit);
+            p.spans = spans.clone();
+            for (k, ((o, r, ok, _), t)) in shown.iter().zip(&aligned).enumerate() {
+                if let Some(v) = col(t, &name) {
+                    p = p.line(Series::new(label(*o, r, *ok), pct(t), v, k));
+                }
+            }
+            fig = fig.panel(p);
+        }
+    }
+    files.extend(fig.save(&cfg.output.join("gait_muscles.svg"))?);
+    let model = Gait2d::new(params.clone());
+    for ((o, r, ok, t), cycle) in shown.iter().zip(&aligned) {
+        let path = cfg.output.join(format!("stick_{}.svg", o.as_str()));
+        write_atomic(&path, stick_animation(&model, t, &label(*o, r, *ok)).as_bytes())?;
+        files.push(path);
+        let strip = stick_strip(&model, cycle, &label(*o, r, *ok));
+        files.extend(crate::render::write_svg_and_png(
+            &cfg.output.join(format!("stick_strip_{}.svg", o.as_str())),
+            &strip,
+        )?);
+    }
+    Ok(files)
+}
+
+/// Poses of a stick figure in points of [`Gait2d::stick_points`] at every row of `t`.
+fn stick_frames(model: &Gait2d, t: &transcription::Trajectory) -> Vec<Vec<[f64; 2]>> {
+    let q_cols: Vec<Option<usize>> =
+        ["trunk_x", "trunk_y", "trunk_angle", "hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
+            .iter()
+            .map(|n| t.column(n))
+            .collect();
+    t.values
+        .iter()
+        .map(|row| {
+            let q: Vec<f64> = q_cols.iter().map(|c| c.map_or(0.0, |c| row[c])).collect();
+            model.stick_points(&q)
+        })
+        .collect()
+}
+
+/// The stick figure's segments: trunk, right leg (red), left leg (blue), as chains of
+/// [`Gait2d::stick_points`] indices (0 trunk COM, 1 hip, 2 knee r, 3 ankle r, 4 heel r, 5
+/// toe r, 6 knee l, 7 ankle l, 8 heel l, 9 toe l, 10 shoulder).
+const STICK_CHAINS: [(&[usize], &str); 3] =
+    [(&[10, 1], "#333"), (&[1, 2, 3, 4, 5, 3], "#d62728"), (&[1, 6, 7, 8, 9, 7], "#1f77b4")];
+
+/// One pose as SVG polylines, `map` taking model coordinates \[m\] to the page.
+fn stick_polylines(out: &mut String, pose: &[[f64; 2]], map: &dyn Fn(&[f64; 2]) -> (f64, f64)) {
+    for (chain, color) in STICK_CHAINS {
+        let pts: Vec<String> = chain.iter().map(|&i| map(&pose[i])).map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+        let _ = write!(
+            out,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"4\" stroke-linejoin=\"round\"/>",
+            pts.join(" ")
+        );
+    }
+}
+
+/// A static strip of stick figures over one cycle (from the right heel strike when `t` is
+/// aligned), each pose moved back by its hip's forward travel and set at even spacing, so
+/// that the poses do not overlap: what the animation shows, on one page and in a PNG.
+pub fn stick_strip(model: &Gait2d, t: &transcription::Trajectory, title: &str) -> String {
+    const POSES: usize = 10;
+    let frames = stick_frames(model, t);
+    let n = frames.len();
+    let period = cycle_period(t);
+    // 150 px per metre; poses 0.9 m apart (a leg reaches ~0.45 m either side of the hip)
+    let (s, spacing, h) = (150.0, 0.9, 360.0);
+    let w = POSES as f64 * spacing * s + 40.0;
+    let mut out = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w:.0}\" height=\"{h}\" viewBox=\"0 0 {w:.0} {h}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-family=\"sans-serif\" font-size=\"16\">{title}: one gait cycle ({period:.2} s) from the right heel strike, every {:.0} % (right leg red, left leg blue)</text>\n<line x1=\"0\" y1=\"{}\" x2=\"{w:.0}\" y2=\"{}\" stroke=\"#555\" stroke-width=\"2\"/>\n",
+        100.0 / POSES as f64,
+        h - 30.0,
+        h - 30.0
+    );
+    if n == 0 {
+        out.push_str("</svg>\n");
+        return out;
+    }
+    for j in 0..POSES {
+        let k = (j * n) / POSES;
+        let f = &frames[k];
+        let ox = 20.0 + (j as f64 + 0.5) * spacing * s - f[1][0] * s;
+        let map = |p: &[f64; 2]| (ox + p[0] * s, h - 30.0 - p[1] * s);
+        stick_polylines(&mut out, f, &map);
+        let _ = writeln!(
+            out,
+            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-family=\"sans-serif\" font-size=\"12\">{:.0} %</text>",
+            ox + f[1][0] * s,
+            h - 10.0,
+            100.0 * t.time[k] / period
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
+/// An animated SVG stick figure (SMIL, loops over the cycle; opens in any browser).
+pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &str) -> String {
+    let frames = stick_frames(model, t);
+    let n = frames.len().max(1);
+    let period = cycle_period(t);
+    let (xmin, xmax) =
+        frames.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p[0]), b.max(p[0])));
+    let (w, h, s): (f64, f64, f64) = (900.0, 420.0, 220.0);
+    let ox = 40.0 - xmin * s;
+    let map = |p: &[f64; 2]| (ox + p[0] * s, h - 40.0 - p[1] * s);
+    let mut out = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{h}\" viewBox=\"0 0 {} {h}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-family=\"sans-serif\" font-size=\"16\">{title}: one gait cycle, {period:.2} s, looping (right leg red, left leg blue)</text>\n<line x1=\"0\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#555\" stroke-width=\"2\"/>\n",
+        w.max(ox + xmax * s + 40.0),
+        w.max(ox + xmax * s + 40.0),
+        h - 40.0,
+        w.max(ox + xmax * s + 40.0),
+        h - 40.0
+    );
+    for (k, f) in frames.iter().enumerate() {
+        let values: Vec<&str> = (0..n).map(|j| if j == k { "visible" } else { "hidden" }).collect();
+        let _ = write!(out, "<g visibility=\"{}\">", if k == 0 { "visible" } else { "hidden" });
+        stick_polylines(&mut out, f, &map);
+        let _ = writeln!(
+            out,
+            "<animate attributeName=\"visibility\" values=\"{}\" dur=\"{period:.3}s\" calcMode=\"discrete\" repeatCount=\"indefinite\"/></g>",
+            values.join(";")
+        );
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The figures' cycles start at the right heel strike; a foot that never lands leaves
+    /// the trajectory as it is.
+    #[test]
+    fn a_cycle_is_plotted_from_the_right_heel_strike() {
+        let bw = 700.0;
+        // stance on nodes 7..=10 of 12 (and the wrap-around node 11 in flight)
+        let grf: Vec<f64> = (0..12).map(|k| if (7..=10).contains(&k) { 1.2 * bw } else { 0.0 }).collect();
+        let t = transcription::Trajectory {
+            time: (0..12).map(|k| 0.1 * k as f64).collect(),
+            names: vec!["hip_r".into(), "grf_y_r_N".into()],
+            values: (0..12).map(|k| vec![k as f64, grf[k]]).collect(),
+        };
+        let limits = PlausibilityLimits::default();
+        let a = aligned_to_heel_strike(&t, &limits, bw);
+        assert_eq!(a.time, t.time);
+        assert_eq!(a.column_values(0), [7.0, 8.0, 9.0, 10.0, 11.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(stance_spans(&a, &limits, bw).first().map(|s| s.0), Some(0.0));
+        let mut flight = t.clone();
+        flight.values.iter_mut().for_each(|r| r[1] = 0.0);
+        assert_eq!(aligned_to_heel_strike(&flight, &limits, bw).values, flight.values);
+    }
+}

@@ -1,0 +1,42 @@
+//! Study B: predictive gait with the 9-DOF, 16-muscle gait2d model from random initial
+//! guesses, minimum metabolic rate versus minimum effort (`studies.md` §3).
+//!
+//! The problem ([`problem_config`], [`problem`]): one half cycle of a left/right symmetric
+//! gait on backward-Euler nodes, closed by the mirror map (the node after the last is the
+//! first node with left and right swapped and the hip moved forward by v·T/2), solved in
+//! stages (contact, mesh, ε and regularisation continuation), each warm-started from the
+//! last. [`solve_start`] runs one seeded start through its stages ([`solve`]).
+//!
+//! The study ([`study`]): starts × objectives through [`crate::batch`], one record per start
+//! on disk ([`records`]), then the summary, the table and the report ([`report`](mod@report), with the
+//! lowest [`minima`]) and the [`figures`], rebuilt from whatever records are on disk (so
+//! shards and resumed runs give one summary). Every item is re-exported here.
+
+pub mod data;
+pub mod evaluate;
+pub mod figures;
+pub mod guess;
+pub mod minima;
+pub mod objective;
+pub mod plausibility;
+pub mod problem;
+pub mod problem_config;
+pub mod records;
+pub mod report;
+pub mod solve;
+pub mod study;
+pub mod study_config;
+
+pub use data::*;
+pub use evaluate::*;
+pub use figures::*;
+pub use guess::*;
+pub use objective::*;
+pub use plausibility::*;
+pub use problem::*;
+pub use problem_config::*;
+pub use records::*;
+pub use report::*;
+pub use solve::*;
+pub use study::*;
+pub use study_config::*;

@@ -1,0 +1,263 @@
+//! One start solved through its homotopy stages, each warm-started from the last.
+
+use super::data::GaitData;
+use super::guess::{data_guess, random_guess};
+use super::objective::GaitObjective;
+use super::problem::build;
+use super::problem_config::{GaitProblemConfig, GaitStage};
+use models::gait2d::{Gait2d, Gait2dParams};
+use serde::{Deserialize, Serialize};
+use solvers::{Nlp, Observer, Sqp, SqpSettings, SqpStatus};
+use std::time::Instant;
+use transcription::Transcription;
+
+/// How one stage of a start ended.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct StageOutcome {
+    /// ε of the stage.
+    pub epsilon: f64,
+    /// Regularisation weight of the stage.
+    pub regularization: f64,
+    /// Contact transition width of the stage \[m\] (none: the model's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_y0_m: Option<f64>,
+    /// Nodes of the stage's mesh (none in records made before stages could have their own
+    /// mesh: the problem's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nodes: Option<usize>,
+    /// For a stage that did not converge: the constraint that is violated most at its end
+    /// and by how much (scaled as in the NLP), e.g. `interval 1: eom_trunk_y (-8.2e1)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worst_constraint: Option<String>,
+    /// Solver status (`converged`, `iteration_limit`, …).
+    pub status: String,
+    /// Why it failed, if it did.
+    pub message: Option<String>,
+    /// SQP iterations.
+    pub iterations: usize,
+    /// QP subproblems.
+    pub qp_solves: usize,
+    /// Objective at the end of the stage (with its regularisation).
+    pub objective_value: f64,
+    /// Final constraint violation (max norm).
+    pub primal_infeasibility: f64,
+    /// Final scaled dual infeasibility.
+    pub dual_infeasibility: f64,
+    /// Wall time \[s\].
+    pub time_s: f64,
+    /// Time in derivatives (gradient, Jacobian, convexified Hessian) \[s\].
+    pub time_derivatives_s: f64,
+    /// Time building QPs \[s\].
+    pub time_qp_assembly_s: f64,
+    /// Time inside clarabel \[s\].
+    pub time_qp_solve_s: f64,
+    /// Time building, factorising (faer) and solving Newton systems and projections \[s\]
+    /// (none in records written before 2026-12-20, which lacked it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_newton_systems_s: Option<f64>,
+    /// Time evaluating trial points (objective and constraints) \[s\] (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_trial_points_s: Option<f64>,
+    /// Newton steps taken (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub newton_steps: Option<usize>,
+    /// Interior-point iterations over the stage's QPs (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp_iterations: Option<u64>,
+    /// Sparse LDLᵀ factorisations of Newton systems and projections (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub factorisations: Option<usize>,
+}
+
+/// The result of one start: its stages and the final point.
+pub struct StartSolution {
+    /// Each stage that was run.
+    pub stages: Vec<StageOutcome>,
+    /// The last stage's transcription and solution vector.
+    pub transcription: Transcription<Gait2d>,
+    /// NLP variables at the end.
+    pub y: Vec<f64>,
+    /// Status of the last stage run.
+    pub status: SqpStatus,
+    /// Wall time of all stages \[s\].
+    pub time_s: f64,
+}
+
+/// Where a start begins.
+pub enum InitialGuess {
+    /// Every variable drawn uniformly within its bounds by a generator with this seed.
+    Random(u64),
+    /// [`data_guess`] from these data.
+    Data(GaitData),
+}
+
+/// Run one start: an initial guess through every stage. `observer(stage)` gives the
+/// iteration observer of each stage (progress display).
+///
+/// # Errors
+/// A message if a stage's problem cannot be built; solver failures are statuses.
+pub fn solve_start<'o>(
+    cfg: &GaitProblemConfig,
+    params: &Gait2dParams,
+    objective: GaitObjective,
+    guess: &InitialGuess,
+    observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
+) -> Result<StartSolution, String> {
+    let cfg = &GaitProblemConfig { stages: cfg.stages_for(matches!(guess, InitialGuess::Random(_))), ..cfg.clone() };
+    solve_stages(
+        cfg,
+        &mut |stage| build(cfg, params, objective, stage),
+        &|t| match guess {
+            InitialGuess::Random(seed) => random_guess(t, cfg, *seed),
+            InitialGuess::Data(d) => data_guess(t, cfg, d),
+        },
+        observer,
+    )
+}
+
+/// Solve one `stage` of `cfg` alone from the point `y0`, on the transcription `t` already
+/// built for it ([`build`]): as [`solve_stages`] solves a stage after a change of mesh, with
+/// no multipliers and a trust radius of 1. For re-solving a kept or written solution (the
+/// `gait_last_stage` and `gait_from_solution` examples).
+///
+/// # Errors
+/// As [`solve_stages`].
+pub fn solve_stage_from<'o>(
+    cfg: &GaitProblemConfig,
+    stage: GaitStage,
+    t: Transcription<Gait2d>,
+    y0: Vec<f64>,
+    observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
+) -> Result<StartSolution, String> {
+    let only = GaitProblemConfig { stages: vec![stage], restore_at_start: false, ..cfg.clone() };
+    let mut built = Some(t);
+    // solve_stages builds each stage once: the one stage takes the transcription given
+    let mut build_stage = |_: &GaitStage| built.take().ok_or_else(|| "the stage was built already".to_string());
+    solve_stages(&only, &mut build_stage, &|_| y0.clone(), observer)
+}
+
+/// Run the homotopy of `cfg.stages` on the problems `build_stage` makes, from the guess
+/// `first_guess` gives on the first stage's transcription, each stage warm-started from
+/// the last (point, multipliers, trust radius). [`solve_start`] is this with the effort
+/// or metabolic problem; other objectives (tracking) use it directly.
+///
+/// # Errors
+/// A message if a stage's problem cannot be built; solver failures are statuses.
+pub fn solve_stages<'o>(
+    cfg: &GaitProblemConfig,
+    build_stage: &mut dyn FnMut(&GaitStage) -> Result<Transcription<Gait2d>, String>,
+    first_guess: &dyn Fn(&Transcription<Gait2d>) -> Vec<f64>,
+    observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
+) -> Result<StartSolution, String> {
+    cfg.validate()?;
+    let start = Instant::now();
+    let mut stages = Vec::new();
+    let mut y: Option<Vec<f64>> = None;
+    let mut lambda: Option<Vec<f64>> = None;
+    let mut last: Option<(Transcription<Gait2d>, solvers::SqpResult)> = None;
+    let mut radius: Option<f64> = None;
+    for (s, stage) in cfg.stages.iter().enumerate() {
+        let t = build_stage(stage)?;
+        let y0 = match (y.take(), &last) {
+            // mesh continuation: the last stage's solution interpolated onto this mesh; its
+            // multipliers belong to the other mesh
+            (Some(y), Some((prev, _))) if prev.nodes() != t.nodes() => {
+                lambda = None;
+                radius = None;
+                t.refine_from(prev, &y).map_err(|e| format!("stage {}: {e}", s + 1))?
+            }
+            (Some(y), _) => y,
+            (None, _) => first_guess(&t),
+        };
+        let tolerance = if s + 1 == cfg.stages.len() { cfg.tolerance } else { cfg.intermediate_tolerance };
+        let settings = SqpSettings {
+            max_iter: stage.max_iter.map_or(cfg.max_iter_per_stage, |m| m.min(cfg.max_iter_per_stage)),
+            max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
+            tol_primal: tolerance,
+            tol_dual: tolerance,
+            tol_compl: tolerance,
+            restore_at_start: cfg.restore_at_start && s == 0,
+            stall_window: cfg.penalty_stall_window,
+            // Projections from any violation: measured from the Winter guess, effort
+            // stage 1 ends at the acceptable level after 213 iterations (objective
+            // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
+            projection_max_violation: f64::INFINITY,
+            // A later stage starts near the radius the last one ended with: its solution
+            // is feasible, and from a radius of 1 the first step of stage 2 took 13 trial
+            // steps (25 QPs, 11.8 s) to shrink to an acceptable 4e-5 (measured from the
+            // Winter guess, effort; the carry-over itself was not timed apart).
+            initial_radius: radius.map_or(1.0, |r| (4.0 * r).min(1.0)),
+            ..Default::default()
+        };
+        let mut obs = observer(s);
+        let mut sqp = Sqp::new(settings.clone());
+        sqp.qp.factor = cfg.kkt_factor()?;
+        let r = sqp.solve_warm(&t, &y0, lambda.as_deref(), obs.as_mut());
+        let message = match &r.status {
+            SqpStatus::QpFailed(m) | SqpStatus::EvaluationError(m) => Some(m.clone()),
+            _ => None,
+        };
+        stages.push(StageOutcome {
+            epsilon: stage.epsilon,
+            regularization: stage.regularization,
+            contact_y0_m: stage.contact_y0_m,
+            nodes: Some(t.nodes()),
+            worst_constraint: (!r.status.is_solved()).then(|| worst_constraint(&t, &r.x)).flatten(),
+            status: r.status.as_str().into(),
+            message,
+            iterations: r.stats.iterations,
+            qp_solves: r.stats.qp_solves,
+            objective_value: r.objective,
+            primal_infeasibility: r.stats.primal_infeasibility,
+            dual_infeasibility: r.stats.dual_infeasibility,
+            time_s: r.stats.time_total,
+            time_derivatives_s: r.stats.time_derivatives + r.stats.time_convexify,
+            time_qp_assembly_s: r.stats.time_qp_assembly,
+            time_qp_solve_s: r.stats.time_qp_solve,
+            time_newton_systems_s: Some(r.stats.time_kkt),
+            time_trial_points_s: Some(r.stats.time_functions),
+            newton_steps: Some(r.stats.newton_steps),
+            qp_iterations: Some(r.stats.qp_iterations),
+            factorisations: Some(r.stats.factorisations),
+        });
+        // an earlier stage only gives the next one its guess: nearly feasible is enough; a
+        // widened contact is another model, whose violation says little about the next
+        // stage's, so its point is always handed on
+        let usable = r.status.is_solved()
+            || r.stats.primal_infeasibility <= cfg.stage_continue_violation
+            || stage.contact_y0_m.is_some();
+        y = Some(r.x.clone());
+        // after a widened contact the next stage starts afresh from the point (as measured
+        // in `random_guess_stages`' note): the multipliers and the trust radius belong to
+        // the other model
+        let soft = stage.contact_y0_m.is_some();
+        lambda = (!soft).then(|| r.lambda.clone());
+        radius = (!soft).then_some(r.stats.final_radius);
+        let done = s + 1 == cfg.stages.len() || !usable;
+        last = Some((t, r));
+        if done {
+            break;
+        }
+    }
+    let (transcription, r) = last.ok_or("no stage was run")?;
+    Ok(StartSolution { stages, transcription, y: r.x, status: r.status, time_s: start.elapsed().as_secs_f64() })
+}
+
+/// The most violated constraint row at `y`, named, with its signed excess over its bounds
+/// (none if every row holds or the constraints cannot be evaluated).
+pub fn worst_constraint(t: &Transcription<Gait2d>, y: &[f64]) -> Option<String> {
+    let mut c = vec![0.0; t.m()];
+    t.constraints(y, &mut c).ok()?;
+    let b = t.bounds();
+    let excess = |i: usize| -> f64 {
+        if c[i] > b.g_upper[i] {
+            c[i] - b.g_upper[i]
+        } else if c[i] < b.g_lower[i] {
+            c[i] - b.g_lower[i]
+        } else {
+            0.0
+        }
+    };
+    let worst = (0..c.len()).max_by(|&i, &j| excess(i).abs().total_cmp(&excess(j).abs()))?;
+    (excess(worst) != 0.0).then(|| format!("{} ({:.1e})", t.constraint_name(worst), excess(worst)))
+}
