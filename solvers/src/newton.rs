@@ -513,6 +513,33 @@ const LINE_SEARCH_TRIALS: usize = 6;
 /// Projections onto the held rows per line-search trial.
 const MAX_PROJECTIONS: usize = 3;
 
+/// Why a Newton iteration declined, so that the iteration takes the QP step instead.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum Declined {
+    /// The Newton system could not be factorised or solved.
+    #[error("the Newton system: {}", .0.0)]
+    System(KktError),
+    /// The step or its multipliers are not finite.
+    #[error("non-finite Newton step")]
+    NonFinite,
+    /// Correcting the active set changes more bounds and rows each round.
+    #[error("the active set diverges: round {round} changes {changes} bounds and rows (the round before {before})")]
+    ActiveSetDiverges {
+        /// The correction round.
+        round: usize,
+        /// Bounds and rows changed in it.
+        changes: usize,
+        /// Changed in the round before.
+        before: usize,
+    },
+    /// The step does not descend the merit function.
+    #[error("the Newton step is not a descent direction of the merit function")]
+    NotDescent,
+    /// The line search rejected every trial step.
+    #[error("the line search rejected the Newton step")]
+    LineSearch,
+}
+
 /// One Newton iteration from `it` with the active set `active`: the step (correcting the
 /// active set a few rounds if the step contradicts it) and an Armijo line search on
 /// φ = f + ν·ℓ1(c). `Err` says why the QP step must be taken instead.
@@ -528,7 +555,7 @@ pub(crate) fn newton_iteration(
     prox: &mut f64,
     eval: &mut dyn FnMut(Vec<f64>) -> Option<(f64, Vec<f64>)>,
     counters: &mut Counters,
-) -> Result<Accepted, String> {
+) -> Result<Accepted, Declined> {
     use std::time::Instant;
     let (n, m) = (it.x.len(), it.c.len());
     let target = |i: usize, row: i8| if row == 1 { b.gu[i] } else { b.gl[i] };
@@ -543,8 +570,10 @@ pub(crate) fn newton_iteration(
     let (d, lambda, wd) = loop {
         if cache.as_ref().is_none_or(|s| s.active != active) {
             let ts = Instant::now();
-            *cache =
-                Some(NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::AmdCurvedFirst).map_err(|e| e.0)?);
+            *cache = Some(
+                NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::AmdCurvedFirst)
+                    .map_err(Declined::System)?,
+            );
             // the symbolic analysis is part of the Newton systems' time
             counters.time_kkt += ts.elapsed().as_secs_f64();
             if crate::debug::debug_enabled() {
@@ -568,10 +597,10 @@ pub(crate) fn newton_iteration(
             sys.solve(b.hpat, it.hvals, it.jac, it.grad, &resid, it.x, b.xl, b.xu)
         });
         counters.time_kkt += t0.elapsed().as_secs_f64();
-        let sol = sol.map_err(|e| e.0)?;
+        let sol = sol.map_err(Declined::System)?;
         let (d, lambda) = sys.unpack(&sol, it.x, b.xl, b.xu);
         if d.iter().chain(&lambda).any(|v| !v.is_finite()) {
-            return Err("non-finite Newton step".into());
+            return Err(Declined::NonFinite);
         }
         let wd = sym_upper_mul(b.hpat, it.hvals, &d);
         let mut rg: Vec<f64> = (0..n).map(|j| wd[j] + it.grad[j]).collect();
@@ -614,10 +643,11 @@ pub(crate) fn newton_iteration(
                 if active_set_diverges(last_changes, changes) {
                     // as for a step that does not settle: the next attempt is shorter
                     *prox = (PROX_GROWTH * *prox).max(PROX_FIRST);
-                    return Err(format!(
-                        "the active set diverges: round {rounds} changes {changes} bounds and rows (the round before {})",
-                        last_changes.unwrap_or(0)
-                    ));
+                    return Err(Declined::ActiveSetDiverges {
+                        round: rounds,
+                        changes,
+                        before: last_changes.unwrap_or(0),
+                    });
                 }
                 last_changes = Some(changes);
                 if crate::debug::debug_enabled() {
@@ -673,7 +703,7 @@ pub(crate) fn newton_iteration(
     }
     let dphi = gd - nu * l0;
     if dphi >= 0.0 && l0 > 0.0 {
-        return Err("the Newton step is not a descent direction of the merit function".into());
+        return Err(Declined::NotDescent);
     }
     let phi0 = it.f + nu * l0;
     let noise = 1e-13 * (1.0 + phi0.abs());
@@ -737,7 +767,7 @@ pub(crate) fn newton_iteration(
         }
         alpha *= 0.5;
     }
-    Err("the line search rejected the Newton step".into())
+    Err(Declined::LineSearch)
 }
 
 /// A projection of a trial point back onto the constraints: the least-squares system of

@@ -15,7 +15,7 @@ use solvers::Nlp;
 use std::collections::BTreeMap;
 use studies::correlation::{build_tracking, reference_guess, reference_subject, simulation_on_disk, CorrelationConfig};
 
-fn main() -> Result<(), String> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<String> = std::env::args().collect();
     let number = |k: usize, default: usize| -> Result<usize, String> {
         a.get(k).map_or(Ok(default), |s| s.parse().map_err(|_| format!("argument {k}: `{s}` is not a whole number")))

@@ -13,7 +13,7 @@
 use studies::batch::JobProgress;
 use studies::correlation::{simulation_on_disk, solve_by_subject_continuation, CorrelationConfig};
 
-fn main() -> Result<(), String> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<String> = std::env::args().collect();
     let number = |k: usize, default: usize| -> Result<usize, String> {
         a.get(k).map_or(Ok(default), |s| s.parse().map_err(|_| format!("argument {k}: `{s}` is not a whole number")))

@@ -15,7 +15,7 @@ use models::gait2d::Gait2dParams;
 use studies::gait::GaitStudyConfig;
 use studies::gait::{build, evaluate, solve_stage_from, GaitObjective};
 
-fn main() -> Result<(), String> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let [csv, objective, rest @ ..] = &args[..] else {
         return Err("usage: gait_from_solution CSV OBJECTIVE [CONFIG]".into());

@@ -29,7 +29,7 @@ use studies::gait::{
     build, check_plausibility, full_cycle, solve_stage_from, GaitObjective, GaitProblemConfig, InitialGuess,
 };
 
-fn main() -> Result<(), String> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let table = args.iter().any(|a| a == "--table");
     let positional: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
@@ -88,7 +88,7 @@ fn main() -> Result<(), String> {
     };
     let previous = build(&cfg, &params, objective, &before)?;
     if y.len() != previous.n() {
-        return Err(format!("{} does not fit this configuration's stages", cache.display()));
+        return Err(format!("{} does not fit this configuration's stages", cache.display()).into());
     }
     let t = build(&cfg, &params, objective, &last)?;
     let y0 = if previous.nodes() != t.nodes() { t.refine_from(&previous, &y).map_err(|e| e.to_string())? } else { y };

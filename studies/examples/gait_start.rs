@@ -26,7 +26,7 @@ fn worst_rows(t: &Transcription<Gait2d>, y: &[f64], count: usize) {
     }
 }
 
-fn main() -> Result<(), String> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<String> = std::env::args().collect();
     let objective = GaitObjective::parse(a.get(1).map_or("effort", |s| s))?;
     let number = |k: usize, default: usize| -> Result<usize, String> {

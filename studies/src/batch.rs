@@ -9,6 +9,7 @@
 //! N machines sharing one output folder cover the batch once; the summary is rebuilt
 //! from whatever records are on disk.
 
+use crate::error::StudyError;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -35,10 +36,10 @@ impl Default for Shard {
 }
 
 impl FromStr for Shard {
-    type Err = String;
+    type Err = StudyError;
     /// `I/N` with 1 ≤ I ≤ N.
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("shard must be I/N with 1 ≤ I ≤ N (e.g. 2/4), got `{s}`");
+    fn from_str(s: &str) -> Result<Self, StudyError> {
+        let bad = || StudyError::setting("shard", format!("must be I/N with 1 ≤ I ≤ N (e.g. 2/4), got `{s}`"));
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
         let index: usize = i.trim().parse().map_err(|_| bad())?;
         let count: usize = n.trim().parse().map_err(|_| bad())?;
@@ -60,13 +61,15 @@ impl Shard {
 ///
 /// # Errors
 /// The I/O error, with the file named.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    let dir = path.parent().ok_or_else(|| format!("{} has no parent folder", path.display()))?;
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
+    let dir = path
+        .parent()
+        .ok_or_else(|| StudyError::OutputFolder { dir: path.to_path_buf(), reason: "has no parent folder".into() })?;
+    std::fs::create_dir_all(dir).map_err(|e| StudyError::io("create", dir, e))?;
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("record");
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("cannot move {} to {}: {e}", tmp.display(), path.display()))
+    std::fs::write(&tmp, bytes).map_err(|e| StudyError::io("write", &tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| StudyError::io("replace", path, e))
 }
 
 /// Tie a batch's output folder to the settings its jobs are solved with: the first run
@@ -77,28 +80,33 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
 /// # Errors
 /// Settings that differ from the folder's (the first differing key is named), an
 /// unreadable settings file, or one that cannot be written.
-pub fn claim_settings(dir: &Path, settings: &serde_json::Value) -> Result<(), String> {
+pub fn claim_settings(dir: &Path, settings: &serde_json::Value) -> Result<(), StudyError> {
     let path = dir.join("settings.json");
     match std::fs::read_to_string(&path) {
         Ok(text) => {
-            let on_disk: serde_json::Value =
-                serde_json::from_str(&text).map_err(|e| format!("{}: not valid JSON ({e})", path.display()))?;
+            let on_disk: serde_json::Value = serde_json::from_str(&text).map_err(|e| json_error(&path, &e))?;
             match first_difference(&on_disk, settings, "") {
                 None => Ok(()),
-                Some(key) => Err(format!(
-                    "{} holds jobs solved with other settings ({key} differs, see {}): use another output \
-                     folder or remove this one",
-                    dir.display(),
-                    path.display()
-                )),
+                Some(key) => Err(StudyError::OutputFolder {
+                    dir: dir.to_path_buf(),
+                    reason: format!(
+                        "holds jobs solved with other settings ({key} differs, see {}): use another output folder \
+                         or remove this one",
+                        path.display()
+                    ),
+                }),
             }
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            let text = serde_json::to_string_pretty(settings).map_err(|e| e.to_string())?;
-            write_atomic(&path, text.as_bytes())
+            write_atomic(&path, crate::output::json_text(settings).as_bytes())
         }
-        Err(e) => Err(format!("cannot read {}: {e}", path.display())),
+        Err(e) => Err(StudyError::io("read", &path, e)),
     }
+}
+
+/// A JSON file that does not parse, with serde's line and column.
+pub(crate) fn json_error(path: &Path, e: &serde_json::Error) -> StudyError {
+    StudyError::data(path.display().to_string(), Some(e.line()), None, format!("not valid JSON ({e})"))
 }
 
 /// The path of the first key at which two JSON values differ (none if equal).
@@ -125,11 +133,12 @@ fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> O
 ///
 /// # Errors
 /// The I/O error, with the file named.
-pub fn write_trajectory_atomic(dir: &Path, name: &str, t: &transcription::Trajectory) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+pub fn write_trajectory_atomic(dir: &Path, name: &str, t: &transcription::Trajectory) -> Result<(), StudyError> {
+    std::fs::create_dir_all(dir).map_err(|e| StudyError::io("create", dir, e))?;
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    t.write_csv(&tmp).map_err(|e| e.to_string())?;
-    std::fs::rename(&tmp, dir.join(name)).map_err(|e| format!("cannot write {name}: {e}"))
+    t.write_csv(&tmp)?;
+    let path = dir.join(name);
+    std::fs::rename(&tmp, &path).map_err(|e| StudyError::io("replace", &path, e))
 }
 
 /// What a whole study run produced (the gait and correlation studies alike).
@@ -247,9 +256,9 @@ pub fn run_batch<J, R>(
     dir: &Path,
     shard: Shard,
     threads: usize,
-    run: impl Fn(&J, &JobProgress) -> Result<R, String> + Sync,
+    run: impl Fn(&J, &JobProgress) -> Result<R, StudyError> + Sync,
     success: impl Fn(&R) -> bool + Sync,
-) -> Result<BatchReport, String>
+) -> Result<BatchReport, StudyError>
 where
     J: Sync,
     R: Serialize + DeserializeOwned + Send,
@@ -268,16 +277,16 @@ pub fn run_batch_redoing<J, R>(
     dir: &Path,
     shard: Shard,
     threads: usize,
-    run: impl Fn(&J, &JobProgress) -> Result<R, String> + Sync,
+    run: impl Fn(&J, &JobProgress) -> Result<R, StudyError> + Sync,
     success: impl Fn(&R) -> bool + Sync,
     redo: impl Fn(&R) -> bool,
-) -> Result<BatchReport, String>
+) -> Result<BatchReport, StudyError>
 where
     J: Sync,
     R: Serialize + DeserializeOwned + Send,
 {
     let start = Instant::now();
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| StudyError::io("create", dir, e))?;
     let record_path = |id: &str| dir.join(format!("{id}.json"));
     let mine: Vec<&(String, J)> = jobs.iter().enumerate().filter(|(k, _)| shard.contains(*k)).map(|(_, j)| j).collect();
     let done = |id: &str| read_record::<R>(dir, id).is_some_and(|r| !redo(&r));
@@ -303,7 +312,7 @@ where
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.max(1))
         .build()
-        .map_err(|e| format!("cannot start {threads} worker threads: {e}"))?;
+        .map_err(|e| StudyError::run(format!("cannot start {threads} worker threads: {e}")))?;
     // FIFO: the jobs start in the order given (rayon's plain scope runs a thread's spawned
     // jobs last-in first-out, so a one-thread `--starts 50` began with seed 50, and an
     // interrupted batch held the last seeds instead of the first)
@@ -320,8 +329,10 @@ where
                 let progress = JobProgress { bar, label: id.clone(), last_print: Mutex::new(Instant::now()) };
                 let t = Instant::now();
                 let outcome = run(job, &progress).and_then(|r| {
-                    let text = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
-                    write_atomic(&record_path(id), text.as_bytes())?;
+                    let path = record_path(id);
+                    let text = serde_json::to_string_pretty(&r)
+                        .map_err(|e| StudyError::run(format!("cannot serialise {}: {e}", path.display())))?;
+                    write_atomic(&path, text.as_bytes())?;
                     Ok(r)
                 });
                 if let Some(b) = &progress.bar {
@@ -342,7 +353,7 @@ where
                         )
                     }
                     Err(e) => {
-                        errors.lock().unwrap_or_else(|e| e.into_inner()).push((id.clone(), e.clone()));
+                        errors.lock().unwrap_or_else(|e| e.into_inner()).push((id.clone(), e.to_string()));
                         format!("[{done}/{total}] {id}: error: {e}")
                     }
                 };
@@ -377,11 +388,11 @@ mod tests {
         claim_settings(&dir, &a).unwrap();
         let mut b = a.clone();
         b["problem"]["stages"][1]["epsilon"] = serde_json::json!(0.002);
-        let e = claim_settings(&dir, &b).unwrap_err();
+        let e = claim_settings(&dir, &b).unwrap_err().to_string();
         assert!(e.contains("problem.stages[1].epsilon differs"), "{e}");
         let mut c = a.clone();
         c["problem"]["max_iter"] = serde_json::json!(5);
-        assert!(claim_settings(&dir, &c).unwrap_err().contains("problem.max_iter differs"));
+        assert!(claim_settings(&dir, &c).unwrap_err().to_string().contains("problem.max_iter differs"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -417,7 +428,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("batch_test_{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let jobs: Vec<(String, u32)> = (0..7).map(|k| (format!("job_{k:02}"), k)).collect();
-        let square = |j: &u32, _: &JobProgress| if *j == 5 { Err("five fails".to_string()) } else { Ok(j * j) };
+        let square = |j: &u32, _: &JobProgress| if *j == 5 { Err(StudyError::run("five fails")) } else { Ok(j * j) };
         let r1 = run_batch(&jobs, &dir, "1/2".parse().unwrap(), 2, square, |_| true).unwrap();
         assert_eq!((r1.in_shard, r1.ran, r1.resumed), (4, 4, 0));
         let r2 = run_batch(&jobs, &dir, "2/2".parse().unwrap(), 2, square, |_| true).unwrap();

@@ -23,6 +23,7 @@
 
 pub mod batch;
 pub mod correlation;
+pub mod error;
 pub mod gait;
 pub mod output;
 pub mod plot;
@@ -30,3 +31,5 @@ pub mod reaching;
 pub mod render;
 pub mod stats;
 pub mod subjects;
+
+pub use error::StudyError;

@@ -1,5 +1,6 @@
 //! Writing result files: CSV tables and JSON summaries, into folders created on demand.
 
+use crate::error::StudyError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -10,8 +11,8 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 ///
 /// # Errors
 /// The I/O error, with the folder named.
-pub fn ensure_dir(dir: &Path) -> Result<PathBuf, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create output folder {}: {e}", dir.display()))?;
+pub fn ensure_dir(dir: &Path) -> Result<PathBuf, StudyError> {
+    std::fs::create_dir_all(dir).map_err(|e| StudyError::io("create the output folder", dir, e))?;
     Ok(dir.to_path_buf())
 }
 
@@ -19,13 +20,23 @@ pub fn ensure_dir(dir: &Path) -> Result<PathBuf, String> {
 ///
 /// # Errors
 /// Mismatched column lengths or an I/O error, with the file named.
-pub fn write_csv(path: &Path, header: &[&str], columns: &[&[f64]]) -> Result<(), String> {
+pub fn write_csv(path: &Path, header: &[&str], columns: &[&[f64]]) -> Result<(), StudyError> {
     if header.len() != columns.len() {
-        return Err(format!("{}: {} header names for {} columns", path.display(), header.len(), columns.len()));
+        return Err(StudyError::run(format!(
+            "{}: {} header names for {} columns",
+            path.display(),
+            header.len(),
+            columns.len()
+        )));
     }
     let n = columns.first().map_or(0, |c| c.len());
     if let Some(c) = columns.iter().position(|c| c.len() != n) {
-        return Err(format!("{}: column `{}` has {} rows, expected {n}", path.display(), header[c], columns[c].len()));
+        return Err(StudyError::run(format!(
+            "{}: column `{}` has {} rows, expected {n}",
+            path.display(),
+            header[c],
+            columns[c].len()
+        )));
     }
     let mut s = header.join(",");
     s.push('\n');
@@ -38,16 +49,20 @@ pub fn write_csv(path: &Path, header: &[&str], columns: &[&[f64]]) -> Result<(),
         }
         s.push('\n');
     }
-    std::fs::write(path, s).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    std::fs::write(path, s).map_err(|e| StudyError::io("write", path, e))
 }
 
 /// Write pretty-printed JSON.
 ///
 /// # Errors
 /// An I/O error, with the file named.
-pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), String> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
-    std::fs::write(path, text + "\n").map_err(|e| format!("cannot write {}: {e}", path.display()))
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), StudyError> {
+    std::fs::write(path, json_text(value) + "\n").map_err(|e| StudyError::io("write", path, e))
+}
+
+/// A JSON value as pretty-printed text (a `Value` always serialises).
+pub fn json_text(value: &serde_json::Value) -> String {
+    format!("{value:#}")
 }
 
 /// Deserialize a number that JSON holds as `null` when it was not finite (serde_json writes

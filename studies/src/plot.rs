@@ -2,6 +2,7 @@
 //! shaded bands (mean ± SD) and shaded x-spans (e.g. stance phase). SVG needs no font or
 //! system library, and every browser and image viewer opens it.
 
+use crate::error::StudyError;
 use std::fmt::Write as _;
 
 /// A palette that stays distinguishable for ~14 series.
@@ -438,7 +439,7 @@ impl Figure {
     ///
     /// # Errors
     /// An I/O or rendering error, with the file named.
-    pub fn save(&self, path: &std::path::Path) -> Result<Vec<std::path::PathBuf>, String> {
+    pub fn save(&self, path: &std::path::Path) -> Result<Vec<std::path::PathBuf>, StudyError> {
         crate::render::write_svg_and_png(path, &self.to_svg())
     }
 }

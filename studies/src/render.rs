@@ -2,6 +2,7 @@
 //! host, an image viewer, a slide). The SVG stays the figure of record: it is what the plot
 //! code writes, the PNG is drawn from it by `resvg` with the system's fonts.
 
+use crate::error::StudyError;
 use resvg::{tiny_skia, usvg};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
@@ -42,29 +43,32 @@ pub fn png_path(svg: &Path) -> PathBuf {
     svg.with_extension("png")
 }
 
+fn render_error(path: &Path, reason: String) -> StudyError {
+    StudyError::Render { path: path.to_path_buf(), reason }
+}
+
 /// Render an SVG document to a PNG file at [`PNG_SCALE`].
 ///
 /// # Errors
 /// An SVG the renderer cannot parse, or an I/O error, with the file named.
-pub fn svg_to_png(svg: &str, png: &Path) -> Result<(), String> {
+pub fn svg_to_png(svg: &str, png: &Path) -> Result<(), StudyError> {
     let resolvers = usvg::Resolvers { font: fonts(), ..usvg::Resolvers::default() };
     let tree = usvg::Tree::from_str(svg, &usvg::Options::default(), &resolvers)
-        .map_err(|e| format!("{}: cannot render the SVG: {e}", png.display()))?;
-    let size =
-        tree.size().to_int_size().scale_by(PNG_SCALE).ok_or_else(|| format!("{}: empty figure", png.display()))?;
+        .map_err(|e| render_error(png, format!("cannot render the SVG: {e}")))?;
+    let size = tree.size().to_int_size().scale_by(PNG_SCALE).ok_or_else(|| render_error(png, "empty figure".into()))?;
     let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())
-        .ok_or_else(|| format!("{}: figure too large ({} × {} px)", png.display(), size.width(), size.height()))?;
+        .ok_or_else(|| render_error(png, format!("figure too large ({} × {} px)", size.width(), size.height())))?;
     pixmap.fill(tiny_skia::Color::WHITE);
     resvg::render(&tree, tiny_skia::Transform::from_scale(PNG_SCALE, PNG_SCALE), &mut pixmap.as_mut());
-    pixmap.save_png(png).map_err(|e| format!("cannot write {}: {e}", png.display()))
+    pixmap.save_png(png).map_err(|e| render_error(png, format!("cannot write: {e}")))
 }
 
 /// Write an SVG document and its PNG rendering beside it; the two files' paths.
 ///
 /// # Errors
 /// An I/O or rendering error, with the file named.
-pub fn write_svg_and_png(path: &Path, svg: &str) -> Result<Vec<PathBuf>, String> {
-    std::fs::write(path, svg).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+pub fn write_svg_and_png(path: &Path, svg: &str) -> Result<Vec<PathBuf>, StudyError> {
+    std::fs::write(path, svg).map_err(|e| StudyError::io("write", path, e))?;
     let png = png_path(path);
     svg_to_png(svg, &png)?;
     Ok(vec![path.to_path_buf(), png])
@@ -88,7 +92,7 @@ mod tests {
         let at = |x: u32, y: u32| png.pixel(x, y).unwrap();
         assert_eq!((at(10, 20).red(), at(10, 20).green()), (255, 255), "white background");
         assert_eq!((at(60, 20).red(), at(60, 20).green()), (255, 0), "the red rectangle");
-        assert!(svg_to_png("<svg", &dir.join("bad.png")).unwrap_err().contains("bad.png"));
+        assert!(svg_to_png("<svg", &dir.join("bad.png")).unwrap_err().to_string().contains("bad.png"));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -7,6 +7,7 @@
 //! of k subjects, p from t = r·√(df / (1 − r²)), and the 95 % interval from Fisher's z with
 //! standard error 1/√(df − 1), as the rmcorr package computes it.
 
+use crate::error::StudyError;
 use std::collections::BTreeMap;
 
 /// The result of a repeated-measures correlation.
@@ -28,30 +29,32 @@ pub struct RmCorr {
     pub subjects: usize,
 }
 
+fn statistics(function: &'static str, reason: String) -> StudyError {
+    StudyError::Statistics { function, reason }
+}
+
 /// Repeated-measures correlation of `y` on `x`, observations grouped by `subject`.
 ///
 /// # Errors
 /// Unequal lengths, a non-finite value (with its index), a subject with fewer than two
 /// observations (named), data without within-subject variation, or too few observations
 /// for the interval (df < 2).
-pub fn rm_corr<S: Ord + Clone + std::fmt::Debug>(subject: &[S], x: &[f64], y: &[f64]) -> Result<RmCorr, String> {
+pub fn rm_corr<S: Ord + Clone + std::fmt::Debug>(subject: &[S], x: &[f64], y: &[f64]) -> Result<RmCorr, StudyError> {
     if subject.len() != x.len() || x.len() != y.len() {
-        return Err(format!(
-            "rm_corr: {} subjects, {} x and {} y values; they must be equal",
-            subject.len(),
-            x.len(),
-            y.len()
+        return Err(statistics(
+            "rm_corr",
+            format!("{} subjects, {} x and {} y values; they must be equal", subject.len(), x.len(), y.len()),
         ));
     }
     if let Some(i) = (0..x.len()).find(|&i| !x[i].is_finite() || !y[i].is_finite()) {
-        return Err(format!("rm_corr: observation {i} is not finite (x = {}, y = {})", x[i], y[i]));
+        return Err(statistics("rm_corr", format!("observation {i} is not finite (x = {}, y = {})", x[i], y[i])));
     }
     let mut groups: BTreeMap<S, Vec<usize>> = BTreeMap::new();
     for (i, s) in subject.iter().enumerate() {
         groups.entry(s.clone()).or_default().push(i);
     }
     if let Some((s, _)) = groups.iter().find(|(_, g)| g.len() < 2) {
-        return Err(format!("rm_corr: subject {s:?} has fewer than two observations"));
+        return Err(statistics("rm_corr", format!("subject {s:?} has fewer than two observations")));
     }
     let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
     for g in groups.values() {
@@ -65,15 +68,18 @@ pub fn rm_corr<S: Ord + Clone + std::fmt::Debug>(subject: &[S], x: &[f64], y: &[
         }
     }
     if sxx <= 0.0 || syy <= 0.0 {
-        return Err(format!(
-            "rm_corr: no within-subject variation in {} (constant data)",
-            if sxx <= 0.0 { "x" } else { "y" }
+        return Err(statistics(
+            "rm_corr",
+            format!("no within-subject variation in {} (constant data)", if sxx <= 0.0 { "x" } else { "y" }),
         ));
     }
     let n = x.len();
     let k = groups.len();
     if n < k + 3 {
-        return Err(format!("rm_corr: {n} observations of {k} subjects leave df = {} < 2", n as i64 - k as i64 - 1));
+        return Err(statistics(
+            "rm_corr",
+            format!("{n} observations of {k} subjects leave df = {} < 2", n as i64 - k as i64 - 1),
+        ));
     }
     let dof = n - k - 1;
     let r = (sxy / (sxx * syy).sqrt()).clamp(-1.0, 1.0);
@@ -180,12 +186,12 @@ pub fn regularized_incomplete_beta(x: f64, a: f64, b: f64) -> f64 {
 ///
 /// # Errors
 /// Unequal lengths, no values, or a non-finite value.
-pub fn rms_difference(a: &[f64], b: &[f64]) -> Result<f64, String> {
+pub fn rms_difference(a: &[f64], b: &[f64]) -> Result<f64, StudyError> {
     if a.len() != b.len() || a.is_empty() {
-        return Err(format!("rms_difference: {} and {} values", a.len(), b.len()));
+        return Err(statistics("rms_difference", format!("{} and {} values", a.len(), b.len())));
     }
     if let Some(i) = (0..a.len()).find(|&i| !a[i].is_finite() || !b[i].is_finite()) {
-        return Err(format!("rms_difference: value {i} is not finite"));
+        return Err(statistics("rms_difference", format!("value {i} is not finite")));
     }
     Ok((a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>() / a.len() as f64).sqrt())
 }
@@ -233,13 +239,13 @@ mod tests {
     #[test]
     fn bad_input_is_a_clear_error() {
         let (s, x, mut y) = bland();
-        let e = rm_corr(&s[..46], &x, &y).unwrap_err();
+        let e = rm_corr(&s[..46], &x, &y).unwrap_err().to_string();
         assert!(e.contains("equal"), "{e}");
         y[3] = f64::NAN;
-        assert!(rm_corr(&s, &x, &y).unwrap_err().contains("observation 3"));
-        let e = rm_corr(&[1, 1, 2], &[1.0, 2.0, 3.0], &[1.0, 3.0, 2.0]).unwrap_err();
+        assert!(rm_corr(&s, &x, &y).unwrap_err().to_string().contains("observation 3"));
+        let e = rm_corr(&[1, 1, 2], &[1.0, 2.0, 3.0], &[1.0, 3.0, 2.0]).unwrap_err().to_string();
         assert!(e.contains("subject 2") && e.contains("fewer than two"), "{e}");
-        let e = rm_corr(&[1, 1, 2, 2, 3, 3], &[1.0; 6], &[1.0, 2.0, 3.0, 1.0, 2.0, 5.0]).unwrap_err();
+        let e = rm_corr(&[1, 1, 2, 2, 3, 3], &[1.0; 6], &[1.0, 2.0, 3.0, 1.0, 2.0, 5.0]).unwrap_err().to_string();
         assert!(e.contains("constant"), "{e}");
         assert!(rms_difference(&[1.0], &[f64::NAN]).is_err());
         assert!((rms_difference(&[1.0, 3.0], &[2.0, 1.0]).unwrap() - 2.5f64.sqrt()).abs() < 1e-15);

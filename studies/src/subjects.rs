@@ -4,6 +4,7 @@
 //! subjects on every machine (`studies.md` §4).
 
 use crate::batch::write_atomic;
+use crate::error::StudyError;
 use models::gait2d::Gait2dParams;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -29,8 +30,9 @@ impl Subject {
     ///
     /// # Errors
     /// `t` outside [0, 1] or parameter sets of different muscles.
-    pub fn toward(&self, to: &Subject, t: f64) -> Result<Subject, String> {
-        let params = self.params.interpolated(&to.params, t).map_err(|e| format!("subject {}: {e}", to.id))?;
+    pub fn toward(&self, to: &Subject, t: f64) -> Result<Subject, StudyError> {
+        let params =
+            self.params.interpolated(&to.params, t).map_err(|e| StudyError::model(format!("subject {}", to.id), e))?;
         let mix = |a: f64, b: f64| (1.0 - t) * a + t * b;
         Ok(Subject {
             id: to.id,
@@ -150,17 +152,23 @@ impl SubjectDistribution {
     ///
     /// # Errors
     /// A message naming the bad setting.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), StudyError> {
         if self.subjects == 0 {
-            return Err("subjects.subjects must be at least 1".into());
+            return Err(StudyError::setting("subjects.subjects", "must be at least 1"));
         }
         for (name, [m, sd]) in [("height_m", self.height_m), ("mass_kg", self.mass_kg)] {
             if !(m.is_finite() && sd.is_finite() && m > 0.0 && sd >= 0.0 && sd < 0.25 * m) {
-                return Err(format!("subjects.{name} must be [mean > 0, 0 ≤ sd < mean/4], got [{m}, {sd}]"));
+                return Err(StudyError::setting(
+                    format!("subjects.{name}"),
+                    format!("must be [mean > 0, 0 ≤ sd < mean/4], got [{m}, {sd}]"),
+                ));
             }
         }
         if !(self.muscle_parameter_cv.is_finite() && (0.0..0.25).contains(&self.muscle_parameter_cv)) {
-            return Err(format!("subjects.muscle_parameter_cv must be in [0, 0.25), got {}", self.muscle_parameter_cv));
+            return Err(StudyError::setting(
+                "subjects.muscle_parameter_cv",
+                format!("must be in [0, 0.25), got {}", self.muscle_parameter_cv),
+            ));
         }
         Ok(())
     }
@@ -181,7 +189,7 @@ impl SubjectDistribution {
     ///
     /// # Errors
     /// An invalid distribution, or a subject for which no valid set was found in 100 draws.
-    pub fn draw(&self, nominal: &Gait2dParams) -> Result<Vec<Subject>, String> {
+    pub fn draw(&self, nominal: &Gait2dParams) -> Result<Vec<Subject>, StudyError> {
         self.validate()?;
         let mut rng = NormalRng::new(self.seed);
         let cv = self.muscle_parameter_cv;
@@ -190,7 +198,7 @@ impl SubjectDistribution {
                 let height = self.height_m[0] + self.height_m[1] * rng.normal();
                 let mass = self.mass_kg[0] + self.mass_kg[1] * rng.normal();
                 let mirrored = self.muscle_draw == MuscleDraw::Mirrored;
-                let scaled = nominal.scaled(height, mass).map_err(|e| format!("subject {id}: {e}"))?;
+                let scaled = nominal.scaled(height, mass).map_err(|e| StudyError::model(format!("subject {id}"), e))?;
                 for _ in 0..100 {
                     let mut p = scaled.clone();
                     // each muscle's factors, in the order they are applied
@@ -248,7 +256,12 @@ impl SubjectDistribution {
                         return Ok(Subject { id, height_m: height, mass_kg: mass, params: p });
                     }
                 }
-                Err(format!("subject {id}: no valid muscle parameter set in 100 draws"))
+                Err(StudyError::setting(
+                    "subjects",
+                    format!(
+                        "give no valid muscle parameter set for subject {id} in 100 draws (lower muscle_parameter_cv)"
+                    ),
+                ))
             })
             .collect()
     }
@@ -276,7 +289,7 @@ fn joints_crossed(m: &models::muscle_table::PathMuscle) -> usize {
 ///
 /// # Errors
 /// A file that cannot be written.
-pub fn write_subjects(dir: &Path, subjects: &[Subject]) -> Result<Vec<PathBuf>, String> {
+pub fn write_subjects(dir: &Path, subjects: &[Subject]) -> Result<Vec<PathBuf>, StudyError> {
     let mut body = String::from("subject,height_m,mass_kg\n");
     let mut muscles = String::from(
         "subject,muscle,Fmax_N,Lceopt_m,width,PEEslack,SEEslack_m,L0_m,kPEE,umax,Vmax_Lceopt_per_s,Tact_s,Tdeact_s,gmax,arel,FT_fraction,mass_kg,moment_arms_m\n",
@@ -365,6 +378,6 @@ mod tests {
         assert_eq!(serde_json::to_value(&d).unwrap()["muscle_draw"], "mirrored");
         assert!(serde_json::to_value(&legacy).unwrap().get("muscle_draw").is_none());
         let bad = SubjectDistribution { muscle_parameter_cv: -0.1, ..Default::default() };
-        assert!(bad.draw(&nominal).unwrap_err().contains("muscle_parameter_cv"));
+        assert!(bad.draw(&nominal).unwrap_err().to_string().contains("muscle_parameter_cv"));
     }
 }

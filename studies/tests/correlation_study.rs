@@ -91,15 +91,15 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
 
 #[test]
 fn bad_settings_are_errors_naming_them() {
-    let e = CorrelationConfig::from_toml("subjects = 3", "c.toml").unwrap_err();
+    let e = CorrelationConfig::from_toml("subjects = 3", "c.toml").unwrap_err().to_string();
     assert!(e.contains("c.toml"), "{e}");
-    let e = CorrelationConfig::from_toml("[subjects]\nsubject = 3", "c.toml").unwrap_err();
+    let e = CorrelationConfig::from_toml("[subjects]\nsubject = 3", "c.toml").unwrap_err().to_string();
     assert!(e.contains("subject"), "{e}");
     let mut cfg = CorrelationConfig::default();
     cfg.conditions[1].speed_m_per_s = -1.0;
-    assert!(cfg.validate().unwrap_err().contains("speed_m_per_s"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("speed_m_per_s"));
     let cfg = CorrelationConfig { original_model: "UMB99".into(), ..Default::default() };
-    assert!(cfg.validate().unwrap_err().contains("original_model"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("original_model"));
     let cfg = CorrelationConfig { duration_range: [1.2, 1.4], ..Default::default() };
-    assert!(cfg.validate().unwrap_err().contains("duration_range"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("duration_range"));
 }

@@ -7,6 +7,7 @@ use std::path::Path;
 use studies::batch::Shard;
 use studies::gait::{check_plausibility, FullCycle, GaitObjective, PlausibilityLimits};
 use studies::gait::{report, run, GaitStudyConfig, GuessKind};
+use studies::StudyError;
 
 fn reduced(dir: &str) -> GaitStudyConfig {
     let mut cfg = GaitStudyConfig { starts: 2, threads: 2, initial_guess: GuessKind::Random, ..Default::default() };
@@ -85,7 +86,7 @@ fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
     assert!(sharded.output.join("report.md").is_file());
     assert_eq!(summary_without_times(&whole.output), summary_without_times(&sharded.output));
     let empty = reduced("empty");
-    let e = report(&empty).map(|_| ()).unwrap_err();
+    let e = report(&empty).map(|_| ()).unwrap_err().to_string();
     assert!(e.contains("holds no starts"), "{e}");
     assert!(!empty.output.exists(), "a report of nothing created {}", empty.output.display());
     // a rerun of a finished batch solves nothing again
@@ -116,52 +117,59 @@ fn a_single_start_begins_from_the_winter_data() {
 #[test]
 fn bad_configuration_is_a_clear_error() {
     let e = GaitStudyConfig::from_toml("starts = 2\nspeed = 3", "c.toml").unwrap_err();
+    assert!(matches!(&e, StudyError::Config { file, .. } if file == "c.toml") && e.exit_code() == 2, "{e:?}");
+    let e = e.to_string();
     assert!(e.contains("c.toml") && e.contains("speed"), "{e}");
-    let e = GaitStudyConfig::from_toml("[problem]\nnodes = \"many\"", "c.toml").unwrap_err();
+    let e = GaitStudyConfig::from_toml("[problem]\nnodes = \"many\"", "c.toml").unwrap_err().to_string();
     assert!(e.contains("nodes"), "{e}");
     let mut cfg = GaitStudyConfig::from_toml("objectives = [\"effort\"]\n[problem]\nnodes = 10", "c.toml").unwrap();
     assert_eq!(cfg.objectives, vec![GaitObjective::Effort]);
     cfg.problem.stages[1].epsilon = -1.0;
-    assert!(cfg.validate().unwrap_err().contains("stages[1].epsilon"));
+    let e = cfg.validate().unwrap_err();
+    assert!(matches!(&e, StudyError::Setting { field, .. } if field == "stages[1].epsilon"), "{e:?}");
+    assert_eq!((e.to_string().as_str(), e.exit_code()), ("stages[1].epsilon must be positive, got -1", 2));
     cfg.problem.stages[1].epsilon = 1e-2;
     cfg.problem.stages[0].contact_y0_m = Some(0.0);
-    assert!(cfg.validate().unwrap_err().contains("stages[0].contact_y0_m"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("stages[0].contact_y0_m"));
     cfg.problem.stages[0].contact_y0_m = Some(0.02);
     cfg.problem.random_guess_stages[1].nodes = Some(2);
-    assert!(cfg.validate().unwrap_err().contains("random_guess_stages[1].nodes"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("random_guess_stages[1].nodes"));
     cfg.problem.random_guess_stages[1].nodes = None;
     cfg.problem.tolerance = 0.0;
-    assert!(cfg.validate().unwrap_err().contains("tolerance"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("tolerance"));
     cfg.problem.tolerance = 1e-6;
     cfg.problem.intermediate_tolerance = f64::NAN;
-    assert!(cfg.validate().unwrap_err().contains("intermediate_tolerance"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("intermediate_tolerance"));
     cfg.problem.intermediate_tolerance = 1e-3;
     cfg.problem.bounds.knee_deg = [10.0, -10.0];
-    assert!(cfg.validate().unwrap_err().contains("knee_deg"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("knee_deg"));
     cfg.problem.bounds.knee_deg = GaitStudyConfig::default().problem.bounds.knee_deg;
     cfg.problem.qp_factor = "mumps".into();
-    assert!(cfg.validate().unwrap_err().contains("qp_factor"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("qp_factor"));
     cfg.problem.qp_factor = "qdldl".into();
     assert!(cfg.validate().is_ok());
     assert_eq!(cfg.problem.kkt_factor().unwrap(), solvers::KktFactor::Qdldl);
-    assert!(GaitObjective::parse("speed").unwrap_err().contains("effort, metabolic"));
+    assert!(GaitObjective::parse("speed").unwrap_err().to_string().contains("effort, metabolic"));
     // the Winter guess is one deterministic start; seed 0 is its name
     let mut cfg = GaitStudyConfig::from_toml("initial_guess = \"winter\"\nstarts = 3", "c.toml").unwrap();
-    assert!(cfg.validate().unwrap_err().contains("initial_guess = winter"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("initial_guess = winter"));
     cfg.initial_guess = GuessKind::Auto;
     assert!(cfg.validate().is_ok() && !cfg.winter_guess(), "auto with 3 starts is random");
     cfg.starts = 1;
     assert!(cfg.winter_guess(), "auto with one start is the Winter guess");
     cfg.initial_guess = GuessKind::Random;
     cfg.first_seed = 0;
-    assert!(cfg.validate().unwrap_err().contains("first_seed"));
-    assert!(GaitStudyConfig::from_toml("initial_guess = \"data\"", "c.toml").unwrap_err().contains("initial_guess"));
-    assert!(GuessKind::parse("data").unwrap_err().contains("auto, random or winter"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("first_seed"));
+    assert!(GaitStudyConfig::from_toml("initial_guess = \"data\"", "c.toml")
+        .unwrap_err()
+        .to_string()
+        .contains("initial_guess"));
+    assert!(GuessKind::parse("data").unwrap_err().to_string().contains("auto, random, winter"));
     // a stance cannot end above the force that starts it
     let e = GaitStudyConfig::from_toml("[plausibility]\nstance_release_bw = 0.2", "c.toml").unwrap().validate();
-    assert!(e.unwrap_err().contains("stance_release_bw"));
+    assert!(e.unwrap_err().to_string().contains("stance_release_bw"));
     let e = GaitStudyConfig::from_toml("[plausibility]\nmax_penetration_m = -1", "c.toml").unwrap().validate();
-    assert!(e.unwrap_err().contains("max_penetration_m"));
+    assert!(e.unwrap_err().to_string().contains("max_penetration_m"));
 }
 
 /// Standing still with both feet flat on the ground: one (whole-cycle) stance per foot,
@@ -253,7 +261,7 @@ fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
     let hips = table.column("hip_flexion_r_angle_mean_rad").unwrap();
     let mid = 0.5 * (hips[hips.len() - 1] + hips[0]);
     assert!((d.angles_at(0.99)[0] - mid).abs() < 1e-9);
-    let e = table.column("pelvis_tilt").unwrap_err();
+    let e = table.column("pelvis_tilt").unwrap_err().to_string();
     assert!(e.contains("winter.csv") && e.contains("pelvis_tilt"), "{e}");
     // a right-leg-only file (the P01 running data): the left leg is the right one half a
     // cycle later
@@ -261,7 +269,13 @@ fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
     let (now, later) = (run.angles_at(0.1), run.angles_at(0.6));
     assert!((0..3).all(|j| (now[3 + j] - later[j]).abs() < 1e-12), "{now:?} {later:?}");
     let e = DataTable::parse("fraction,x\n0,1\n0.5,oops\n", "t.csv").err().unwrap();
-    assert!(e.contains("row 3") && e.contains("`x`"), "{e}");
+    assert!(matches!(&e, StudyError::Data { line: Some(3), column: Some(c), .. } if c == "x"), "{e:?}");
+    assert_eq!(e.to_string(), "t.csv, line 3, column `x`: `oops` is not a finite number");
+    // comment lines count: the line is the file's
+    let e = DataTable::parse("# measured\nfraction,x\n0,1\n\n0.5,NaN\n", "t.csv").err().unwrap();
+    assert!(e.to_string().starts_with("t.csv, line 5, column `x`: `NaN`"), "{e}");
+    let e = DataTable::parse("fraction,x\n0,1\n0.5\n", "t.csv").err().unwrap();
+    assert!(e.to_string().contains("line 3: 1 cells, the header has 2"), "{e}");
 }
 
 /// The unfolded cycle starts at node 0 itself and reaches its mirror image at T/2 (the
@@ -476,5 +490,5 @@ fn vertical_force_bound_matches_the_contact_model_and_finite_differences() {
     let lower = with.bounds().g_lower;
     assert!(lower.iter().any(|&l| (l + 0.05 * bw).abs() < 1e-9));
     cfg.bounds.min_vertical_grf_bw = Some(0.1);
-    assert!(cfg.validate().unwrap_err().contains("min_vertical_grf_bw"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("min_vertical_grf_bw"));
 }

@@ -110,9 +110,9 @@ fn later_metabolic_solves_reuse_the_coarse_stages_and_end_where_a_fresh_solve_en
 
 #[test]
 fn bad_settings_are_errors() {
-    let bad = |c: ReachingConfig| c.validate().unwrap_err();
+    let bad = |c: ReachingConfig| c.validate().unwrap_err().to_string();
     assert!(bad(ReachingConfig { nodes: 7, ..Default::default() }).contains("even"));
-    assert!(bad(ReachingConfig { eps_schedule: vec![], ..Default::default() }).contains("epsilon"));
+    assert!(bad(ReachingConfig { eps_schedule: vec![], ..Default::default() }).contains("eps_schedule"));
     assert!(bad(ReachingConfig { preset: "NOPE".into(), ..Default::default() }).contains("NOPE"));
     assert!(bad(ReachingConfig { duration: -1.0, ..Default::default() }).contains("duration"));
 }
@@ -124,8 +124,8 @@ fn the_toml_config_round_trips_and_names_bad_keys() {
     assert_eq!(ReachingConfig::from_toml(&text, "c.toml").unwrap(), ReachingConfig::default());
     let c = ReachingConfig::from_toml("nodes = 50\neps_schedule = [1e-2]", "c.toml").unwrap();
     assert_eq!((c.nodes, c.eps_schedule.clone(), c.max_iter), (50, vec![1e-2], ReachingConfig::default().max_iter));
-    let e = ReachingConfig::from_toml("node = 50", "c.toml").unwrap_err();
+    let e = ReachingConfig::from_toml("node = 50", "c.toml").unwrap_err().to_string();
     assert!(e.contains("c.toml") && e.contains("node"), "{e}");
-    let e = ReachingConfig::from_toml("nodes = \"many\"", "c.toml").unwrap_err();
+    let e = ReachingConfig::from_toml("nodes = \"many\"", "c.toml").unwrap_err().to_string();
     assert!(e.contains("nodes"), "{e}");
 }

@@ -6,6 +6,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use studies::batch::Shard;
 use studies::correlation::{report, run, table, CorrelationConfig};
+use studies::StudyError;
 
 /// Tracking simulations of virtual subjects; the cost of transport under the continuous
 /// and the original Umberger model compared by a repeated-measures correlation. Every
@@ -53,12 +54,9 @@ struct Args {
     report_only: bool,
 }
 
-fn config(a: &Args) -> Result<CorrelationConfig, String> {
+fn config(a: &Args) -> Result<CorrelationConfig, StudyError> {
     let mut cfg = match &a.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| format!("config {}: {e}", p.display()))?;
-            CorrelationConfig::from_toml(&text, &p.display().to_string())?
-        }
+        Some(p) => CorrelationConfig::read(p)?,
         None => CorrelationConfig::default(),
     };
     if let Some(v) = a.subjects {
@@ -93,7 +91,7 @@ fn main() {
         Ok(c) => c,
         Err(e) => {
             eprintln!("correlation: {e}");
-            std::process::exit(2);
+            std::process::exit(e.exit_code());
         }
     };
     if args.print_config {
@@ -107,7 +105,7 @@ fn main() {
         Ok(o) => o,
         Err(e) => {
             eprintln!("correlation: {e}");
-            std::process::exit(1);
+            std::process::exit(e.exit_code());
         }
     };
     println!("\n{}", table(&cfg, &out.records));

@@ -9,6 +9,7 @@ use models::metabolics::*;
 use std::path::PathBuf;
 use studies::output::{ensure_dir, write_csv, write_json, VERSION};
 use studies::plot::{Figure, Panel, Series};
+use studies::StudyError;
 
 /// A muscle of Umberger 2003 Fig. 1: name, slow-twitch fraction, mass \[kg\] (F_max = 1,
 /// L_opt = 1 so that k_w = 1/mass as in the published figure's provided masses).
@@ -46,17 +47,20 @@ struct Args {
 fn main() {
     if let Err(e) = run() {
         eprintln!("energy_curves: {e}");
-        std::process::exit(2);
+        std::process::exit(e.exit_code());
     }
 }
 
-fn run() -> Result<(), String> {
+fn run() -> Result<(), StudyError> {
     let dir = ensure_dir(&<Args as clap::Parser>::parse().output)?;
     let mut names: Vec<&str> = PRESET_NAMES.to_vec();
     names.push("MIN97");
     let eps = 1e-3;
-    let models: Vec<AnyEnergyModel> =
-        names.iter().map(|n| AnyEnergyModel::from_name(n, eps)).collect::<Result<_, _>>().map_err(|e| e.to_string())?;
+    let models: Vec<AnyEnergyModel> = names
+        .iter()
+        .map(|n| AnyEnergyModel::from_name(n, eps))
+        .collect::<Result<_, _>>()
+        .map_err(|e| StudyError::model("energy model", e))?;
     let vns: Vec<f64> = (0..=300).map(|i| -1.0 + 1.25 * i as f64 / 300.0).collect();
     let mut fig = Figure::new(format!("Energy rates vs fibre velocity (a = u = 1, l = l_opt, S = 1, eps = {eps})"), 2);
     fig.panel_w = 500.0;
@@ -99,7 +103,7 @@ fn run() -> Result<(), String> {
                     fce_norm: hill_force(vn),
                     fiso: 1.0,
                 };
-                let r = model.rate_checked(&p, &s).map_err(|e| e.to_string())?;
+                let r = model.rate_checked(&p, &s).map_err(|e| StudyError::model(model.name(), e))?;
                 tot.push(r.total);
                 heat.push(r.activation_maintenance + r.shortening_lengthening);
             }

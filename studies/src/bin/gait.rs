@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use studies::batch::Shard;
 use studies::gait::GaitObjective;
 use studies::gait::{report, run, GaitStudyConfig, GuessKind};
+use studies::StudyError;
 
 /// Predictive gait with gait2d (Koelewijn et al. 2018): minimum effort and minimum metabolic
 /// rate from seeded random initial guesses. The defaults are the paper's study as solved
@@ -61,7 +62,7 @@ struct Args {
     report_only: bool,
 }
 
-fn config(a: &Args) -> Result<GaitStudyConfig, String> {
+fn config(a: &Args) -> Result<GaitStudyConfig, StudyError> {
     let mut cfg = match &a.config {
         Some(p) => GaitStudyConfig::read(p)?,
         None => GaitStudyConfig::default(),
@@ -103,7 +104,7 @@ fn main() {
         Ok(c) => c,
         Err(e) => {
             eprintln!("gait: {e}");
-            std::process::exit(2);
+            std::process::exit(e.exit_code());
         }
     };
     if args.print_config {
@@ -117,7 +118,7 @@ fn main() {
         Ok(o) => o,
         Err(e) => {
             eprintln!("gait: {e}");
-            std::process::exit(1);
+            std::process::exit(e.exit_code());
         }
     };
     println!("\n{}", studies::gait::table(&cfg, &out.records));

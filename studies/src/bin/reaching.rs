@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 use studies::plot::{Figure, Panel, Series};
 use studies::reaching::{run, ReachingConfig, ReachingSolution};
+use studies::StudyError;
 
 use clap::Parser;
 
@@ -61,12 +62,9 @@ fn node_list(s: &str) -> Result<NodeList, String> {
         .map(NodeList)
 }
 
-fn config(a: &Args) -> Result<ReachingConfig, String> {
+fn config(a: &Args) -> Result<ReachingConfig, StudyError> {
     let mut cfg = match &a.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| format!("config {}: {e}", p.display()))?;
-            ReachingConfig::from_toml(&text, &p.display().to_string())?
-        }
+        Some(p) => ReachingConfig::read(p)?,
         None => ReachingConfig::default(),
     };
     if let Some(v) = a.nodes {
@@ -95,7 +93,7 @@ fn config(a: &Args) -> Result<ReachingConfig, String> {
     Ok(cfg)
 }
 
-fn figures(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> Result<Vec<PathBuf>, String> {
+fn figures(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> Result<Vec<PathBuf>, StudyError> {
     let main: Vec<&ReachingSolution> = sols.iter().filter(|s| s.nodes == cfg.nodes).collect();
     let mut fig = Figure::new("Reaching: minimum effort vs minimum metabolic rate", 2);
     let panels = [
@@ -111,10 +109,12 @@ fn figures(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> Result<Vec<PathBu
         let mut p = Panel::new(title, "time [s]", unit);
         for (k, s) in main.iter().enumerate() {
             let t = &s.trajectory;
-            let c = t.column(col).ok_or(format!("column {col} missing"))?;
+            let missing = |c: &str| StudyError::data(&s.name, None, Some(c), "missing column");
+            let c = t.column(col).ok_or_else(|| missing(col))?;
             p = p.line(Series::new(&s.name, t.time.clone(), t.column_values(c), k));
             if col.starts_with("a_") {
-                let u = t.column(&col.replacen("a_", "u_", 1)).ok_or("control column missing")?;
+                let u_col = col.replacen("a_", "u_", 1);
+                let u = t.column(&u_col).ok_or_else(|| missing(&u_col))?;
                 p = p.line(Series::new(format!("{} (u)", s.name), t.time.clone(), t.column_values(u), k).dashed());
             }
         }
@@ -130,7 +130,7 @@ fn main() {
         Ok(c) => c,
         Err(e) => {
             eprintln!("reaching: {e}");
-            std::process::exit(2);
+            std::process::exit(e.exit_code());
         }
     };
     if args.print_config {
@@ -144,7 +144,7 @@ fn main() {
         Ok(s) => s,
         Err(e) => {
             eprintln!("reaching: {e}");
-            std::process::exit(1);
+            std::process::exit(e.exit_code());
         }
     };
     println!(

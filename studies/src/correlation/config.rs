@@ -1,6 +1,7 @@
 //! The correlation study's settings.
 
 use super::data::{Condition, GaitKind};
+use crate::error::StudyError;
 use crate::gait::{GaitProblemConfig, GaitStage, PlausibilityLimits};
 use crate::subjects::SubjectDistribution;
 use serde::{Deserialize, Serialize};
@@ -184,48 +185,69 @@ impl CorrelationConfig {
         })
     }
 
+    /// Read a TOML config file ([`CorrelationConfig::from_toml`]).
+    ///
+    /// # Errors
+    /// The file cannot be read, or its TOML error, with the file named.
+    pub fn read(path: &std::path::Path) -> Result<Self, StudyError> {
+        let text = std::fs::read_to_string(path).map_err(|e| StudyError::io("read the config", path, e))?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
     /// Parse a TOML config (unknown keys are errors).
     ///
     /// # Errors
     /// The TOML error with the file named.
-    pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
-        toml::from_str(text).map_err(|e| format!("config {file}: {e}"))
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, StudyError> {
+        toml::from_str(text).map_err(|e| StudyError::Config { file: file.into(), reason: e.to_string() })
     }
 
     /// Check every setting.
     ///
     /// # Errors
     /// A message naming the bad setting.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), StudyError> {
         self.subjects.validate()?;
         if self.conditions.is_empty() {
-            return Err("conditions: at least one is needed".into());
+            return Err(StudyError::setting("conditions", "needs at least one condition"));
         }
         let [lo, hi] = self.duration_range;
         if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= 1.0 && 1.0 <= hi) {
-            return Err(format!("duration_range must be [lo, hi] with 0 < lo ≤ 1 ≤ hi, got [{lo}, {hi}]"));
+            return Err(StudyError::setting(
+                "duration_range",
+                format!("must be [lo, hi] with 0 < lo ≤ 1 ≤ hi, got [{lo}, {hi}]"),
+            ));
         }
         for (k, c) in self.conditions.iter().enumerate() {
-            self.problem_for(c).validate().map_err(|e| format!("conditions[{k}] ({}): {e}", c.label()))?;
+            self.problem_for(c).validate().map_err(|e| e.within(format!("conditions[{k}] ({})", c.label())))?;
         }
         let t = &self.tracking;
         if !(t.effort_weight.is_finite() && t.effort_weight >= 0.0) {
-            return Err(format!("tracking.effort_weight must be ≥ 0, got {}", t.effort_weight));
+            return Err(StudyError::setting("tracking.effort_weight", format!("must be ≥ 0, got {}", t.effort_weight)));
         }
         if !(t.angle_sd_floor_deg > 0.0 && t.grf_sd_floor_bw > 0.0) {
-            return Err("tracking: the SD floors must be positive".into());
+            return Err(StudyError::setting(
+                "tracking.angle_sd_floor_deg and tracking.grf_sd_floor_bw",
+                "must be positive",
+            ));
         }
         self.plausibility.validate()?;
         if !(self.running_max_penetration_m.is_finite() && self.running_max_penetration_m > 0.0) {
-            return Err(format!("running_max_penetration_m must be positive, got {}", self.running_max_penetration_m));
+            return Err(StudyError::setting(
+                "running_max_penetration_m",
+                format!("must be positive, got {}", self.running_max_penetration_m),
+            ));
         }
         models::metabolics::AnyEnergyModel::from_name(&self.original_model, 1e-3)
-            .map_err(|e| format!("original_model: {e}"))?;
+            .map_err(|e| StudyError::model("original_model", e))?;
         for (k, g) in self.give_up.iter().enumerate() {
             if g.iteration == 0 || !(g.violation.is_finite() && g.violation > 0.0) {
-                return Err(format!(
-                    "give_up[{k}]: iteration must be positive and violation a positive number, got iteration {} and violation {}",
-                    g.iteration, g.violation
+                return Err(StudyError::setting(
+                    format!("give_up[{k}]"),
+                    format!(
+                        "needs a positive iteration and a positive violation, got iteration {} and violation {}",
+                        g.iteration, g.violation
+                    ),
                 ));
             }
         }

@@ -6,6 +6,7 @@ use super::records::RunRecord;
 use super::reference::{capped_for_reference, reference_subject};
 use super::simulation::{run_simulation, Solved, Start};
 use crate::batch::JobProgress;
+use crate::error::StudyError;
 use crate::subjects::Subject;
 
 /// How the steps of a subject continuation are labelled.
@@ -35,7 +36,7 @@ pub fn solve_by_subject_continuation(
     condition: &Condition,
     reference: &RunRecord,
     progress: &JobProgress,
-) -> Result<RunRecord, String> {
+) -> Result<RunRecord, StudyError> {
     let steps = cfg.subject_continuation_steps.max(1);
     let capped = capped_for_reference(cfg);
     let from = reference_subject(cfg)?;
@@ -77,7 +78,7 @@ pub(super) fn retry_from_data(
     condition: &Condition,
     first: RunRecord,
     progress: &JobProgress,
-) -> Result<RunRecord, String> {
+) -> Result<RunRecord, StudyError> {
     Ok(run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record.after(&first))
 }
 

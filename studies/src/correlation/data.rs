@@ -1,6 +1,7 @@
 //! The measured gait data the simulations track, by condition (walking or running, speed).
 
 use super::config::TrackingSettings;
+use crate::error::StudyError;
 use crate::gait::{cycle_fraction, cycle_interpolation, DataTable, GaitData, WINTER_WALKING_CSV};
 use serde::{Deserialize, Serialize};
 
@@ -79,9 +80,12 @@ impl TrackingData {
     /// # Errors
     /// A missing column, a value that is not a number, a bad fraction column or a
     /// non-positive floor, naming the file.
-    pub fn parse(text: &str, file: &str, angle_sd_floor_rad: f64, grf_sd_floor_bw: f64) -> Result<Self, String> {
+    pub fn parse(text: &str, file: &str, angle_sd_floor_rad: f64, grf_sd_floor_bw: f64) -> Result<Self, StudyError> {
         if !(angle_sd_floor_rad > 0.0 && grf_sd_floor_bw > 0.0) {
-            return Err(format!("{file}: the SD floors must be positive"));
+            return Err(StudyError::setting(
+                "tracking.angle_sd_floor_deg and tracking.grf_sd_floor_bw",
+                "must be positive",
+            ));
         }
         let table = DataTable::parse(text, file)?;
         let fraction = cycle_fraction(&table)?;
@@ -108,7 +112,7 @@ impl TrackingData {
 ///
 /// # Errors
 /// A data file that does not parse.
-pub fn tracking_data(kind: GaitKind, t: &TrackingSettings) -> Result<TrackingData, String> {
+pub fn tracking_data(kind: GaitKind, t: &TrackingSettings) -> Result<TrackingData, StudyError> {
     let (file, text) = kind.data();
     TrackingData::parse(text, file, t.angle_sd_floor_deg.to_radians(), t.grf_sd_floor_bw)
 }
@@ -118,7 +122,7 @@ pub fn tracking_data(kind: GaitKind, t: &TrackingSettings) -> Result<TrackingDat
 ///
 /// # Errors
 /// A data file that does not parse.
-pub fn guess_data(kind: GaitKind) -> Result<GaitData, String> {
+pub fn guess_data(kind: GaitKind) -> Result<GaitData, StudyError> {
     let (file, text) = kind.data();
     GaitData::parse(text, file)
 }

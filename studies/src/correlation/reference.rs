@@ -6,6 +6,7 @@ use super::data::Condition;
 use super::records::RunRecord;
 use super::simulation::{run_simulation, scaled_hip_motion, Start};
 use crate::batch::JobProgress;
+use crate::error::StudyError;
 use crate::subjects::Subject;
 use models::gait2d::{Gait2d, Gait2dParams};
 
@@ -14,10 +15,11 @@ use models::gait2d::{Gait2d, Gait2dParams};
 ///
 /// # Errors
 /// A distribution whose mean height or mass is not positive.
-pub fn reference_subject(cfg: &CorrelationConfig) -> Result<Subject, String> {
+pub fn reference_subject(cfg: &CorrelationConfig) -> Result<Subject, StudyError> {
     let (height_m, mass_kg) = (cfg.subjects.height_m[0], cfg.subjects.mass_kg[0]);
-    let params =
-        Gait2dParams::recommended().scaled(height_m, mass_kg).map_err(|e| format!("reference subject: {e}"))?;
+    let params = Gait2dParams::recommended()
+        .scaled(height_m, mass_kg)
+        .map_err(|e| StudyError::model("the reference subject", e))?;
     Ok(Subject { id: 0, height_m, mass_kg, params })
 }
 
@@ -39,10 +41,10 @@ pub fn reference_guess(
     from: &Gait2dParams,
     height_ratio: f64,
     speed_ratio: f64,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, StudyError> {
     let n = solvers::Nlp::n(t);
     if y_ref.len() != n {
-        return Err(format!("reference solution has {} variables, the problem {n}", y_ref.len()));
+        return Err(StudyError::run(format!("the reference solution has {} variables, the problem {n}", y_ref.len())));
     }
     let y = with_tendon_strains_kept(t, y_ref, from)?;
     Ok(scaled_hip_motion(t, y, speed_ratio, height_ratio))
@@ -65,17 +67,22 @@ pub fn with_tendon_strains_kept(
     t: &transcription::Transcription<Gait2d>,
     y: &[f64],
     from: &Gait2dParams,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, StudyError> {
     let to = &t.problem().model().params;
     if from.muscles.len() != to.muscles.len() {
-        return Err(format!(
+        return Err(StudyError::run(format!(
             "a solution for {} muscles cannot start a model of {}",
             from.muscles.len(),
             to.muscles.len()
-        ));
+        )));
     }
     let names = t.variable_names();
-    let column = |name: &str| names.iter().position(|n| n == name).ok_or_else(|| format!("no variable {name}"));
+    let column = |name: &str| {
+        names
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| StudyError::run(format!("the gait problem has no variable {name}")))
+    };
     let angles: Vec<usize> = ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
         .iter()
         .map(|n| column(n))
@@ -118,7 +125,7 @@ pub fn solve_from_reference(
     condition: &Condition,
     reference: Option<&RunRecord>,
     progress: &JobProgress,
-) -> Result<RunRecord, String> {
+) -> Result<RunRecord, StudyError> {
     let Some(r) = reference else {
         return Ok(run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record);
     };

@@ -3,6 +3,7 @@
 use super::config::CorrelationConfig;
 use super::data::Condition;
 use super::records::RunRecord;
+use crate::error::StudyError;
 use crate::gait::{median, REPORTED_MODELS};
 use crate::output::VERSION;
 use crate::stats::{rm_corr, rms_difference};
@@ -16,7 +17,11 @@ use std::fmt::Write as _;
 /// # Errors
 /// Too few simulations or subjects, or no within-subject variation (from
 /// [`crate::stats::rm_corr`]).
-pub fn cot_rm_corr(records: &[RunRecord], original: &str, model: &str) -> Result<(crate::stats::RmCorr, f64), String> {
+pub fn cot_rm_corr(
+    records: &[RunRecord],
+    original: &str,
+    model: &str,
+) -> Result<(crate::stats::RmCorr, f64), StudyError> {
     let pairs: Vec<(usize, f64, f64)> = records
         .iter()
         .filter(|r| r.included())
@@ -40,13 +45,13 @@ pub fn cot_rm_corr(records: &[RunRecord], original: &str, model: &str) -> Result
     Ok((r, rms))
 }
 
-fn rm_corr_json(r: &Result<(crate::stats::RmCorr, f64), String>) -> serde_json::Value {
+fn rm_corr_json(r: &Result<(crate::stats::RmCorr, f64), StudyError>) -> serde_json::Value {
     match r {
         Ok((c, rms)) => serde_json::json!({
             "r": c.r, "ci95": c.ci95, "dof": c.dof, "p": c.p, "slope": c.slope,
             "rms_difference_J_per_kg_m": rms, "observations": c.observations, "subjects": c.subjects,
         }),
-        Err(e) => serde_json::json!({ "error": e }),
+        Err(e) => serde_json::json!({ "error": e.to_string() }),
     }
 }
 

@@ -7,6 +7,7 @@ use super::records::{run_id, GroupRecord, RunRecord};
 use super::reference::OWN_SOLUTION;
 use super::simulation::{run_simulation, Start};
 use crate::batch::{read_records, run_batch_redoing, JobProgress, Shard};
+use crate::error::StudyError;
 use crate::subjects::Subject;
 use std::collections::BTreeMap;
 
@@ -28,7 +29,7 @@ pub(super) fn solve_failed_from_own_speeds(
     dir: &std::path::Path,
     shard: Shard,
     threads: usize,
-) -> Result<crate::batch::BatchReport, String> {
+) -> Result<crate::batch::BatchReport, StudyError> {
     let on_disk = first_runs_on_disk(dir);
     let own = |s: &Subject, c: &Condition| {
         nearest_in_speed(
@@ -53,7 +54,8 @@ pub(super) fn solve_failed_from_own_speeds(
         failed_twice,
         |s, c| own(s, c).is_some(),
         |s, c, first, p| {
-            let from = own(s, c).ok_or_else(|| format!("{}: its neighbour changed during the run", run_id(s.id, c)))?;
+            let from = own(s, c)
+                .ok_or_else(|| StudyError::run(format!("{}: its neighbour changed during the run", run_id(s.id, c))))?;
             Ok(run_simulation(cfg, s, c, Start::OwnSpeed(from), true, p)?.record.after(first))
         },
     )
@@ -85,8 +87,8 @@ fn retry_pass(
     on_disk: &BTreeMap<String, RunRecord>,
     needs: fn(&RunRecord) -> bool,
     can: impl Fn(&Subject, &Condition) -> bool,
-    solve: impl Fn(&Subject, &Condition, &RunRecord, &JobProgress) -> Result<RunRecord, String> + Sync,
-) -> Result<crate::batch::BatchReport, String> {
+    solve: impl Fn(&Subject, &Condition, &RunRecord, &JobProgress) -> Result<RunRecord, StudyError> + Sync,
+) -> Result<crate::batch::BatchReport, StudyError> {
     // this shard's jobs, chosen by their position in the whole list like the main pass
     let todo: Vec<(String, (&Subject, Vec<&Condition>))> = pass
         .jobs
@@ -106,7 +108,8 @@ fn retry_pass(
         pass.threads,
         |(s, cs), p| {
             let id = run_id(s.id, cs[0]);
-            let first = on_disk.get(&id).ok_or_else(|| format!("{id}: its record changed during the run"))?;
+            let first =
+                on_disk.get(&id).ok_or_else(|| StudyError::run(format!("{id}: its record changed during the run")))?;
             let again = solve(s, cs[0], first, p)?;
             Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![again] })
         },
@@ -134,7 +137,7 @@ pub(super) fn solve_failed_by_subject_continuation<'r>(
     shard: Shard,
     threads: usize,
     reference_for: &(dyn Fn(&Condition) -> Option<&'r RunRecord> + Sync),
-) -> Result<crate::batch::BatchReport, String> {
+) -> Result<crate::batch::BatchReport, StudyError> {
     let what = format!(
         "failed without a subject continuation; solving them through {} subjects from the reference subject",
         cfg.subject_continuation_steps
@@ -145,8 +148,8 @@ pub(super) fn solve_failed_by_subject_continuation<'r>(
         continuation_untried,
         |_, c| reference_for(c).is_some(),
         |s, c, first, p| {
-            let reference =
-                reference_for(c).ok_or_else(|| format!("{}: the reference changed during the run", run_id(s.id, c)))?;
+            let reference = reference_for(c)
+                .ok_or_else(|| StudyError::run(format!("{}: the reference changed during the run", run_id(s.id, c))))?;
             Ok(solve_by_subject_continuation(cfg, s, c, reference, p)?.after(first))
         },
     )

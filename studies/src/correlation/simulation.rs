@@ -7,6 +7,7 @@ use super::records::{run_id, GroupRecord, RunRecord};
 use super::reference::{reference_guess, reference_subject, OWN_SOLUTION};
 use super::tracking::build_tracking;
 use crate::batch::{read_record, JobProgress};
+use crate::error::StudyError;
 use crate::gait::{data_guess, evaluate, solve_stages};
 use crate::subjects::Subject;
 use models::gait2d::{Gait2d, Gait2dParams};
@@ -79,8 +80,8 @@ pub fn speed_continuation_guess(
     from: &transcription::Transcription<Gait2d>,
     y_from: &[f64],
     speed_ratio: f64,
-) -> Result<Vec<f64>, String> {
-    let y = t.refine_from(from, y_from).map_err(|e| e.to_string())?;
+) -> Result<Vec<f64>, StudyError> {
+    let y = t.refine_from(from, y_from).map_err(|e| StudyError::problem("the other speed's solution", e))?;
     Ok(scaled_hip_motion(t, y, speed_ratio, 1.0))
 }
 
@@ -150,25 +151,29 @@ pub fn simulation_on_disk(
     number: usize,
     index: usize,
     folder: &std::path::Path,
-) -> Result<(Subject, Condition, RunRecord), String> {
-    let c = cfg
-        .conditions
-        .get(index)
-        .ok_or_else(|| format!("condition {index}: the configuration has {}", cfg.conditions.len()))?;
+) -> Result<(Subject, Condition, RunRecord), StudyError> {
+    let c = cfg.conditions.get(index).ok_or_else(|| {
+        StudyError::setting("condition", format!("{index} is not one of the configuration's {}", cfg.conditions.len()))
+    })?;
     let subjects = cfg.subjects.draw(&Gait2dParams::recommended())?;
-    let s = subjects
-        .get(number.wrapping_sub(1))
-        .ok_or_else(|| format!("subject {number}: numbered from 1, the configuration draws {}", subjects.len()))?;
+    let s = subjects.get(number.wrapping_sub(1)).ok_or_else(|| {
+        StudyError::setting("subject", format!("{number}: numbered from 1, the configuration draws {}", subjects.len()))
+    })?;
     let runs = folder.join("runs");
     let id = format!("reference_{}", c.gait.as_str());
-    let group: GroupRecord = read_record(&runs, &id)
-        .ok_or_else(|| format!("{}: no readable {id}.json (run the study first)", runs.display()))?;
+    let group: GroupRecord = read_record(&runs, &id).ok_or_else(|| StudyError::OutputFolder {
+        dir: runs.clone(),
+        reason: format!("has no readable {id}.json (run the study first)"),
+    })?;
     let r = nearest_in_speed(
         group.runs.into_iter().filter(|r| r.converged() && !r.solution.is_empty()),
         c.speed_m_per_s,
         |r| r.speed_m_per_s,
     )
-    .ok_or_else(|| format!("{id}: no converged solution with its point stored"))?;
+    .ok_or_else(|| StudyError::OutputFolder {
+        dir: runs.clone(),
+        reason: format!("{id}: no converged solution with its point stored"),
+    })?;
     Ok((s.clone(), c.clone(), r))
 }
 
@@ -185,7 +190,7 @@ pub fn run_simulation(
     start: Start<'_>,
     keep_solution: bool,
     progress: &JobProgress,
-) -> Result<Solved, String> {
+) -> Result<Solved, StudyError> {
     let problem = cfg.problem_for(condition);
     let data = guess_data(condition.gait)?;
     let reference = reference_subject(cfg)?;

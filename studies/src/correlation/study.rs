@@ -11,6 +11,7 @@ use super::retries::{solve_failed_by_subject_continuation, solve_failed_from_own
 use super::simulation::{run_simulation, Solved, Start};
 use super::tracking::build_tracking;
 use crate::batch::{read_record, read_records, run_batch_redoing, write_atomic, JobProgress, Shard};
+use crate::error::StudyError;
 use crate::gait::GaitStage;
 use crate::output::{ensure_dir, write_json};
 use crate::subjects::{write_subjects, Subject};
@@ -37,7 +38,7 @@ pub fn run_group(
     keep_solutions: bool,
     earlier: Option<&GroupRecord>,
     progress: &JobProgress,
-) -> Result<GroupRecord, String> {
+) -> Result<GroupRecord, StudyError> {
     let mut sorted = conditions.to_vec();
     sorted.sort_by(|a, b| a.speed_m_per_s.total_cmp(&b.speed_m_per_s));
     let stage = cfg.problem.stages.last().copied().unwrap_or(GaitStage::new(1e-3, 0.0));
@@ -90,7 +91,7 @@ pub type CorrelationOutcome = crate::batch::StudyOutcome<RunRecord>;
 ///
 /// # Errors
 /// An invalid configuration or an output folder that cannot be written.
-pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, String> {
+pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, StudyError> {
     run_or_report(cfg, Some(shard))
 }
 
@@ -100,11 +101,11 @@ pub fn run(cfg: &CorrelationConfig, shard: Shard) -> Result<CorrelationOutcome, 
 ///
 /// # Errors
 /// An invalid configuration or an output folder that cannot be written.
-pub fn report(cfg: &CorrelationConfig) -> Result<CorrelationOutcome, String> {
+pub fn report(cfg: &CorrelationConfig) -> Result<CorrelationOutcome, StudyError> {
     run_or_report(cfg, None)
 }
 
-fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<CorrelationOutcome, String> {
+fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<CorrelationOutcome, StudyError> {
     cfg.validate()?;
     ensure_dir(&cfg.output)?;
     crate::batch::claim_settings(&cfg.output, &cfg.record_settings())?;

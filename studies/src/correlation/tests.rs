@@ -37,7 +37,7 @@ fn record_settings_leave_out_what_only_chooses_what_runs() {
     std::fs::create_dir_all(&dir).unwrap();
     crate::batch::claim_settings(&dir, &base.record_settings()).unwrap();
     crate::batch::claim_settings(&dir, &more.record_settings()).unwrap();
-    let e = crate::batch::claim_settings(&dir, &other.record_settings()).unwrap_err();
+    let e = crate::batch::claim_settings(&dir, &other.record_settings()).unwrap_err().to_string();
     assert!(e.contains("max_time_per_stage_s"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -85,9 +85,9 @@ fn a_solve_that_misses_a_checkpoint_is_given_up_there() {
     assert!(gave_up.borrow().as_deref().is_some_and(|r| r.contains("iteration 300")));
     // a config with a bad checkpoint is refused, naming it
     let cfg = CorrelationConfig { give_up: vec![GiveUp { iteration: 0, violation: 1.0 }], ..Default::default() };
-    assert!(cfg.validate().unwrap_err().contains("give_up[0]"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("give_up[0]"));
     let cfg = CorrelationConfig { give_up: vec![GiveUp { iteration: 10, violation: -1.0 }], ..Default::default() };
-    assert!(cfg.validate().unwrap_err().contains("give_up[0]"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("give_up[0]"));
     let toml = "give_up = [{ iteration = 200, violation = 0.5 }]";
     let cfg = CorrelationConfig::from_toml(toml, "t.toml").unwrap();
     assert_eq!(cfg.give_up, vec![GiveUp { iteration: 200, violation: 0.5 }]);
@@ -102,7 +102,7 @@ fn tracking_data_interpolate_periodically_with_floored_sds() {
     // flight at the start of the P01 running cycle: measured SD 0, floored to 0.02 BW
     assert_eq!(s0[4], 0.02);
     assert!(s0[0] >= 2f64.to_radians());
-    let e = TrackingData::parse("fraction,x\n0,1\n0.5,2\n", "t.csv", 0.01, 0.01).unwrap_err();
+    let e = TrackingData::parse("fraction,x\n0,1\n0.5,2\n", "t.csv", 0.01, 0.01).unwrap_err().to_string();
     assert!(e.contains("missing column"), "{e}");
 }
 
@@ -180,7 +180,7 @@ fn reference_guess_scales_the_hip_height_and_keeps_the_rest() {
         assert!((rb[0] - 1.25 * ratio * ra[0]).abs() < 1e-12 && (rb[9] - 1.25 * ra[9]).abs() < 1e-12);
     }
     // a solution of another problem is an error, not a guess
-    let e = reference_guess(&t1, &y0[1..], &reference.params, ratio, 1.0).unwrap_err();
+    let e = reference_guess(&t1, &y0[1..], &reference.params, ratio, 1.0).unwrap_err().to_string();
     assert!(e.contains("variables"), "{e}");
 }
 

@@ -2,6 +2,7 @@
 
 use super::config::CorrelationConfig;
 use super::data::{tracking_data, Condition, TrackingData};
+use crate::error::StudyError;
 use crate::gait::GaitStage;
 use crate::subjects::Subject;
 use ad::Scalar;
@@ -80,7 +81,7 @@ pub fn build_tracking(
     subject: &Subject,
     condition: &Condition,
     stage: &GaitStage,
-) -> Result<transcription::Transcription<Gait2d>, String> {
+) -> Result<transcription::Transcription<Gait2d>, StudyError> {
     let problem = cfg.problem_for(condition);
     let data = tracking_data(condition.gait, &cfg.tracking)?;
     let n = problem.nodes as f64;

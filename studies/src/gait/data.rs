@@ -1,5 +1,6 @@
 //! Measured gait data shipped with the crate, and the CSV tables they come in.
 
+use crate::error::StudyError;
 /// The mean joint angles of a gait data file (`winter_normal_walking.csv` layout: a
 /// `fraction` column over one cycle and `<joint>_angle_mean_rad` columns), as functions of
 /// the cycle fraction, for the data-based initial guess.
@@ -25,16 +26,36 @@ impl DataTable {
     ///
     /// # Errors
     /// An empty file, or a cell that is not a finite number, naming the file, row and column.
-    pub fn parse(text: &str, file: &str) -> Result<Self, String> {
-        let mut lines = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
-        let header: Vec<String> =
-            lines.next().ok_or(format!("{file}: empty"))?.split(',').map(|h| h.trim().to_string()).collect();
+    pub fn parse(text: &str, file: &str) -> Result<Self, StudyError> {
+        // (1-based line number, text) of the lines that hold the header and the data
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| (i + 1, l))
+            .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+        let header: Vec<String> = lines
+            .next()
+            .ok_or_else(|| StudyError::data(file, None, None, "empty (no header row)"))?
+            .1
+            .split(',')
+            .map(|h| h.trim().to_string())
+            .collect();
         let mut columns = vec![Vec::new(); header.len()];
-        for (row, line) in lines.enumerate() {
+        for (line_no, line) in lines {
             let cells: Vec<&str> = line.split(',').collect();
+            if cells.len() != header.len() {
+                let reason = format!("{} cells, the header has {}", cells.len(), header.len());
+                return Err(StudyError::data(file, Some(line_no), None, reason));
+            }
             for (c, col) in columns.iter_mut().enumerate() {
-                let v = cells.get(c).and_then(|s| s.trim().parse::<f64>().ok()).filter(|x| x.is_finite());
-                col.push(v.ok_or(format!("{file}: row {}: column `{}` is not a number", row + 2, header[c]))?);
+                let cell = cells[c].trim();
+                match cell.parse::<f64>() {
+                    Ok(v) if v.is_finite() => col.push(v),
+                    _ => {
+                        let reason = format!("`{cell}` is not a finite number");
+                        return Err(StudyError::data(file, Some(line_no), Some(&header[c]), reason));
+                    }
+                }
             }
         }
         Ok(Self { file: file.into(), header, columns })
@@ -44,12 +65,12 @@ impl DataTable {
     ///
     /// # Errors
     /// A missing column, naming the file.
-    pub fn column(&self, name: &str) -> Result<&[f64], String> {
+    pub fn column(&self, name: &str) -> Result<&[f64], StudyError> {
         self.header
             .iter()
             .position(|h| h == name)
             .map(|c| self.columns[c].as_slice())
-            .ok_or(format!("{}: missing column `{name}`", self.file))
+            .ok_or_else(|| StudyError::data(&self.file, None, Some(name), "missing column"))
     }
 }
 
@@ -58,11 +79,11 @@ impl GaitData {
     ///
     /// # Errors
     /// A missing column or a value that is not a number, naming the file and row.
-    pub fn parse(text: &str, file: &str) -> Result<Self, String> {
+    pub fn parse(text: &str, file: &str) -> Result<Self, StudyError> {
         let table = DataTable::parse(text, file)?;
         let fraction = cycle_fraction(&table)?;
         let joints = ["hip_flexion", "knee_angle", "ankle_angle"];
-        let side = |s: &str| -> Result<Vec<&[f64]>, String> {
+        let side = |s: &str| -> Result<Vec<&[f64]>, StudyError> {
             joints.iter().map(|j| table.column(&format!("{j}_{s}_angle_mean_rad"))).collect()
         };
         let right = side("r")?;
@@ -100,13 +121,14 @@ impl GaitData {
 ///
 /// # Errors
 /// A missing column, or fractions that do not increase within one cycle.
-pub(crate) fn cycle_fraction(table: &DataTable) -> Result<Vec<f64>, String> {
+pub(crate) fn cycle_fraction(table: &DataTable) -> Result<Vec<f64>, StudyError> {
     let fraction = table.column("fraction")?.to_vec();
     if fraction.len() < 2
         || fraction.windows(2).any(|w| w[1] <= w[0])
         || fraction[fraction.len() - 1] >= fraction[0] + 1.0
     {
-        return Err(format!("{}: `fraction` must increase over at least two rows within one cycle", table.file));
+        let reason = "must increase over at least two rows within one cycle";
+        return Err(StudyError::data(&table.file, None, Some("fraction"), reason));
     }
     Ok(fraction)
 }

@@ -3,6 +3,7 @@
 use super::plausibility::{check_plausibility, Plausibility, PlausibilityLimits};
 use super::problem::{mirror_map, mirror_shift};
 use super::problem_config::GaitProblemConfig;
+use crate::error::StudyError;
 use models::gait2d::Gait2d;
 use models::metabolics::AnyEnergyModel;
 use models::Model;
@@ -82,9 +83,9 @@ pub fn evaluate(
     cfg: &GaitProblemConfig,
     epsilon: f64,
     limits: &PlausibilityLimits,
-) -> Result<GaitMetrics, String> {
+) -> Result<GaitMetrics, StudyError> {
     if let Some(j) = y.iter().position(|v| !v.is_finite()) {
-        return Err(format!("the solution has a non-finite value at NLP variable {j}"));
+        return Err(StudyError::run(format!("the solution has a non-finite value at NLP variable {j}")));
     }
     let model = t.problem().model();
     let cycle = full_cycle(t, y, cfg);

@@ -7,6 +7,7 @@ use super::records::{start_label, StartRecord};
 use super::report::shown;
 use super::study_config::GaitStudyConfig;
 use crate::batch::write_atomic;
+use crate::error::StudyError;
 use crate::plot::{Band, Figure, Panel, Series};
 use models::gait2d::{Gait2d, Gait2dParams};
 use std::fmt::Write as _;
@@ -86,7 +87,7 @@ pub(super) fn figures(
     cfg: &GaitStudyConfig,
     params: &Gait2dParams,
     records: &[StartRecord],
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, StudyError> {
     let mut files = Vec::new();
     let shown: Vec<(GaitObjective, &StartRecord, bool, transcription::Trajectory)> = cfg
         .objectives

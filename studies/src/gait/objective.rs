@@ -1,5 +1,6 @@
 //! What a gait start minimises: muscular effort or the metabolic rate of an energy model.
 
+use crate::error::StudyError;
 use ad::{Element, ElementSum, Scalar, VectorFn};
 use models::gait2d::{Gait2d, MuscleEnergyPart};
 use models::metabolics::AnyEnergyModel;
@@ -30,11 +31,13 @@ impl GaitObjective {
     ///
     /// # Errors
     /// A message naming the accepted values.
-    pub fn parse(s: &str) -> Result<Self, String> {
+    pub fn parse(s: &str) -> Result<Self, StudyError> {
         match s.trim().to_ascii_lowercase().as_str() {
             "effort" => Ok(Self::Effort),
             "metabolic" => Ok(Self::Metabolic),
-            other => Err(format!("unknown objective `{other}` (known: effort, metabolic)")),
+            other => {
+                Err(StudyError::setting("objective", format!("`{other}` is not known (known: effort, metabolic)")))
+            }
         }
     }
 }

@@ -2,6 +2,7 @@
 
 use super::evaluate::FullCycle;
 use super::problem::VerticalGroundForce;
+use crate::error::StudyError;
 use models::gait2d::Gait2d;
 use serde::{Deserialize, Serialize};
 
@@ -52,12 +53,12 @@ impl PlausibilityLimits {
     ///
     /// # Errors
     /// A message naming the bad threshold.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), StudyError> {
         let positive = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("plausibility.{name} must be positive, got {v}"))
+                Err(StudyError::setting(format!("plausibility.{name}"), format!("must be positive, got {v}")))
             }
         };
         positive("max_pull_bw", self.max_pull_bw)?;
@@ -65,9 +66,12 @@ impl PlausibilityLimits {
         positive("stance_release_bw", self.stance_release_bw)?;
         positive("max_penetration_m", self.max_penetration_m)?;
         if self.stance_release_bw > self.stance_threshold_bw {
-            return Err(format!(
-                "plausibility.stance_release_bw ({}) must not exceed stance_threshold_bw ({})",
-                self.stance_release_bw, self.stance_threshold_bw
+            return Err(StudyError::setting(
+                "plausibility.stance_release_bw",
+                format!(
+                    "({}) must not exceed stance_threshold_bw ({})",
+                    self.stance_release_bw, self.stance_threshold_bw
+                ),
             ));
         }
         Ok(())

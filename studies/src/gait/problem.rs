@@ -2,6 +2,7 @@
 
 use super::objective::{GaitEffort, GaitMetabolic, GaitObjective};
 use super::problem_config::{GaitProblemConfig, GaitStage};
+use crate::error::StudyError;
 use ad::Scalar;
 use models::gait2d::{Gait2d, Gait2dParams};
 use models::metabolics::AnyEnergyModel;
@@ -36,9 +37,10 @@ pub fn build(
     params: &Gait2dParams,
     objective: GaitObjective,
     stage: &GaitStage,
-) -> Result<Transcription<Gait2d>, String> {
+) -> Result<Transcription<Gait2d>, StudyError> {
     let goal_weight = 1.0 / cfg.half_cycle(); // mean over the half cycle = mean over the cycle
-    let energy = AnyEnergyModel::from_name(&cfg.energy_model, stage.epsilon).map_err(|e| e.to_string())?;
+    let energy = AnyEnergyModel::from_name(&cfg.energy_model, stage.epsilon)
+        .map_err(|e| StudyError::model("energy_model", e))?;
     build_with(cfg, params, stage, &mut |p| {
         match objective {
             GaitObjective::Metabolic => p.add_goal(GaitMetabolic::new(p.model(), &energy), goal_weight),
@@ -59,8 +61,8 @@ pub fn build_with(
     cfg: &GaitProblemConfig,
     params: &Gait2dParams,
     stage: &GaitStage,
-    goals: &mut dyn FnMut(&mut OcpProblem<Gait2d>) -> Result<(), String>,
-) -> Result<Transcription<Gait2d>, String> {
+    goals: &mut dyn FnMut(&mut OcpProblem<Gait2d>) -> Result<(), StudyError>,
+) -> Result<Transcription<Gait2d>, StudyError> {
     let mut params = params.clone();
     if let Some(y0) = stage.contact_y0_m {
         params.contact.y0 = y0;
@@ -79,7 +81,7 @@ pub fn build_with(
         p.add_regularization(stage.regularization);
     }
     let b = &cfg.bounds;
-    let e = |e: transcription::ProblemError| e.to_string();
+    let e = |e| StudyError::problem("the gait problem's bounds", e);
     let deg = std::f64::consts::PI / 180.0;
     p.set_bounds("trunk_y", b.hip_y_m[0], b.hip_y_m[1]).map_err(e)?;
     p.set_bounds("trunk_angle", b.trunk_deg[0] * deg, b.trunk_deg[1] * deg).map_err(e)?;
@@ -112,7 +114,7 @@ pub fn build_with(
         let (lo, hi) = if k == 0 { (0.0, 0.0) } else { (centre - b.hip_x_band_m, centre + b.hip_x_band_m) };
         p.set_node_bounds(k, "trunk_x", lo, hi).map_err(e)?;
     }
-    p.transcribe().map_err(|e| e.to_string())
+    p.transcribe().map_err(|e| StudyError::problem("the gait problem", e))
 }
 
 /// F_y ≥ `min_n` for each of the four contact points (heel and toe, right and left) at

@@ -1,5 +1,6 @@
 //! The settings of one gait problem: mesh, homotopy stages, bounds, solver options.
 
+use crate::error::StudyError;
 use models::metabolics::AnyEnergyModel;
 use serde::{Deserialize, Serialize};
 
@@ -128,12 +129,15 @@ impl Default for GaitBounds {
 }
 
 impl GaitBounds {
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), StudyError> {
         let pair = |name: &str, b: [f64; 2]| {
             if b.iter().all(|v| v.is_finite()) && b[0] < b[1] {
                 Ok(())
             } else {
-                Err(format!("bounds.{name} must be finite with lower < upper, got {b:?}"))
+                Err(StudyError::setting(
+                    format!("bounds.{name}"),
+                    format!("must be finite with lower < upper, got {b:?}"),
+                ))
             }
         };
         pair("hip_y_m", self.hip_y_m)?;
@@ -144,11 +148,17 @@ impl GaitBounds {
         pair("fibre_length", self.fibre_length)?;
         pair("activation", self.activation)?;
         if self.fibre_length[0] <= 0.0 {
-            return Err(format!("bounds.fibre_length must be positive, got {:?}", self.fibre_length));
+            return Err(StudyError::setting(
+                "bounds.fibre_length",
+                format!("must be positive, got {:?}", self.fibre_length),
+            ));
         }
         if let Some(v) = self.min_vertical_grf_bw {
             if !(v.is_finite() && v <= 0.0) {
-                return Err(format!("bounds.min_vertical_grf_bw must be finite and at most 0 (body weights), got {v}"));
+                return Err(StudyError::setting(
+                    "bounds.min_vertical_grf_bw",
+                    format!("must be finite and at most 0 (body weights), got {v}"),
+                ));
             }
         }
         for (name, v) in [
@@ -157,7 +167,7 @@ impl GaitBounds {
             ("angular_velocity_rad_per_s", self.angular_velocity_rad_per_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(format!("bounds.{name} must be positive, got {v}"));
+                return Err(StudyError::setting(format!("bounds.{name}"), format!("must be positive, got {v}")));
             }
         }
         Ok(())
@@ -285,11 +295,11 @@ impl GaitProblemConfig {
     ///
     /// # Errors
     /// A name other than `faer` or `qdldl`.
-    pub fn kkt_factor(&self) -> Result<solvers::KktFactor, String> {
+    pub fn kkt_factor(&self) -> Result<solvers::KktFactor, StudyError> {
         match self.qp_factor.as_str() {
             "faer" => Ok(solvers::KktFactor::Faer),
             "qdldl" => Ok(solvers::KktFactor::Qdldl),
-            other => Err(format!("qp_factor must be faer or qdldl, got {other:?}")),
+            other => Err(StudyError::setting("qp_factor", format!("must be faer or qdldl, got {other:?}"))),
         }
     }
 
@@ -297,12 +307,15 @@ impl GaitProblemConfig {
     ///
     /// # Errors
     /// A message naming the bad setting and its value.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), StudyError> {
         if !(self.speed_m_per_s.is_finite() && self.speed_m_per_s > 0.0) {
-            return Err(format!("speed_m_per_s must be positive, got {}", self.speed_m_per_s));
+            return Err(StudyError::setting("speed_m_per_s", format!("must be positive, got {}", self.speed_m_per_s)));
         }
         if !(self.cycle_duration_s.is_finite() && self.cycle_duration_s > 0.0) {
-            return Err(format!("cycle_duration_s must be positive, got {}", self.cycle_duration_s));
+            return Err(StudyError::setting(
+                "cycle_duration_s",
+                format!("must be positive, got {}", self.cycle_duration_s),
+            ));
         }
         if let Some([lo, hi]) = self.cycle_duration_bounds_s {
             if !(lo.is_finite()
@@ -311,56 +324,80 @@ impl GaitProblemConfig {
                 && lo <= self.cycle_duration_s
                 && self.cycle_duration_s <= hi)
             {
-                return Err(format!(
-                    "cycle_duration_bounds_s must be positive and contain cycle_duration_s = {}, got [{lo}, {hi}]",
-                    self.cycle_duration_s
+                return Err(StudyError::setting(
+                    "cycle_duration_bounds_s",
+                    format!(
+                        "must be positive and contain cycle_duration_s = {}, got [{lo}, {hi}]",
+                        self.cycle_duration_s
+                    ),
                 ));
             }
         }
         if self.nodes < 4 {
-            return Err(format!("nodes must be at least 4, got {}", self.nodes));
+            return Err(StudyError::setting("nodes", format!("must be at least 4, got {}", self.nodes)));
         }
         if self.stages.is_empty() {
-            return Err("stages: at least one stage is needed".into());
+            return Err(StudyError::setting("stages", "needs at least one stage"));
         }
         let lists = [("stages", &self.stages), ("random_guess_stages", &self.random_guess_stages)];
         for (list, s, k) in lists.iter().flat_map(|(l, v)| v.iter().enumerate().map(move |(k, s)| (*l, s, k))) {
             if !(s.epsilon.is_finite() && s.epsilon > 0.0) {
-                return Err(format!("{list}[{k}].epsilon must be positive, got {}", s.epsilon));
+                return Err(StudyError::setting(
+                    format!("{list}[{k}].epsilon"),
+                    format!("must be positive, got {}", s.epsilon),
+                ));
             }
             if !(s.regularization.is_finite() && s.regularization >= 0.0) {
-                return Err(format!("{list}[{k}].regularization must be ≥ 0, got {}", s.regularization));
+                return Err(StudyError::setting(
+                    format!("{list}[{k}].regularization"),
+                    format!("must be ≥ 0, got {}", s.regularization),
+                ));
             }
             if let Some(y0) = s.contact_y0_m {
                 if !(y0.is_finite() && y0 > 0.0 && y0 <= 0.2) {
-                    return Err(format!("{list}[{k}].contact_y0_m must be in (0, 0.2] m, got {y0}"));
+                    return Err(StudyError::setting(
+                        format!("{list}[{k}].contact_y0_m"),
+                        format!("must be in (0, 0.2] m, got {y0}"),
+                    ));
                 }
             }
             if s.max_iter == Some(0) {
-                return Err(format!("{list}[{k}].max_iter must be at least 1"));
+                return Err(StudyError::setting(format!("{list}[{k}].max_iter"), "must be at least 1"));
             }
             if let Some(n) = s.nodes {
                 if n < 4 {
-                    return Err(format!("{list}[{k}].nodes must be at least 4, got {n}"));
+                    return Err(StudyError::setting(
+                        format!("{list}[{k}].nodes"),
+                        format!("must be at least 4, got {n}"),
+                    ));
                 }
             }
         }
-        AnyEnergyModel::from_name(&self.energy_model, 1e-2).map_err(|e| format!("energy_model: {e}"))?;
+        AnyEnergyModel::from_name(&self.energy_model, 1e-2).map_err(|e| StudyError::model("energy_model", e))?;
         if self.max_iter_per_stage == 0 {
-            return Err("max_iter_per_stage must be at least 1".into());
+            return Err(StudyError::setting("max_iter_per_stage", "must be at least 1"));
         }
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            return Err(format!("tolerance must be positive, got {}", self.tolerance));
+            return Err(StudyError::setting("tolerance", format!("must be positive, got {}", self.tolerance)));
         }
         if !(self.intermediate_tolerance.is_finite() && self.intermediate_tolerance > 0.0) {
-            return Err(format!("intermediate_tolerance must be positive, got {}", self.intermediate_tolerance));
+            return Err(StudyError::setting(
+                "intermediate_tolerance",
+                format!("must be positive, got {}", self.intermediate_tolerance),
+            ));
         }
         if !(self.stage_continue_violation.is_finite() && self.stage_continue_violation >= 0.0) {
-            return Err(format!("stage_continue_violation must be ≥ 0, got {}", self.stage_continue_violation));
+            return Err(StudyError::setting(
+                "stage_continue_violation",
+                format!("must be ≥ 0, got {}", self.stage_continue_violation),
+            ));
         }
         self.kkt_factor()?;
         if !(self.max_time_per_stage_s.is_finite() && self.max_time_per_stage_s >= 0.0) {
-            return Err(format!("max_time_per_stage_s must be ≥ 0, got {}", self.max_time_per_stage_s));
+            return Err(StudyError::setting(
+                "max_time_per_stage_s",
+                format!("must be ≥ 0, got {}", self.max_time_per_stage_s),
+            ));
         }
         self.bounds.validate()
     }

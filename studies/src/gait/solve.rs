@@ -5,6 +5,7 @@ use super::guess::{data_guess, random_guess};
 use super::objective::GaitObjective;
 use super::problem::build;
 use super::problem_config::{GaitProblemConfig, GaitStage};
+use crate::error::StudyError;
 use models::gait2d::{Gait2d, Gait2dParams};
 use serde::{Deserialize, Serialize};
 use solvers::{Nlp, Observer, Sqp, SqpSettings, SqpStatus};
@@ -102,7 +103,7 @@ pub fn solve_start<'o>(
     objective: GaitObjective,
     guess: &InitialGuess,
     observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
-) -> Result<StartSolution, String> {
+) -> Result<StartSolution, StudyError> {
     let cfg = &GaitProblemConfig { stages: cfg.stages_for(matches!(guess, InitialGuess::Random(_))), ..cfg.clone() };
     solve_stages(
         cfg,
@@ -128,11 +129,11 @@ pub fn solve_stage_from<'o>(
     t: Transcription<Gait2d>,
     y0: Vec<f64>,
     observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
-) -> Result<StartSolution, String> {
+) -> Result<StartSolution, StudyError> {
     let only = GaitProblemConfig { stages: vec![stage], restore_at_start: false, ..cfg.clone() };
     let mut built = Some(t);
     // solve_stages builds each stage once: the one stage takes the transcription given
-    let mut build_stage = |_: &GaitStage| built.take().ok_or_else(|| "the stage was built already".to_string());
+    let mut build_stage = |_: &GaitStage| built.take().ok_or_else(|| StudyError::run("the stage was built already"));
     solve_stages(&only, &mut build_stage, &|_| y0.clone(), observer)
 }
 
@@ -145,10 +146,10 @@ pub fn solve_stage_from<'o>(
 /// A message if a stage's problem cannot be built; solver failures are statuses.
 pub fn solve_stages<'o>(
     cfg: &GaitProblemConfig,
-    build_stage: &mut dyn FnMut(&GaitStage) -> Result<Transcription<Gait2d>, String>,
+    build_stage: &mut dyn FnMut(&GaitStage) -> Result<Transcription<Gait2d>, StudyError>,
     first_guess: &dyn Fn(&Transcription<Gait2d>) -> Vec<f64>,
     observer: &mut dyn FnMut(usize) -> Box<dyn Observer + 'o>,
-) -> Result<StartSolution, String> {
+) -> Result<StartSolution, StudyError> {
     cfg.validate()?;
     let start = Instant::now();
     let mut stages = Vec::new();
@@ -164,7 +165,7 @@ pub fn solve_stages<'o>(
             (Some(y), Some((prev, _))) if prev.nodes() != t.nodes() => {
                 lambda = None;
                 radius = None;
-                t.refine_from(prev, &y).map_err(|e| format!("stage {}: {e}", s + 1))?
+                t.refine_from(prev, &y).map_err(|e| StudyError::problem(format!("stage {}", s + 1), e))?
             }
             (Some(y), _) => y,
             (None, _) => first_guess(&t),
@@ -239,7 +240,7 @@ pub fn solve_stages<'o>(
             break;
         }
     }
-    let (transcription, r) = last.ok_or("no stage was run")?;
+    let (transcription, r) = last.ok_or_else(|| StudyError::run("no stage was run"))?;
     Ok(StartSolution { stages, transcription, y: r.x, status: r.status, time_s: start.elapsed().as_secs_f64() })
 }
 

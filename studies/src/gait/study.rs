@@ -9,6 +9,7 @@ use super::report::{lowest_minima, report_markdown, summary_json, table};
 use super::solve::{solve_start, InitialGuess};
 use super::study_config::GaitStudyConfig;
 use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
+use crate::error::StudyError;
 use crate::output::{ensure_dir, write_json};
 use models::gait2d::Gait2dParams;
 use solvers::{IterInfo, Observer};
@@ -46,7 +47,7 @@ pub fn run_start(
     objective: GaitObjective,
     seed: u64,
     progress: &JobProgress,
-) -> Result<StartRecord, String> {
+) -> Result<StartRecord, StudyError> {
     let stages = cfg.problem.stages_for(seed != WINTER_SEED).len();
     let mut observer = |stage: usize| -> Box<dyn Observer + '_> { Box::new(StartProgress { progress, stage, stages }) };
     let guess = if seed == WINTER_SEED {
@@ -86,7 +87,7 @@ pub type StudyOutcome = crate::batch::StudyOutcome<StartRecord>;
 ///
 /// # Errors
 /// An invalid configuration or an output folder that cannot be written.
-pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> {
+pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, StudyError> {
     run_or_report(cfg, Some(shard))
 }
 
@@ -97,14 +98,17 @@ pub fn run(cfg: &GaitStudyConfig, shard: Shard) -> Result<StudyOutcome, String> 
 /// # Errors
 /// An invalid configuration, a folder holding starts of other settings, or an output folder
 /// that cannot be written.
-pub fn report(cfg: &GaitStudyConfig) -> Result<StudyOutcome, String> {
+pub fn report(cfg: &GaitStudyConfig) -> Result<StudyOutcome, StudyError> {
     run_or_report(cfg, None)
 }
 
-fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOutcome, String> {
+fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOutcome, StudyError> {
     cfg.validate()?;
     if shard.is_none() && !cfg.output.join("starts").is_dir() {
-        return Err(format!("{} holds no starts to report on", cfg.output.display()));
+        return Err(StudyError::OutputFolder {
+            dir: cfg.output.clone(),
+            reason: "holds no starts to report on".into(),
+        });
     }
     let params = Gait2dParams::recommended();
     ensure_dir(&cfg.output)?;

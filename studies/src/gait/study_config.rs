@@ -4,6 +4,7 @@ use super::objective::GaitObjective;
 use super::plausibility::PlausibilityLimits;
 use super::problem_config::GaitProblemConfig;
 use super::records::WINTER_SEED;
+use crate::error::StudyError;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -68,12 +69,12 @@ impl GuessKind {
     ///
     /// # Errors
     /// Any other word, named.
-    pub fn parse(s: &str) -> Result<Self, String> {
+    pub fn parse(s: &str) -> Result<Self, StudyError> {
         match s {
             "auto" => Ok(Self::Auto),
             "random" => Ok(Self::Random),
             "winter" => Ok(Self::Winter),
-            _ => Err(format!("initial guess `{s}`: expected auto, random or winter")),
+            _ => Err(StudyError::setting("initial_guess", format!("`{s}` is not known (known: auto, random, winter)"))),
         }
     }
 }
@@ -99,8 +100,8 @@ impl GaitStudyConfig {
     ///
     /// # Errors
     /// The file cannot be read, or its TOML error, with the file named.
-    pub fn read(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("config {}: {e}", path.display()))?;
+    pub fn read(path: &std::path::Path) -> Result<Self, StudyError> {
+        let text = std::fs::read_to_string(path).map_err(|e| StudyError::io("read the config", path, e))?;
         Self::from_toml(&text, &path.display().to_string())
     }
     /// Parse a TOML config (unknown keys are errors).
@@ -113,8 +114,8 @@ impl GaitStudyConfig {
     /// of [`GaitProblemConfig::paper_study`]). TOML has no "none": `min_vertical_grf_bw =
     /// -inf` in `[problem.bounds]` removes the default bound on the ground's pull
     /// ([`crate::gait::GaitBounds::min_vertical_grf_bw`]).
-    pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
-        let err = |e: &dyn std::fmt::Display| format!("config {file}: {e}");
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, StudyError> {
+        let err = |e: &dyn std::fmt::Display| StudyError::Config { file: file.into(), reason: e.to_string() };
         // a plain parse first: its errors name the line, the key and the expected type
         toml::from_str::<Self>(text).map_err(|e| err(&e))?;
         let given: toml::Table = text.parse().map_err(|e: toml::de::Error| err(&e))?;
@@ -129,21 +130,24 @@ impl GaitStudyConfig {
     ///
     /// # Errors
     /// A message naming the bad setting.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), StudyError> {
         if self.starts == 0 {
-            return Err("starts must be at least 1".into());
+            return Err(StudyError::setting("starts", "must be at least 1"));
         }
         if !self.winter_guess() && self.first_seed == WINTER_SEED {
-            return Err("first_seed must be at least 1 (seed 0 names the Winter-data start)".into());
+            return Err(StudyError::setting("first_seed", "must be at least 1 (seed 0 names the Winter-data start)"));
         }
         if self.initial_guess == GuessKind::Winter && self.starts > 1 {
-            return Err(format!(
-                "initial_guess = winter is deterministic: starts must be 1, got {} (use random or auto)",
-                self.starts
+            return Err(StudyError::setting(
+                "starts",
+                format!(
+                    "must be 1 with initial_guess = winter (a deterministic guess), got {} (use random or auto)",
+                    self.starts
+                ),
             ));
         }
         if self.objectives.is_empty() {
-            return Err("objectives: at least one of effort, metabolic".into());
+            return Err(StudyError::setting("objectives", "needs at least one of effort, metabolic"));
         }
         self.plausibility.validate()?;
         self.problem.validate()

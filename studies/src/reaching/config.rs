@@ -1,5 +1,6 @@
 //! The reaching study's settings.
 
+use crate::error::StudyError;
 use models::metabolics::AnyEnergyModel;
 use std::path::PathBuf;
 
@@ -51,36 +52,52 @@ impl Default for ReachingConfig {
 }
 
 impl ReachingConfig {
+    /// Read a TOML config file ([`ReachingConfig::from_toml`]).
+    ///
+    /// # Errors
+    /// The file cannot be read, or its TOML error, with the file named.
+    pub fn read(path: &std::path::Path) -> Result<Self, StudyError> {
+        let text = std::fs::read_to_string(path).map_err(|e| StudyError::io("read the config", path, e))?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
     /// Parse a TOML config (unknown keys are errors).
     ///
     /// # Errors
     /// The TOML error with the file named.
-    pub fn from_toml(text: &str, file: &str) -> Result<Self, String> {
-        toml::from_str(text).map_err(|e| format!("config {file}: {e}"))
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, StudyError> {
+        toml::from_str(text).map_err(|e| StudyError::Config { file: file.into(), reason: e.to_string() })
     }
 
     /// Check the settings before any work starts.
     ///
     /// # Errors
     /// A message naming the bad setting.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), StudyError> {
         for &n in std::iter::once(&self.nodes).chain(&self.extra_nodes) {
             if n < 4 || !n.is_multiple_of(2) {
-                return Err(format!("node counts must be even numbers ≥ 4 (the target falls on node N/2), got {n}"));
+                let reason = format!("must be even numbers ≥ 4 (the target falls on node N/2), got {n}");
+                return Err(StudyError::setting("nodes and extra_nodes", reason));
             }
         }
         if !(self.duration.is_finite() && self.duration > 0.0) {
-            return Err(format!("duration must be positive, got {}", self.duration));
+            return Err(StudyError::setting("duration", format!("must be positive, got {}", self.duration)));
         }
         if self.eps_schedule.is_empty() || self.eps_schedule.iter().any(|e| !(e.is_finite() && *e > 0.0)) {
-            return Err(format!("the epsilon schedule needs positive values, got {:?}", self.eps_schedule));
+            return Err(StudyError::setting(
+                "eps_schedule",
+                format!("needs positive values, got {:?}", self.eps_schedule),
+            ));
         }
-        AnyEnergyModel::from_name(&self.preset, self.eps_schedule[0]).map_err(|e| e.to_string())?;
+        AnyEnergyModel::from_name(&self.preset, self.eps_schedule[0]).map_err(|e| StudyError::model("preset", e))?;
         if self.max_iter == 0 {
-            return Err("max_iter must be at least 1".into());
+            return Err(StudyError::setting("max_iter", "must be at least 1"));
         }
         if self.coarse_nodes != 0 && (self.coarse_nodes < 4 || !self.coarse_nodes.is_multiple_of(2)) {
-            return Err(format!("coarse_nodes must be 0 (off) or an even number ≥ 4, got {}", self.coarse_nodes));
+            return Err(StudyError::setting(
+                "coarse_nodes",
+                format!("must be 0 (off) or an even number ≥ 4, got {}", self.coarse_nodes),
+            ));
         }
         Ok(())
     }

@@ -1,5 +1,6 @@
 //! The reaching NLP, its specified initial guess, and what is evaluated on a solution.
 
+use crate::error::StudyError;
 use models::arm::TwoMuscleArm;
 use models::metabolics::{whole_body_rate, AnyEnergyModel, EnergyModel, MuscleState, Quadrature};
 use transcription::{Boundary, Goal, OcpProblem, StateMap, Trajectory, Transcription};
@@ -10,20 +11,23 @@ pub fn build<G: Goal<TwoMuscleArm>>(
     duration: f64,
     goal: G,
     weight: f64,
-) -> Result<Transcription<TwoMuscleArm>, String> {
+) -> Result<Transcription<TwoMuscleArm>, StudyError> {
     if nodes < 4 || !nodes.is_multiple_of(2) {
-        return Err(format!("nodes must be an even number ≥ 4 (the target falls on node N/2), got {nodes}"));
+        return Err(StudyError::setting(
+            "nodes",
+            format!("must be an even number ≥ 4 (the target falls on node N/2), got {nodes}"),
+        ));
     }
     let arm = TwoMuscleArm::paper();
     let mut p = OcpProblem::new(arm, nodes, duration);
     p.boundary(Boundary::Periodic(StateMap::identity(6, 2))).add_goal(goal, weight);
     let half = nodes / 2;
-    let e = |e: transcription::ProblemError| e.to_string();
+    let e = |e| StudyError::problem("the reaching problem's bounds", e);
     p.set_node_bounds(0, "theta", 0.0, 0.0).map_err(e)?;
     p.set_node_bounds(0, "omega", 0.0, 0.0).map_err(e)?;
     p.set_node_bounds(half, "theta", std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2).map_err(e)?;
     p.set_node_bounds(half, "omega", 0.0, 0.0).map_err(e)?;
-    p.transcribe().map_err(|e| e.to_string())
+    p.transcribe().map_err(|e| StudyError::problem("the reaching problem", e))
 }
 
 /// The specified initial guess: bound midpoints for the states (with the task values at
@@ -43,7 +47,7 @@ pub fn initial_guess(t: &Transcription<TwoMuscleArm>) -> Vec<f64> {
 pub type Evaluation = (Trajectory, Vec<(String, f64)>, [f64; 2], f64);
 
 /// Metrics of a solution: trajectory with muscle forces and energy rates, rates per model.
-pub fn evaluate(t: &Transcription<TwoMuscleArm>, y: &[f64], eps: f64) -> Result<Evaluation, String> {
+pub fn evaluate(t: &Transcription<TwoMuscleArm>, y: &[f64], eps: f64) -> Result<Evaluation, StudyError> {
     let arm = t.problem().model();
     let n = t.nodes();
     let points = t.collocation_points(y);
@@ -60,8 +64,8 @@ pub fn evaluate(t: &Transcription<TwoMuscleArm>, y: &[f64], eps: f64) -> Result<
     let q = Quadrature::uniform_periodic(n, t.step() * n as f64);
     let mut rates = Vec::new();
     for name in ["CONT18", "UMB10", "KDB18", "CONT18TR"] {
-        let m = AnyEnergyModel::from_name(name, eps).map_err(|e| e.to_string())?;
-        let r = whole_body_rate(&m, &params, &states, &q, arm.mass).map_err(|e| format!("{name}: {e}"))?;
+        let m = AnyEnergyModel::from_name(name, eps).map_err(|e| StudyError::model(name, e))?;
+        let r = whole_body_rate(&m, &params, &states, &q, arm.mass).map_err(|e| StudyError::model(name, e))?;
         if name == "CONT18" {
             for (j, muscle) in ["flexor", "extensor"].iter().enumerate() {
                 let w: Vec<f64> = states.iter().map(|s| m.rate(&params[j], &s[j]).total * params[j].mass).collect();

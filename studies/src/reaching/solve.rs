@@ -4,6 +4,7 @@ use super::config::ReachingConfig;
 use super::goals::{ArmEffort, ArmMetabolic};
 use super::problem::{build, evaluate, initial_guess};
 use super::solution::{ReachingSolution, StageRecord};
+use crate::error::StudyError;
 use models::arm::TwoMuscleArm;
 use models::metabolics::AnyEnergyModel;
 use solvers::{Observer, Sqp, SqpSettings};
@@ -43,7 +44,7 @@ impl Observer for Progress {
 }
 
 /// Solve one objective through its stages (ε schedule for the metabolic problem).
-pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) -> Result<ReachingSolution, String> {
+pub fn solve(cfg: &ReachingConfig, objective: &str, nodes: usize, name: &str) -> Result<ReachingSolution, StudyError> {
     solve_reusing(cfg, objective, nodes, name, &mut None)
 }
 
@@ -71,7 +72,7 @@ pub fn solve_reusing(
     nodes: usize,
     name: &str,
     coarse: &mut Option<CoarseStages>,
-) -> Result<ReachingSolution, String> {
+) -> Result<ReachingSolution, StudyError> {
     let settings = SqpSettings { max_iter: cfg.max_iter, newton_steps: cfg.newton_steps, ..Default::default() };
     let start = Instant::now();
     let eps_stages: Vec<Option<f64>> =
@@ -83,11 +84,11 @@ pub fn solve_reusing(
     } else {
         eps_stages.iter().map(|e| (nodes, *e)).collect()
     };
-    let build_stage = |n: usize, eps: Option<f64>| -> Result<Transcription<TwoMuscleArm>, String> {
+    let build_stage = |n: usize, eps: Option<f64>| -> Result<Transcription<TwoMuscleArm>, StudyError> {
         match eps {
             None => build(n, cfg.duration, ArmEffort, 1.0 / cfg.duration),
             Some(e) => {
-                let model = AnyEnergyModel::from_name(&cfg.preset, e).map_err(|e| e.to_string())?;
+                let model = AnyEnergyModel::from_name(&cfg.preset, e).map_err(|e| StudyError::model("preset", e))?;
                 build(n, cfg.duration, ArmMetabolic { model }, 1.0 / cfg.duration)
             }
         }
@@ -120,7 +121,9 @@ pub fn solve_reusing(
         let (y0, lambda0) = match &last {
             None => (initial_guess(&t), None),
             Some((pt, pr, _)) if pt.nodes() == n => (pr.x.clone(), Some(pr.lambda.clone())),
-            Some((pt, pr, _)) => (t.refine_from(pt, &pr.x).map_err(|e| e.to_string())?, None),
+            Some((pt, pr, _)) => {
+                (t.refine_from(pt, &pr.x).map_err(|e| StudyError::problem(format!("{n} nodes"), e))?, None)
+            }
         };
         let mut obs = Progress {
             table: solvers::TablePrinter::with_prefix(format!("[{name} stage {}] ", s + 1)),
@@ -166,7 +169,7 @@ pub fn solve_reusing(
             break;
         }
     }
-    let (t, r, eps) = last.ok_or("no stage was run")?;
+    let (t, r, eps) = last.ok_or_else(|| StudyError::run("no stage was run"))?;
     let eps_eval = eps.unwrap_or(*cfg.eps_schedule.last().unwrap_or(&1e-3));
     let (trajectory, metabolic_rate, peak_activation, peak_angular_acceleration) = evaluate(&t, &r.x, eps_eval)?;
     Ok(ReachingSolution {

@@ -3,6 +3,7 @@
 use super::config::ReachingConfig;
 use super::solution::ReachingSolution;
 use super::solve::{solve_reusing, CoarseStages};
+use crate::error::StudyError;
 use crate::output::{ensure_dir, write_json, VERSION};
 use models::arm::TwoMuscleArm;
 use models::Model;
@@ -40,7 +41,7 @@ pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_js
 }
 
 /// Run the whole study: effort and metabolic solutions, the extra node counts, files.
-pub fn run(cfg: &ReachingConfig) -> Result<Vec<ReachingSolution>, String> {
+pub fn run(cfg: &ReachingConfig) -> Result<Vec<ReachingSolution>, StudyError> {
     cfg.validate()?;
     let dir = ensure_dir(&cfg.output)?;
     let mut jobs: Vec<(String, &str, usize)> =
@@ -54,7 +55,7 @@ pub fn run(cfg: &ReachingConfig) -> Result<Vec<ReachingSolution>, String> {
     for (k, (name, obj, n)) in jobs.iter().enumerate() {
         eprintln!("reaching [{}/{}] {name} ({n} nodes)", k + 1, jobs.len());
         let s = solve_reusing(cfg, obj, *n, name, coarse.entry(obj).or_default())?;
-        s.trajectory.write_csv(&dir.join(format!("{name}.csv"))).map_err(|e| e.to_string())?;
+        s.trajectory.write_csv(&dir.join(format!("{name}.csv")))?;
         sols.push(s);
     }
     write_json(&dir.join("summary.json"), &summary_json(cfg, &sols))?;
@@ -63,11 +64,13 @@ pub fn run(cfg: &ReachingConfig) -> Result<Vec<ReachingSolution>, String> {
 
 /// The residual of the arm dynamics at every node of a written CSV (backward Euler with
 /// periodic wrap), max norm per row scaled as in the NLP — for checking a solution file.
-pub fn dynamics_residual_of(traj: &Trajectory, duration: f64) -> Result<f64, String> {
+pub fn dynamics_residual_of(traj: &Trajectory, duration: f64) -> Result<f64, StudyError> {
     let arm = TwoMuscleArm::paper();
     let names: Vec<String> = arm.layout().states.iter().chain(&arm.layout().controls).map(|v| v.name.clone()).collect();
-    let cols: Vec<usize> =
-        names.iter().map(|n| traj.column(n).ok_or(format!("column {n} missing"))).collect::<Result<_, _>>()?;
+    let cols: Vec<usize> = names
+        .iter()
+        .map(|n| traj.column(n).ok_or_else(|| StudyError::data("the trajectory", None, Some(n), "missing column")))
+        .collect::<Result<_, _>>()?;
     let n = traj.time.len();
     let h = duration / n as f64;
     let scales: Vec<f64> = arm.layout().residuals.iter().map(|v| v.scale).collect();
