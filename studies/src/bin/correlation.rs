@@ -5,14 +5,22 @@
 use clap::Parser;
 use std::path::PathBuf;
 use studies::batch::Shard;
-use studies::correlation::{report, run, table, CorrelationConfig};
+use studies::correlation::{cot_rm_corr, report, run, table, CorrelationConfig};
 use studies::StudyError;
+
+const EXIT_STATUS: &str = "Exit status: 0 when the repeated-measures correlation of the two models' costs of \
+transport could be computed from the simulations on disk; 1 when it could not (too few converged simulations) or \
+a run failed; 2 for bad input (a config, a setting, an output folder of other settings).
+
+Workers: any number of correlation processes may run on one --output folder at once: each simulation is claimed \
+before it is solved, and a dead worker's claims are taken over once their heartbeat is older than \
+STUDIES_CLAIM_TIMEOUT_S seconds (default 60).";
 
 /// Tracking simulations of virtual subjects; the cost of transport under the continuous
 /// and the original Umberger model compared by a repeated-measures correlation. Every
 /// option can also be set in a TOML config (`--config`); the command line overrides it.
 #[derive(Parser, Debug)]
-#[command(name = "correlation", version)]
+#[command(name = "correlation", version, after_help = EXIT_STATUS)]
 struct Args {
     /// TOML file with any of the study's settings (`--print-config` shows them all).
     #[arg(long)]
@@ -109,8 +117,13 @@ fn main() {
         }
     };
     println!("\n{}", table(&cfg, &out.records));
+    let correlation = cot_rm_corr(&out.records, &cfg.original_model, "CONT18");
     out.print_files(&format!(
         "{}/runs/ (a JSON record per job, the reference subject's included, and a CSV trajectory per simulation)",
         cfg.output.display()
     ));
+    if let Err(e) = correlation {
+        eprintln!("correlation: no correlation of the two models: {e}");
+        std::process::exit(1);
+    }
 }

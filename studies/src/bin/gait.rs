@@ -5,8 +5,16 @@ use clap::Parser;
 use std::path::PathBuf;
 use studies::batch::Shard;
 use studies::gait::GaitObjective;
-use studies::gait::{report, run, GaitStudyConfig, GuessKind};
+use studies::gait::{objectives_without_success, report, run, GaitStudyConfig, GuessKind};
 use studies::StudyError;
+
+const EXIT_STATUS: &str = "Exit status: 0 when at least one start of every objective converged \
+(among the starts on disk, this run's and earlier ones); 1 when an objective has none, or a run failed; 2 for bad \
+input (a config, a setting, an output folder of other settings).
+
+Workers: any number of gait processes may run on one --output folder at once (one machine or a cluster on a shared \
+file system): each start is claimed before it is solved, so none is solved twice, and a worker that dies leaves its \
+start to the others once its heartbeat is older than STUDIES_CLAIM_TIMEOUT_S seconds (default 60).";
 
 /// Predictive gait with gait2d (Koelewijn et al. 2018): minimum effort and minimum metabolic
 /// rate from seeded random initial guesses. The defaults are the paper's study as solved
@@ -15,7 +23,7 @@ use studies::StudyError;
 /// 50-start study (resumable; see docs/studies.md). Every option can also be set in a TOML
 /// config (`--config`); the command line overrides it.
 #[derive(Parser, Debug)]
-#[command(name = "gait", version)]
+#[command(name = "gait", version, after_help = EXIT_STATUS)]
 struct Args {
     /// TOML file with any of the study's settings (keys as in results/gait/summary.json's
     /// settings; see README).
@@ -123,4 +131,10 @@ fn main() {
     };
     println!("\n{}", studies::gait::table(&cfg, &out.records));
     out.print_files(&format!("{}/starts/ (one JSON record and CSV trajectory per start)", cfg.output.display()));
+    let failed = objectives_without_success(&cfg, &out.records);
+    if !failed.is_empty() {
+        let names: Vec<&str> = failed.iter().map(|o| o.as_str()).collect();
+        eprintln!("gait: no start of {} converged", names.join(" or "));
+        std::process::exit(1);
+    }
 }

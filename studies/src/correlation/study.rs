@@ -10,7 +10,10 @@ use super::report::{condition_of, report_markdown, summary_json, table};
 use super::retries::{solve_failed_by_subject_continuation, solve_failed_from_own_speeds};
 use super::simulation::{run_simulation, Solved, Start};
 use super::tracking::build_tracking;
-use crate::batch::{read_record, read_records, run_batch_redoing, write_atomic, JobProgress, Shard};
+use crate::batch::{
+    read_record, read_records, run_batch_redoing, set_aside_records, unreadable_json, unreadable_markdown,
+    write_atomic, JobProgress, Shard,
+};
 use crate::error::StudyError;
 use crate::gait::GaitStage;
 use crate::output::{ensure_dir, write_json};
@@ -249,6 +252,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         batch.time_s += r.time_s;
     }
     let (groups, unreadable) = read_records::<GroupRecord>(&dir);
+    let set_aside = set_aside_records(&dir);
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
     let mut records: Vec<RunRecord> =
         groups.into_iter().filter(|(id, _)| wanted.contains(id)).flat_map(|(_, g)| g.runs).collect();
@@ -257,13 +261,16 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     let position = |r: &RunRecord| cfg.conditions.iter().position(|c| Some(c) == condition_of(cfg, r));
     records.sort_by_key(|r| (r.subject, position(r)));
     let path = cfg.output.join("summary.json");
-    write_json(&path, &summary_json(cfg, &records))?;
+    let mut summary = summary_json(cfg, &records);
+    summary["unreadable_records"] = unreadable_json(&unreadable, &set_aside);
+    write_json(&path, &summary)?;
     files.push(path);
     let path = cfg.output.join("cot_continuous_vs_original.svg");
     files.extend(scatter(cfg, &records).save(&path)?);
     let table = table(cfg, &records);
     let path = cfg.output.join("report.md");
-    write_atomic(&path, report_markdown(cfg, &records, &table).as_bytes())?;
+    let text = report_markdown(cfg, &records, &table) + &unreadable_markdown(&unreadable, &set_aside);
+    write_atomic(&path, text.as_bytes())?;
     files.push(path);
-    Ok(CorrelationOutcome { records, unreadable, errors: batch.errors, files, time_s: batch.time_s })
+    Ok(CorrelationOutcome { records, unreadable, set_aside, errors: batch.errors, files, time_s: batch.time_s })
 }

@@ -8,7 +8,9 @@ use super::records::{job_id, StartRecord, WINTER_SEED};
 use super::report::{lowest_minima, report_markdown, summary_json, table};
 use super::solve::{solve_start, InitialGuess};
 use super::study_config::GaitStudyConfig;
-use crate::batch::{read_records, run_batch, write_atomic, JobProgress, Shard};
+use crate::batch::{
+    read_records, run_batch, set_aside_records, unreadable_json, unreadable_markdown, write_atomic, JobProgress, Shard,
+};
 use crate::error::StudyError;
 use crate::output::{ensure_dir, write_json};
 use models::gait2d::Gait2dParams;
@@ -102,6 +104,12 @@ pub fn report(cfg: &GaitStudyConfig) -> Result<StudyOutcome, StudyError> {
     run_or_report(cfg, None)
 }
 
+/// The objectives of `cfg` none of whose starts among `records` converged: the batch
+/// failed for them (the `gait` binary then exits with status 1).
+pub fn objectives_without_success(cfg: &GaitStudyConfig, records: &[StartRecord]) -> Vec<GaitObjective> {
+    cfg.objectives.iter().copied().filter(|&o| !records.iter().any(|r| r.objective == o && r.converged())).collect()
+}
+
 fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOutcome, StudyError> {
     cfg.validate()?;
     if shard.is_none() && !cfg.output.join("starts").is_dir() {
@@ -147,13 +155,16 @@ fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOut
         }
         None => (Vec::new(), 0.0),
     };
-    let (records, unreadable) = read_records::<StartRecord>(&cfg.output.join("starts"));
+    let starts = cfg.output.join("starts");
+    let (records, unreadable) = read_records::<StartRecord>(&starts);
+    let set_aside = set_aside_records(&starts);
     // only the records of this configuration's jobs
     let wanted: std::collections::HashSet<&String> = jobs.iter().map(|j| &j.0).collect();
     let records: Vec<StartRecord> = records.into_iter().filter(|(id, _)| wanted.contains(id)).map(|(_, r)| r).collect();
     let mut files = Vec::new();
     let minima = lowest_minima(cfg, &params, &records);
     let mut summary = summary_json(cfg, &records);
+    summary["unreadable_records"] = unreadable_json(&unreadable, &set_aside);
     for (o, m) in &minima {
         summary["objectives"][o.as_str()]["lowest_minima"] = serde_json::json!(m);
     }
@@ -163,7 +174,8 @@ fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOut
     files.extend(figures(cfg, &params, &records)?);
     let table = table(cfg, &records);
     let path = cfg.output.join("report.md");
-    write_atomic(&path, report_markdown(cfg, &records, &table, &minima, &files).as_bytes())?;
+    let text = report_markdown(cfg, &records, &table, &minima, &files) + &unreadable_markdown(&unreadable, &set_aside);
+    write_atomic(&path, text.as_bytes())?;
     files.push(path);
-    Ok(StudyOutcome { records, unreadable, errors, files, time_s })
+    Ok(StudyOutcome { records, unreadable, set_aside, errors, files, time_s })
 }

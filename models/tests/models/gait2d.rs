@@ -6,7 +6,7 @@ use ad::Evaluator;
 use models::gait2d::{Gait2d, Gait2dParams, NodeResidual};
 
 fn reference() -> toml::Value {
-    include_str!("../../data/gait2d_reference_cases.toml").parse().unwrap()
+    include_str!("../../../data/gait2d_reference_cases.toml").parse().unwrap()
 }
 fn arr(v: &toml::Value, k: &str) -> Vec<f64> {
     v[k].as_array()
@@ -216,8 +216,8 @@ fn scaling_reproduces_the_reference_subject_and_validates() {
     let mut bad = p.clone();
     bad.thigh.mass = -2.0;
     assert!(bad.validate().unwrap_err().to_string().contains("thigh"));
-    let toml = include_str!("../../data/gait2d_parameters.toml").replace("mass_kg = 7.5", "mass_kg = \"heavy\"");
-    let e = Gait2dParams::from_toml_and_csv(&toml, include_str!("../../data/gait2d_muscles.csv"), "t.toml")
+    let toml = include_str!("../../../data/gait2d_parameters.toml").replace("mass_kg = 7.5", "mass_kg = \"heavy\"");
+    let e = Gait2dParams::from_toml_and_csv(&toml, include_str!("../../../data/gait2d_muscles.csv"), "t.toml")
         .unwrap_err()
         .to_string();
     assert!(e.contains("segments.thigh.mass_kg"), "{e}");

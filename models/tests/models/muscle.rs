@@ -8,7 +8,7 @@ use models::muscle_table::gait2d_muscles;
 use proptest::prelude::*;
 
 fn reference() -> toml::Value {
-    include_str!("../../data/gait2d_reference_cases.toml").parse().expect("reference file parses")
+    include_str!("../../../data/gait2d_reference_cases.toml").parse().expect("reference file parses")
 }
 
 fn f(v: &toml::Value, k: &str) -> f64 {

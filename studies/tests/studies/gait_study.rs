@@ -388,7 +388,7 @@ fn stages_on_coarser_meshes_hand_on_their_solution_interpolated() {
 /// The example configurations shipped with the study parse and validate.
 #[test]
 fn shipped_configurations_are_valid() {
-    let text = include_str!("../configs/gait_effort_coarse_mesh.toml");
+    let text = include_str!("../../configs/gait_effort_coarse_mesh.toml");
     let cfg = GaitStudyConfig::from_toml(text, "gait_effort_coarse_mesh.toml").unwrap();
     cfg.validate().unwrap();
     assert_eq!(cfg.objectives, vec![GaitObjective::Effort]);
@@ -399,7 +399,7 @@ fn shipped_configurations_are_valid() {
     let bounds = studies::gait::GaitBounds { min_vertical_grf_bw: None, ..cfg.problem.bounds };
     assert_eq!(bounds, studies::gait::GaitBounds::default());
     // the metabolic batch: the same problem and stages, its own objective and folder
-    let text = include_str!("../configs/gait_metabolic_coarse_mesh.toml");
+    let text = include_str!("../../configs/gait_metabolic_coarse_mesh.toml");
     let metabolic = GaitStudyConfig::from_toml(text, "gait_metabolic_coarse_mesh.toml").unwrap();
     metabolic.validate().unwrap();
     assert_eq!(metabolic.objectives, vec![GaitObjective::Metabolic]);
@@ -410,14 +410,14 @@ fn shipped_configurations_are_valid() {
     assert_eq!(cfg.problem, default.problem);
     assert_eq!((default.initial_guess, default.starts), (GuessKind::Random, 1));
     // the Winter-guess configuration: the problem's single-mesh stages, no bound on the pull
-    let text = include_str!("../configs/gait_winter_guess.toml");
+    let text = include_str!("../../configs/gait_winter_guess.toml");
     let winter = GaitStudyConfig::from_toml(text, "gait_winter_guess.toml").unwrap();
     winter.validate().unwrap();
     assert!(winter.winter_guess());
     assert_eq!(winter.problem.stages, studies::gait::GaitProblemConfig::default().stages);
     assert_eq!(winter.problem.bounds.min_vertical_grf_bw, None);
     // the threshold-recruitment configuration changes the energy model alone
-    let text = include_str!("../configs/gait_metabolic_threshold_recruitment.toml");
+    let text = include_str!("../../configs/gait_metabolic_threshold_recruitment.toml");
     let tr = GaitStudyConfig::from_toml(text, "gait_metabolic_threshold_recruitment.toml").unwrap();
     tr.validate().unwrap();
     assert_eq!(tr.problem, studies::gait::GaitProblemConfig { energy_model: "CONT18TR".into(), ..default.problem });

@@ -20,7 +20,7 @@ fn split_csv(line: &str) -> Vec<String> {
 }
 
 fn rows() -> Vec<HashMap<String, String>> {
-    let text = include_str!("../../data/metabolics_cases.csv");
+    let text = include_str!("../../../data/metabolics_cases.csv");
     let mut lines = text.lines();
     let header = split_csv(lines.next().unwrap());
     lines.filter(|l| !l.trim().is_empty()).map(|l| header.iter().cloned().zip(split_csv(l)).collect()).collect()

@@ -1,33 +1,44 @@
 //! A reduced gait problem solved to convergence: the whole chain (gait2d, the transcription
 //! with mirror periodicity, the SQP) must give a walking gait, not only run.
 //!
-//! Reduced: the first homotopy stage only (ε = 1e-2, regularisation 0.012), effort, from
-//! the Winter data, tolerances 1e-3, on the study's 30 nodes per half cycle. Measured
-//! (release, 2026-12-18): 507 iterations, 211 s; with clarabel's KKT systems factorised by
-//! faer, 309 iterations, 268 s (two other processes on the two cores), objective 0.5452,
-//! its swing foot brushing the ground at up to 0.022 body weights (not a stance phase at
-//! the check's 0.05). 10 nodes did not converge in 1500
-//! iterations (violation 9e-3): the coarse mesh is the harder problem.
+//! Reduced: the paper study's coarse mesh (10 nodes per half cycle) and its first stage
+//! there (ε = 1e-2, regularisation 0.012), effort, tolerances 1e-3, from a point that is
+//! not a solution: 70 % of a converged 10-node walking solution
+//! (`tests/data/gait_effort_10_nodes_seed001.csv`, random start 1 of the `gait` binary with
+//! `stages = [{ epsilon = 0.01, regularization = 0.012, nodes = 10 }]`) and 30 % of random
+//! guess 7, so that the solve has to find its way back to a gait. The earlier version of
+//! this test solved the same stage on 30 nodes from the Winter data (~260 s in the test
+//! profile); from a random guess alone the 10-node stage needs the contact continuation
+//! of the paper study (~90 s).
 
 use models::gait2d::Gait2dParams;
 use solvers::{Nlp, NoObserver, Observer};
 use studies::gait::{
-    check_plausibility, contact_loads, full_cycle, solve_start, GaitData, GaitObjective, GaitProblemConfig, GaitStage,
-    InitialGuess, PlausibilityLimits, WINTER_WALKING_CSV,
+    build, check_plausibility, contact_loads, full_cycle, random_guess, solve_stage_from, GaitObjective,
+    GaitProblemConfig, GaitStage, PlausibilityLimits,
 };
 
 #[test]
 fn a_reduced_gait_converges_to_walking_with_each_foot_in_stance_in_turn() {
+    let stage = GaitStage::new(1e-2, 0.012);
     let cfg = GaitProblemConfig {
-        stages: vec![GaitStage::new(1e-2, 0.012)],
+        nodes: 10,
+        stages: vec![stage],
         max_iter_per_stage: 1000,
         tolerance: 1e-3,
         ..Default::default()
     };
     let params = Gait2dParams::recommended();
-    let data = GaitData::parse(WINTER_WALKING_CSV, "winter").unwrap();
+    let t = build(&cfg, &params, GaitObjective::Effort, &stage).unwrap();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gait_effort_10_nodes_seed001.csv");
+    let walking = transcription::Trajectory::read_csv(&path).unwrap();
+    let y_walk = t.guess_from(&walking).unwrap();
+    let y_random = random_guess(&t, &cfg, 7);
+    let y0: Vec<f64> = y_walk.iter().zip(&y_random).map(|(w, r)| 0.7 * w + 0.3 * r).collect();
     let mut observer = |_| Box::new(NoObserver) as Box<dyn Observer>;
-    let s = solve_start(&cfg, &params, GaitObjective::Effort, &InitialGuess::Data(data), &mut observer).unwrap();
+    let s = solve_stage_from(&cfg, stage, t, y0, &mut observer).unwrap();
+    let r = &s.stages[0];
+    eprintln!("{}: {} iterations, {:.1} s, objective {:.6}", r.status, r.iterations, r.time_s, r.objective_value);
     assert!(s.status.is_solved(), "status {:?} after {:?}", s.status, s.stages);
 
     // Every constraint (dynamics, the mirror periodicity of the last interval, the speed

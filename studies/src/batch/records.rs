@@ -1,0 +1,206 @@
+//! Job records on disk: `DIR/<job id>.json`, each with the schema version it was written
+//! in. A record that cannot be read is never dropped silently: the reader names it with
+//! the reason, and a run that solves its job again first sets the file aside as
+//! `<job id>.json.corrupt` (the evidence of what went wrong stays).
+
+use crate::error::StudyError;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// The schema version of the records this program writes (the key `schema_version` of a
+/// record object). Version 1 is a record without the key (written before versions were
+/// kept): it is read as before. A record of a higher version than this comes from a newer
+/// program and is refused by name, since its fields may mean something else.
+pub const RECORD_SCHEMA_VERSION: u64 = 2;
+
+/// The key that holds a record's schema version.
+const SCHEMA_KEY: &str = "schema_version";
+
+/// The suffix a record that could not be read is renamed with before its job runs again.
+pub const SET_ASIDE_SUFFIX: &str = ".corrupt";
+
+/// A record file that could not be read, and why.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Unreadable {
+    /// The file.
+    pub file: PathBuf,
+    /// Why it could not be read: an I/O error, the JSON error with its line and column, a
+    /// field of the wrong type or missing, or a schema version from a newer program.
+    pub reason: String,
+}
+
+impl std::fmt::Display for Unreadable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.file.display(), self.reason)
+    }
+}
+
+/// What is on disk for one job.
+#[derive(Debug)]
+pub enum RecordState<R> {
+    /// No record: the job has not finished.
+    Missing,
+    /// A record that cannot be read.
+    Unreadable(Unreadable),
+    /// The record.
+    Read(R),
+}
+
+/// The path of job `id`'s record in `dir`.
+pub fn record_path(dir: &Path, id: &str) -> PathBuf {
+    dir.join(format!("{id}.json"))
+}
+
+/// A record as the JSON text written to disk, with [`RECORD_SCHEMA_VERSION`] (for a record
+/// that is a JSON object).
+///
+/// # Errors
+/// A record that does not serialise (a map with non-string keys).
+pub fn record_text<R: Serialize>(record: &R, path: &Path) -> Result<String, StudyError> {
+    let mut value = serde_json::to_value(record)
+        .map_err(|e| StudyError::run(format!("cannot serialise {}: {e}", path.display())))?;
+    if let serde_json::Value::Object(map) = &mut value {
+        map.insert(SCHEMA_KEY.into(), RECORD_SCHEMA_VERSION.into());
+    }
+    Ok(crate::output::json_text(&value))
+}
+
+/// Parse a record's text (any schema version up to [`RECORD_SCHEMA_VERSION`]).
+fn parse_record<R: DeserializeOwned>(text: &str) -> Result<R, String> {
+    let mut value: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("not valid JSON ({e})"))?;
+    if let serde_json::Value::Object(map) = &mut value {
+        match map.remove(SCHEMA_KEY) {
+            None => {} // version 1, before versions were kept
+            Some(v) => match v.as_u64() {
+                Some(n) if n <= RECORD_SCHEMA_VERSION => {}
+                Some(n) => {
+                    return Err(format!(
+                        "schema version {n}, written by a newer program (this one reads versions up to \
+                         {RECORD_SCHEMA_VERSION})"
+                    ))
+                }
+                None => return Err(format!("`{SCHEMA_KEY}` is {v}, not a version number")),
+            },
+        }
+    }
+    serde_json::from_value(value).map_err(|e| format!("not a record of this study ({e})"))
+}
+
+/// What is on disk for job `id` in `dir`.
+pub fn record_state<R: DeserializeOwned>(dir: &Path, id: &str) -> RecordState<R> {
+    let path = record_path(dir, id);
+    match std::fs::read_to_string(&path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => RecordState::Missing,
+        Err(e) => RecordState::Unreadable(Unreadable { file: path, reason: format!("cannot read: {e}") }),
+        Ok(text) => match parse_record(&text) {
+            Ok(r) => RecordState::Read(r),
+            Err(reason) => RecordState::Unreadable(Unreadable { file: path, reason }),
+        },
+    }
+}
+
+/// The record `DIR/<id>.json`, if it exists and can be read.
+pub fn read_record<R: DeserializeOwned>(dir: &Path, id: &str) -> Option<R> {
+    match record_state(dir, id) {
+        RecordState::Read(r) => Some(r),
+        RecordState::Missing | RecordState::Unreadable(_) => None,
+    }
+}
+
+/// Every record `DIR/*.json` that can be read as `R`, sorted by file name, and every one
+/// that cannot, with the reason (not silently dropped).
+pub fn read_records<R: DeserializeOwned>(dir: &Path) -> (Vec<(String, R)>, Vec<Unreadable>) {
+    let mut ok = Vec::new();
+    let mut bad = Vec::new();
+    for p in files_named(dir, |n| n.ends_with(".json")) {
+        let id = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+        match record_state(dir, &id) {
+            RecordState::Read(r) => ok.push((id, r)),
+            RecordState::Unreadable(u) => bad.push(u),
+            RecordState::Missing => {} // removed since the folder was listed
+        }
+    }
+    (ok, bad)
+}
+
+/// The records set aside (`*.json.corrupt`, `*.json.corrupt.2`, …) in `dir`, sorted.
+pub fn set_aside_records(dir: &Path) -> Vec<PathBuf> {
+    let marker = format!(".json{SET_ASIDE_SUFFIX}");
+    files_named(dir, |n| n.contains(&marker))
+}
+
+/// The files in `dir` whose names `keep` accepts (hidden files never), sorted.
+fn files_named(dir: &Path, keep: impl Fn(&str) -> bool) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| keep(n) && !n.starts_with('.')))
+        .collect();
+    paths.sort();
+    paths
+}
+
+/// Rename an unreadable record to `<name>.corrupt` (`<name>.corrupt.2`, … if that exists),
+/// so the job can run again without overwriting it; the new name.
+///
+/// # Errors
+/// The rename fails (another worker may have set it aside first: then the record is gone
+/// and the job runs all the same).
+pub fn set_aside(path: &Path) -> Result<PathBuf, StudyError> {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("record");
+    let target = (1..)
+        .map(|k| {
+            let suffix = if k == 1 { SET_ASIDE_SUFFIX.to_string() } else { format!("{SET_ASIDE_SUFFIX}.{k}") };
+            path.with_file_name(format!("{name}{suffix}"))
+        })
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| path.with_file_name(format!("{name}{SET_ASIDE_SUFFIX}")));
+    std::fs::rename(path, &target).map_err(|e| StudyError::io("set aside", path, e))?;
+    Ok(target)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+    struct Rec {
+        value: f64,
+    }
+
+    #[test]
+    fn records_carry_their_schema_version_and_unreadable_ones_are_named_with_the_reason() {
+        let dir = std::env::temp_dir().join(format!("records_test_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |id: &str, text: &str| std::fs::write(record_path(&dir, id), text).unwrap();
+        let text = record_text(&Rec { value: 1.5 }, Path::new("a.json")).unwrap();
+        assert!(text.contains("\"schema_version\": 2"), "{text}");
+        write("a", &text);
+        write("b", r#"{"value": 2.5}"#); // version 1: no key
+        write("c", r#"{"value": 3.5, "schema_ver"#); // truncated
+        write("d", r#"{"value": "many"}"#); // a field of the wrong type
+        write("e", r#"{"value": 4.5, "schema_version": 9}"#); // a newer program's
+        let (ok, bad) = read_records::<Rec>(&dir);
+        let ok: Vec<(&str, f64)> = ok.iter().map(|(id, r)| (id.as_str(), r.value)).collect();
+        assert_eq!(ok, [("a", 1.5), ("b", 2.5)]);
+        let reasons: Vec<String> = bad.iter().map(|u| u.to_string()).collect();
+        assert_eq!(bad.len(), 3, "{reasons:?}");
+        assert!(reasons[0].contains("c.json: not valid JSON (EOF while parsing") && reasons[0].contains("line 1"));
+        assert!(reasons[1].contains("d.json: not a record of this study (invalid type: string \"many\""));
+        assert!(reasons[2].contains("e.json: schema version 9, written by a newer program"), "{}", reasons[2]);
+        assert!(matches!(record_state::<Rec>(&dir, "zz"), RecordState::Missing));
+        // set aside twice: the second file gets a number, neither is overwritten
+        let first = set_aside(&record_path(&dir, "c")).unwrap();
+        assert!(first.ends_with("c.json.corrupt") && first.is_file());
+        write("c", "{");
+        let second = set_aside(&record_path(&dir, "c")).unwrap();
+        assert!(second.ends_with("c.json.corrupt.2"));
+        assert_eq!(set_aside_records(&dir), [first, second]);
+        assert_eq!(read_records::<Rec>(&dir).1.len(), 2, "set-aside files are not records");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
