@@ -231,7 +231,7 @@ impl Gait2dParams {
             ],
             contact,
             passive,
-            muscles: parse_muscle_csv(muscle_csv, "muscle table")?,
+            muscles: parse_muscle_csv(muscle_csv, &format!("the muscle table of {file}"))?,
             gravity: toml_f(&v, &["model", "gravity_m_s2"], file)?,
             body: (toml_f(&v, &["body", "height_m"], file)?, toml_f(&v, &["body", "mass_kg"], file)?),
         };

@@ -221,6 +221,25 @@ fn scaling_reproduces_the_reference_subject_and_validates() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("segments.thigh.mass_kg"), "{e}");
+    // a NaN or a negative number in the muscle table: the file, the line and the column
+    let toml = include_str!("../../../data/gait2d_parameters.toml");
+    let csv = include_str!("../../../data/gait2d_muscles.csv");
+    let lines: Vec<&str> = csv.lines().collect();
+    let header = lines.iter().position(|l| l.contains("Fmax_N")).expect("a header row");
+    let column = lines[header].split(',').position(|c| c.trim() == "Fmax_N").unwrap();
+    for bad in ["NaN", "-300", "inf"] {
+        let mut rows: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+        let mut cells: Vec<String> = rows[header + 1].split(',').map(str::to_string).collect();
+        cells[column] = bad.into();
+        rows[header + 1] = cells.join(",");
+        let e = Gait2dParams::from_toml_and_csv(toml, &rows.join("\n"), "p.toml").unwrap_err().to_string();
+        let at = format!(
+            "parameter `Fmax_N` of muscle `{}` (the muscle table of p.toml, line {})",
+            cells[1].trim(),
+            header + 2
+        );
+        assert!(e.starts_with(&at) && e.contains("must be"), "{bad}: {e}");
+    }
 }
 
 /// A subject continuation's intermediate subjects: the ends are the two sets, the middle

@@ -253,6 +253,14 @@ where
                                 return;
                             }
                         }
+                        // finished by a worker that released its claim after the look above
+                        if done(id) {
+                            claims.release(id);
+                            by_others.fetch_add(1, Ordering::SeqCst);
+                            finished.fetch_add(1, Ordering::SeqCst);
+                            overall.inc(1);
+                            return;
+                        }
                         let bar = tty.then(|| {
                             let b = multi.add(ProgressBar::new_spinner());
                             b.enable_steady_tick(Duration::from_millis(500));

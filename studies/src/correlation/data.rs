@@ -78,8 +78,8 @@ impl TrackingData {
     /// otherwise be infinite).
     ///
     /// # Errors
-    /// A missing column, a value that is not a number, a bad fraction column or a
-    /// non-positive floor, naming the file.
+    /// A missing column, a value that is not a finite number, a negative SD, a bad
+    /// fraction column (each naming the file, line and column), or a non-positive floor.
     pub fn parse(text: &str, file: &str, angle_sd_floor_rad: f64, grf_sd_floor_bw: f64) -> Result<Self, StudyError> {
         if !(angle_sd_floor_rad > 0.0 && grf_sd_floor_bw > 0.0) {
             return Err(StudyError::setting(
@@ -90,8 +90,10 @@ impl TrackingData {
         let table = DataTable::parse(text, file)?;
         let fraction = cycle_fraction(&table)?;
         let means: Vec<&[f64]> = TRACKED.iter().map(|c| table.column(c)).collect::<Result<_, _>>()?;
-        let sds: Vec<&[f64]> =
-            TRACKED.iter().map(|c| table.column(&c.replace("_mean_", "_sd_"))).collect::<Result<_, _>>()?;
+        let sds: Vec<&[f64]> = TRACKED
+            .iter()
+            .map(|c| table.non_negative_column(&c.replace("_mean_", "_sd_")))
+            .collect::<Result<_, _>>()?;
         let n = fraction.len();
         let mean = (0..n).map(|k| std::array::from_fn(|j| means[j][k])).collect();
         let sd = (0..n)

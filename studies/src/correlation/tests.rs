@@ -104,6 +104,21 @@ fn tracking_data_interpolate_periodically_with_floored_sds() {
     assert!(s0[0] >= 2f64.to_radians());
     let e = TrackingData::parse("fraction,x\n0,1\n0.5,2\n", "t.csv", 0.01, 0.01).unwrap_err().to_string();
     assert!(e.contains("missing column"), "{e}");
+    // user data with a negative SD or a NaN: the file, line and column are named
+    let text = super::data::P01_RUNNING_CSV;
+    let lines: Vec<&str> = text.lines().collect();
+    let header = lines.iter().position(|l| l.contains(",fraction,")).expect("a header row");
+    let sd = "GRF_y_r_GRF_sd_BW";
+    let column = lines[header].split(',').position(|c| c == sd).expect("an SD column");
+    for (bad, reason) in [("-0.1", "-0.1 is negative"), ("NaN", "`NaN` is not a finite number")] {
+        let mut rows: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+        let mut cells: Vec<&str> = lines[header + 3].split(',').collect();
+        cells[column] = bad;
+        rows[header + 3] = cells.join(",");
+        let e = TrackingData::parse(&rows.join("\n"), "mine.csv", 0.01, 0.01).unwrap_err();
+        let at = format!("mine.csv, line {}, column `{sd}`: {reason}", header + 4);
+        assert!(e.to_string().starts_with(&at) && e.exit_code() == 2, "{e}");
+    }
 }
 
 #[test]

@@ -19,6 +19,8 @@ pub struct DataTable {
     file: String,
     header: Vec<String>,
     columns: Vec<Vec<f64>>,
+    /// The file's line (1-based) of each data row, for messages.
+    lines: Vec<usize>,
 }
 
 impl DataTable {
@@ -41,7 +43,9 @@ impl DataTable {
             .map(|h| h.trim().to_string())
             .collect();
         let mut columns = vec![Vec::new(); header.len()];
+        let mut row_lines = Vec::new();
         for (line_no, line) in lines {
+            row_lines.push(line_no);
             let cells: Vec<&str> = line.split(',').collect();
             if cells.len() != header.len() {
                 let reason = format!("{} cells, the header has {}", cells.len(), header.len());
@@ -58,7 +62,32 @@ impl DataTable {
                 }
             }
         }
-        Ok(Self { file: file.into(), header, columns })
+        Ok(Self { file: file.into(), header, columns, lines: row_lines })
+    }
+
+    /// The file's name, as given to [`DataTable::parse`].
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    /// The file's line (1-based) of data row `row` (0-based).
+    pub fn line(&self, row: usize) -> Option<usize> {
+        self.lines.get(row).copied()
+    }
+
+    /// The values of a column that must not be negative (an SD, a force magnitude).
+    ///
+    /// # Errors
+    /// A missing column, or a negative value, naming the file, line and column.
+    pub fn non_negative_column(&self, name: &str) -> Result<&[f64], StudyError> {
+        let values = self.column(name)?;
+        match values.iter().position(|v| *v < 0.0) {
+            None => Ok(values),
+            Some(k) => {
+                let reason = format!("{} is negative (the column must not be)", values[k]);
+                Err(StudyError::data(&self.file, self.line(k), Some(name), reason))
+            }
+        }
     }
 
     /// The values of a column.

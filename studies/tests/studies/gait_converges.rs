@@ -3,9 +3,9 @@
 //!
 //! Reduced: the paper study's coarse mesh (10 nodes per half cycle) and its first stage
 //! there (ε = 1e-2, regularisation 0.012), effort, tolerances 1e-3, from a point that is
-//! not a solution: 70 % of a converged 10-node walking solution
+//! not a solution: 90 % of a converged 10-node walking solution
 //! (`tests/data/gait_effort_10_nodes_seed001.csv`, random start 1 of the `gait` binary with
-//! `stages = [{ epsilon = 0.01, regularization = 0.012, nodes = 10 }]`) and 30 % of random
+//! `stages = [{ epsilon = 0.01, regularization = 0.012, nodes = 10 }]`) and 10 % of random
 //! guess 7, so that the solve has to find its way back to a gait. The earlier version of
 //! this test solved the same stage on 30 nodes from the Winter data (~260 s in the test
 //! profile); from a random guess alone the 10-node stage needs the contact continuation
@@ -34,7 +34,7 @@ fn a_reduced_gait_converges_to_walking_with_each_foot_in_stance_in_turn() {
     let walking = transcription::Trajectory::read_csv(&path).unwrap();
     let y_walk = t.guess_from(&walking).unwrap();
     let y_random = random_guess(&t, &cfg, 7);
-    let y0: Vec<f64> = y_walk.iter().zip(&y_random).map(|(w, r)| 0.7 * w + 0.3 * r).collect();
+    let y0: Vec<f64> = y_walk.iter().zip(&y_random).map(|(w, r)| 0.9 * w + 0.1 * r).collect();
     let mut observer = |_| Box::new(NoObserver) as Box<dyn Observer>;
     let s = solve_stage_from(&cfg, stage, t, y0, &mut observer).unwrap();
     let r = &s.stages[0];

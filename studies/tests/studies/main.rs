@@ -4,3 +4,4 @@ mod correlation_study;
 mod gait_converges;
 mod gait_study;
 mod reaching_pipeline;
+mod workers;
