@@ -1,11 +1,13 @@
 //! # studies — the paper's studies as programs
 //!
 //! One binary per study (`energy_curves`, `reaching`, `gait`, `correlation`), each a thin
-//! command line over its module here ([`reaching`], [`gait`],
-//! [`correlation`]), sharing the parts a user's own study needs too: [`batch`] (parallel,
-//! resumable, shardable jobs), [`subjects`] (virtual subjects), [`stats`]
-//! (repeated-measures correlation), [`plot`] (SVG figures without any system library) and
-//! [`output`] (CSV and JSON files).
+//! command line over its module here ([`reaching`], [`gait`], [`correlation`]: a folder
+//! per study, a file per job, every item re-exported at the study's module), sharing the
+//! parts a user's own study needs too: [`batch`] (parallel, resumable jobs, split between
+//! any number of worker processes on one folder), [`subjects`] (virtual subjects),
+//! [`stats`] (repeated-measures correlation), [`plot`] and [`render`] (SVG figures and
+//! their PNG renderings), [`output`] (CSV and JSON files) and [`error`] (the one error
+//! type, [`StudyError`], with what failed and where).
 //!
 //! # Example
 //!

@@ -190,7 +190,10 @@ impl CorrelationConfig {
     /// # Errors
     /// The file cannot be read, or its TOML error, with the file named.
     pub fn read(path: &std::path::Path) -> Result<Self, StudyError> {
-        let text = std::fs::read_to_string(path).map_err(|e| StudyError::io("read the config", path, e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| StudyError::Config {
+            file: path.display().to_string(),
+            reason: format!("cannot read: {e}"),
+        })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
