@@ -142,6 +142,51 @@ impl<F: VectorFn> Evaluator for F {
     }
 }
 
+/// `f`'s derivatives in passes of one dual width each: Jacobians in 16-wide duals
+/// (chunks of 16 inputs), Hessians in the 8 × 8 hyper-dual chunk pairs. So `f`'s code is
+/// compiled for three scalar types instead of the ~35 the exact-width dispatch of
+/// [`Evaluator`] for a plain [`VectorFn`] instantiates (a width per input count).
+///
+/// Why: for functions whose input count varies at run time over a small range (a test
+/// collection, a prototype), compile time matters more than the microseconds that wider
+/// duals cost. Measured on the Hock–Schittkowski test (31 problems of 2–10 variables, one
+/// `VectorFn` over all of them): 738 CPU-seconds to compile with the exact widths.
+/// The derivatives are the same to round-off; large structured problems should keep the
+/// exact widths (a 5-input block in 16-wide duals does three times the work).
+#[derive(Clone, Debug)]
+pub struct SingleWidth<F>(pub F);
+
+impl<F: VectorFn> Evaluator for SingleWidth<F> {
+    fn n_in(&self) -> usize {
+        self.0.n_in()
+    }
+    fn n_out(&self) -> usize {
+        self.0.n_out()
+    }
+    fn values(&self, x: &[f64], y: &mut [f64]) {
+        self.0.eval(x, y)
+    }
+    fn jacobian(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]) {
+        let n = x.len();
+        assert_eq!(jac.len(), y.len() * n, "jacobian: output has {} entries, needs {}", jac.len(), y.len() * n);
+        if n == 0 {
+            return self.0.eval(x, y);
+        }
+        let mut c0 = 0;
+        while c0 < n {
+            jac_pass::<F, 16>(&self.0, x, c0, y, jac);
+            c0 += 16;
+        }
+    }
+    fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
+        let n = x.len();
+        assert_eq!(hess.len(), n * n, "hessian: output has {} entries, needs {}", hess.len(), n * n);
+        if n > 0 {
+            hess_hyper_chunks(&self.0, x, w, hess, |_, _| true);
+        }
+    }
+}
+
 /// Values and dense row-major Jacobian of `f` at `x`.
 pub fn jacobian_dense<F: VectorFn + ?Sized>(f: &F, x: &[f64], y: &mut [f64], jac: &mut [f64]) {
     let n = f.n_in();

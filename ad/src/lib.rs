@@ -51,7 +51,7 @@ pub mod pattern;
 pub mod smooth;
 pub mod structured;
 
-pub use derivatives::{Evaluator, VectorFn};
+pub use derivatives::{Evaluator, SingleWidth, VectorFn};
 pub use pattern::Pattern;
 pub use structured::{Affine, Composed, Element, ElementSum, RateScaled};
 

@@ -2,7 +2,7 @@
 //! including proof that the checker catches a wrong derivative and a short pattern.
 
 use ad::check::{self, FdOptions};
-use ad::{detect, Evaluator, Pattern, Scalar, VectorFn};
+use ad::{detect, Evaluator, Pattern, Scalar, SingleWidth, VectorFn};
 use proptest::prelude::*;
 
 /// F_k(x) = exp(c_k · x) + x_k², with c_kj = sin(k + 2j) / n: dense, every derivative known.
@@ -77,6 +77,16 @@ proptest! {
         prop_assert!(rj.ok && rj.max_rel < 1e-6, "{}", rj);
         let rh = check::check_hessian(&f, &x, &w, &FdOptions { rtol: 1e-5, atol: 1e-6, ..o });
         prop_assert!(rh.ok && rh.max_rel < 1e-5, "{}", rh);
+        // one dual width for every size: the same derivatives, and FD agrees
+        let single = SingleWidth(ExpQuad(n));
+        let (mut ys, mut jac_s, mut hess_s) = (vec![0.0; n], vec![0.0; n * n], vec![0.0; n * n]);
+        single.jacobian(&x, &mut ys, &mut jac_s);
+        single.hessian(&x, &w, &mut hess_s);
+        prop_assert_eq!(&ys, &yv);
+        prop_assert!(rel_err(&jac_s, &jac_a) < 1e-12, "single-width jacobian n={} err {}", n, rel_err(&jac_s, &jac_a));
+        prop_assert!(rel_err(&hess_s, &hess_a) < 1e-12, "single-width hessian n={} err {}", n, rel_err(&hess_s, &hess_a));
+        let rj = check::check_jacobian(&single, &x, &o);
+        prop_assert!(rj.ok && rj.max_rel < 1e-6, "{}", rj);
     }
 
     #[test]

@@ -5,9 +5,10 @@
 use crate::nlp::{finite, EvalError, Nlp, NlpBounds};
 use ad::{Evaluator, Pattern, VectorFn};
 
-/// An NLP whose objective and constraints come from one [`VectorFn`] with outputs
+/// An NLP whose objective and constraints come from one [`VectorFn`] (or any
+/// [`Evaluator`], e.g. [`ad::SingleWidth`] for a short compile) with outputs
 /// `[f, c_1, …, c_m]`.
-pub struct DenseNlp<F: VectorFn> {
+pub struct DenseNlp<F: Evaluator> {
     f: F,
     x_lower: Vec<f64>,
     x_upper: Vec<f64>,
@@ -17,7 +18,7 @@ pub struct DenseNlp<F: VectorFn> {
     hess: Pattern,
 }
 
-impl<F: VectorFn> DenseNlp<F> {
+impl<F: Evaluator> DenseNlp<F> {
     /// Wrap `f` with bounds; the patterns are dense.
     ///
     /// # Panics
@@ -48,7 +49,7 @@ impl<F: VectorFn> DenseNlp<F> {
     }
 }
 
-impl<F: VectorFn> Nlp for DenseNlp<F> {
+impl<F: Evaluator> Nlp for DenseNlp<F> {
     fn n(&self) -> usize {
         self.f.n_in()
     }

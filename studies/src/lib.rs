@@ -24,6 +24,7 @@
 #![warn(missing_docs)]
 
 pub mod batch;
+pub mod config_file;
 pub mod correlation;
 pub mod error;
 pub mod gait;

@@ -4,7 +4,7 @@
 //! results and fails, listing the problems and reasons, if any problem does not converge
 //! to its published optimum within 1e-6 relative.
 
-use ad::{Scalar, VectorFn};
+use ad::{Scalar, SingleWidth, VectorFn};
 use solvers::{DenseNlp, NoObserver, Sqp, SqpSettings, SqpStatus};
 
 const INF: f64 = f64::INFINITY;
@@ -124,12 +124,15 @@ const PROBLEMS: [u32; 31] = [
 
 /// Problem `p` as an NLP with its standard starting point (the debugging test below runs
 /// one with its iteration table: `HS=106 cargo test … debug_one -- --ignored --nocapture`).
-fn nlp_for(p: u32) -> (DenseNlp<Hs>, Vec<f64>) {
+///
+/// The problems' derivatives come in one dual width each ([`SingleWidth`]): the 31
+/// problems are one function of 2–15 inputs, and the exact widths compiled it ~35 times.
+fn nlp_for(p: u32) -> (DenseNlp<SingleWidth<Hs>>, Vec<f64>) {
     let (n, x0, xb, gb, _, _) = spec(p);
     assert_eq!(x0.len(), n);
     let lo = |b: &[(f64, f64)]| b.iter().map(|b| b.0).collect();
     let hi = |b: &[(f64, f64)]| b.iter().map(|b| b.1).collect();
-    (DenseNlp::new(Hs(p), lo(&xb), hi(&xb), lo(&gb), hi(&gb)), x0)
+    (DenseNlp::new(SingleWidth(Hs(p)), lo(&xb), hi(&xb), lo(&gb), hi(&gb)), x0)
 }
 
 fn c<D: Scalar>(v: f64) -> D {

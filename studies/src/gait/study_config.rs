@@ -96,16 +96,12 @@ impl GaitStudyConfig {
             (0..self.starts as u64).map(|k| self.first_seed + k).collect()
         }
     }
-    /// Read a TOML config file ([`GaitStudyConfig::from_toml`]).
+    /// Read a TOML config file ([`Self::from_toml`]); its errors name the file.
     ///
     /// # Errors
-    /// The file cannot be read, or its TOML error, with the file named.
+    /// See [`crate::config_file::read`].
     pub fn read(path: &std::path::Path) -> Result<Self, StudyError> {
-        let text = std::fs::read_to_string(path).map_err(|e| StudyError::Config {
-            file: path.display().to_string(),
-            reason: format!("cannot read: {e}"),
-        })?;
-        Self::from_toml(&text, &path.display().to_string())
+        crate::config_file::read(path, Self::from_toml)
     }
     /// Parse a TOML config (unknown keys are errors).
     ///
@@ -118,7 +114,7 @@ impl GaitStudyConfig {
     /// -inf` in `[problem.bounds]` removes the default bound on the ground's pull
     /// ([`crate::gait::GaitBounds::min_vertical_grf_bw`]).
     pub fn from_toml(text: &str, file: &str) -> Result<Self, StudyError> {
-        let err = |e: &dyn std::fmt::Display| StudyError::Config { file: file.into(), reason: e.to_string() };
+        let err = |e: &dyn std::fmt::Display| crate::config_file::toml_error(file, e);
         // a plain parse first: its errors name the line, the key and the expected type
         toml::from_str::<Self>(text).map_err(|e| err(&e))?;
         let given: toml::Table = text.parse().map_err(|e: toml::de::Error| err(&e))?;

@@ -52,24 +52,20 @@ impl Default for ReachingConfig {
 }
 
 impl ReachingConfig {
-    /// Read a TOML config file ([`ReachingConfig::from_toml`]).
+    /// Read a TOML config file ([`Self::from_toml`]); its errors name the file.
     ///
     /// # Errors
-    /// The file cannot be read, or its TOML error, with the file named.
+    /// See [`crate::config_file::read`].
     pub fn read(path: &std::path::Path) -> Result<Self, StudyError> {
-        let text = std::fs::read_to_string(path).map_err(|e| StudyError::Config {
-            file: path.display().to_string(),
-            reason: format!("cannot read: {e}"),
-        })?;
-        Self::from_toml(&text, &path.display().to_string())
+        crate::config_file::read(path, Self::from_toml)
     }
 
-    /// Parse a TOML config (unknown keys are errors).
+    /// Parse a TOML config; unknown keys are errors ([`crate::config_file::parse`]).
     ///
     /// # Errors
     /// The TOML error with the file named.
     pub fn from_toml(text: &str, file: &str) -> Result<Self, StudyError> {
-        toml::from_str(text).map_err(|e| StudyError::Config { file: file.into(), reason: e.to_string() })
+        crate::config_file::parse(text, file)
     }
 
     /// Check the settings before any work starts.

@@ -1,6 +1,5 @@
 //! Per-element cost of the gait2d derivatives, as the structured path evaluates them (a
-//! profiling aid: `cargo run --release -p
-//! models --example element_cost`).
+//! profiling aid: `cargo bench -p models --bench element_cost`).
 use ad::{Evaluator, VectorFn};
 use models::gait2d::{Gait2d, Gait2dParams, Gait2dPart};
 use std::time::Instant;
