@@ -3,9 +3,9 @@
 //! fits). Large structured problems should assemble sparse blocks instead.
 
 use crate::nlp::{finite, EvalError, Nlp, NlpBounds};
-use ad::{Evaluator, Pattern, VectorFn};
+use ad::{Evaluator, Pattern};
 
-/// An NLP whose objective and constraints come from one [`VectorFn`] (or any
+/// An NLP whose objective and constraints come from one [`VectorFn`](ad::VectorFn) (or any
 /// [`Evaluator`], e.g. [`ad::SingleWidth`] for a short compile) with outputs
 /// `[f, c_1, …, c_m]`.
 pub struct DenseNlp<F: Evaluator> {
