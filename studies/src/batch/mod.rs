@@ -176,8 +176,14 @@ where
     let mine: Vec<&(String, J)> = jobs.iter().enumerate().filter(|(k, _)| shard.contains(*k)).map(|(_, j)| j).collect();
     // a job is done when its record can be read (and `redo` keeps it); an unreadable
     // record is set aside, named, and its job runs again
+    let started = std::time::SystemTime::now();
+    // a record written since this run began is done whatever `redo` says: another worker
+    // has just solved the job again (else each worker would redo it once more)
+    let fresh = |id: &str| {
+        std::fs::metadata(record_path(dir, id)).and_then(|m| m.modified()).is_ok_and(|t| t >= started)
+    };
     let done = |id: &str| match record_state::<R>(dir, id) {
-        RecordState::Read(r) => !redo(&r),
+        RecordState::Read(r) => !redo(&r) || fresh(id),
         RecordState::Missing => false,
         RecordState::Unreadable(u) => {
             match set_aside(&u.file) {

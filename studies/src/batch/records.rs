@@ -66,25 +66,35 @@ pub fn record_text<R: Serialize>(record: &R, path: &Path) -> Result<String, Stud
     Ok(crate::output::json_text(&value))
 }
 
+/// Why a record's text is not a record.
+#[derive(Debug, thiserror::Error)]
+enum RecordProblem {
+    #[error("not valid JSON ({0})")]
+    NotJson(serde_json::Error),
+    #[error(
+        "schema version {0}, written by a newer program (this one reads versions up to {RECORD_SCHEMA_VERSION})"
+    )]
+    NewerSchema(u64),
+    #[error("`{SCHEMA_KEY}` is {0}, not a version number")]
+    BadSchema(serde_json::Value),
+    #[error("not a record of this study ({0})")]
+    NotARecord(serde_json::Error),
+}
+
 /// Parse a record's text (any schema version up to [`RECORD_SCHEMA_VERSION`]).
-fn parse_record<R: DeserializeOwned>(text: &str) -> Result<R, String> {
-    let mut value: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("not valid JSON ({e})"))?;
+fn parse_record<R: DeserializeOwned>(text: &str) -> Result<R, RecordProblem> {
+    let mut value: serde_json::Value = serde_json::from_str(text).map_err(RecordProblem::NotJson)?;
     if let serde_json::Value::Object(map) = &mut value {
         match map.remove(SCHEMA_KEY) {
             None => {} // version 1, before versions were kept
             Some(v) => match v.as_u64() {
                 Some(n) if n <= RECORD_SCHEMA_VERSION => {}
-                Some(n) => {
-                    return Err(format!(
-                        "schema version {n}, written by a newer program (this one reads versions up to \
-                         {RECORD_SCHEMA_VERSION})"
-                    ))
-                }
-                None => return Err(format!("`{SCHEMA_KEY}` is {v}, not a version number")),
+                Some(n) => return Err(RecordProblem::NewerSchema(n)),
+                None => return Err(RecordProblem::BadSchema(v)),
             },
         }
     }
-    serde_json::from_value(value).map_err(|e| format!("not a record of this study ({e})"))
+    serde_json::from_value(value).map_err(RecordProblem::NotARecord)
 }
 
 /// What is on disk for job `id` in `dir`.
@@ -95,7 +105,7 @@ pub fn record_state<R: DeserializeOwned>(dir: &Path, id: &str) -> RecordState<R>
         Err(e) => RecordState::Unreadable(Unreadable { file: path, reason: format!("cannot read: {e}") }),
         Ok(text) => match parse_record(&text) {
             Ok(r) => RecordState::Read(r),
-            Err(reason) => RecordState::Unreadable(Unreadable { file: path, reason }),
+            Err(problem) => RecordState::Unreadable(Unreadable { file: path, reason: problem.to_string() }),
         },
     }
 }
