@@ -179,9 +179,8 @@ where
     let started = std::time::SystemTime::now();
     // a record written since this run began is done whatever `redo` says: another worker
     // has just solved the job again (else each worker would redo it once more)
-    let fresh = |id: &str| {
-        std::fs::metadata(record_path(dir, id)).and_then(|m| m.modified()).is_ok_and(|t| t >= started)
-    };
+    let fresh =
+        |id: &str| std::fs::metadata(record_path(dir, id)).and_then(|m| m.modified()).is_ok_and(|t| t >= started);
     let done = |id: &str| match record_state::<R>(dir, id) {
         RecordState::Read(r) => !redo(&r) || fresh(id),
         RecordState::Missing => false,

@@ -71,9 +71,7 @@ pub fn record_text<R: Serialize>(record: &R, path: &Path) -> Result<String, Stud
 enum RecordProblem {
     #[error("not valid JSON ({0})")]
     NotJson(serde_json::Error),
-    #[error(
-        "schema version {0}, written by a newer program (this one reads versions up to {RECORD_SCHEMA_VERSION})"
-    )]
+    #[error("schema version {0}, written by a newer program (this one reads versions up to {RECORD_SCHEMA_VERSION})")]
     NewerSchema(u64),
     #[error("`{SCHEMA_KEY}` is {0}, not a version number")]
     BadSchema(serde_json::Value),
