@@ -2,7 +2,7 @@
 //! derivatives against finite differences, and physical sanity.
 
 use ad::check::{self, FdOptions};
-use ad::Evaluator;
+use ad::{Evaluator, SingleWidth};
 use models::gait2d::{Gait2d, Gait2dParams, NodeResidual};
 
 fn reference() -> toml::Value {
@@ -169,21 +169,23 @@ fn standing_on_the_ground_carries_body_weight() {
     assert!(heel < 0.0 && heel > -0.003, "heel height {heel}");
 }
 
-/// The full residual as a local function of (x, ẋ, u): 116 inputs.
+/// The full residual as a local function of (x, ẋ, u): 116 inputs. Its derivatives in one
+/// dual width per kind ([`SingleWidth`]): the exact-width dispatch would compile the whole
+/// model for ~35 scalar types in this test alone.
 
 #[test]
 fn residual_derivatives_match_finite_differences() {
     let cases = reference();
     let c = &cases["residual_case"].as_array().unwrap()[0];
     let z: Vec<f64> = arr(c, "x").into_iter().chain(arr(c, "xdot")).chain(arr(c, "u")).collect();
-    let r = NodeResidual(model());
+    let r = SingleWidth(NodeResidual(model()));
     let mut y = vec![0.0; 50];
     let mut jac = vec![0.0; 50 * 116];
     r.jacobian(&z, &mut y, &mut jac);
     let scale = jac.iter().fold(1.0f64, |a, v| a.max(v.abs()));
     let rep = check::check_jacobian(&r, &z, &FdOptions::default());
     assert!(rep.max_abs <= 1e-6 * scale, "{rep}");
-    let pat = ad::detect::jacobian_pattern(&r, std::slice::from_ref(&z));
+    let pat = ad::detect::jacobian_pattern(&r.0, std::slice::from_ref(&z));
     check::check_jacobian_pattern(|z, y| r.values(z, y), &pat, &z, 1e-8 * scale).unwrap();
     // Hessian of a weighted sum of the rows
     let w: Vec<f64> = (0..50).map(|i| ((i * 13) % 7) as f64 / 7.0 - 0.4).collect();

@@ -5,7 +5,7 @@
 //! holds every entry of the exact one.
 
 use ad::check::{self, FdOptions};
-use ad::{Affine, Composed, Evaluator};
+use ad::{Affine, Composed, Evaluator, SingleWidth};
 use models::gait2d::{Gait2d, Gait2dParams, NodeResidual};
 use models::Model;
 use proptest::prelude::*;
@@ -62,7 +62,7 @@ proptest! {
     fn structured_derivatives_equal_dense_ad(r in prop::collection::vec(0.0f64..1.0, 116),
                                              wr in prop::collection::vec(-1.0f64..1.0, 50)) {
         let z = point(&r);
-        let dense = NodeResidual(model().clone());
+        let dense = SingleWidth(NodeResidual(model().clone())); // one dual width per kind: see gait2d.rs
         let s = structured();
         let (mut y1, mut y2) = (vec![0.0; 50], vec![0.0; 50]);
         let (mut j1, mut j2) = (vec![0.0; 50 * 116], vec![0.0; 50 * 116]);

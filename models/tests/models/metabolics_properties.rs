@@ -3,11 +3,14 @@
 //! the ε → 0 limit.
 
 use ad::check::{self, FdOptions};
-use ad::{Evaluator, Scalar, VectorFn};
+use ad::{Evaluator, Scalar, SingleWidth, VectorFn};
 use models::metabolics::*;
 use proptest::prelude::*;
 
 /// An energy model as a local function of (u, a, l̃, ṽ, F̃, F_iso) → (ḣ_AM, ḣ_SL, ẇ, Ė).
+/// Its derivatives are taken through [`SingleWidth`]: one dual width per kind, instead of
+/// the ~35 of the exact-width dispatch, for every model type these tests use (the property
+/// is the model's, not the width's; `ad`'s tests compare the widths).
 struct AsFn<M: EnergyModel>(M, MuscleEnergyParams);
 
 impl<M: EnergyModel> VectorFn for AsFn<M> {
@@ -104,7 +107,7 @@ proptest! {
             scale[3] = scale[3].min(sw / (kw * f.max(1e-3)));
             scale[4] = (sw / (kw * v.abs().max(1e-3))).min(1.0);
         }
-        let fun = Scaled { inner: AsFn(m, p), x0, scale, width };
+        let fun = SingleWidth(Scaled { inner: AsFn(m, p), x0, scale, width });
         // Second derivatives jump at l̃ = 1 (F_iso,1 switches to the Gaussian: C¹, not C²)
         // and at the ST cap; differences straddling them are not comparable.
         let v_s = 0.5 * (v - (v * v + eps * eps).sqrt());
@@ -134,7 +137,7 @@ proptest! {
     ) {
         let name = if which == PRESET_NAMES.len() { "MIN97" } else { PRESET_NAMES[which] };
         let model = AnyEnergyModel::from_name(name, 1e-2).unwrap();
-        let fun = AsFn(model, params(ft));
+        let fun = SingleWidth(AsFn(model, params(ft)));
         let x = [u, a, l, v, f, fiso];
         // Stay clear of kinks by more than the step, where the one-sided slopes differ.
         prop_assume!((u - a).abs() > 1e-4 && v.abs() > 1e-4 && (l - 1.0).abs() > 1e-4 && (l - 0.5).abs() > 1e-4 && (l - 1.5).abs() > 1e-4);
@@ -171,7 +174,7 @@ proptest! {
 /// Jump of the AD gradient of Ė with respect to input `k` across a switch at `x0`, where
 /// input `k` is displaced by ±δ (or, with `shift_u`, u − a = ±δ).
 fn gradient_jump<M: EnergyModel>(m: &M, x0: [f64; 6], k: usize, delta: f64) -> f64 {
-    let fun = AsFn(m, params(0.45));
+    let fun = SingleWidth(AsFn(m, params(0.45)));
     let grad = |x: [f64; 6]| {
         let (mut y, mut j) = ([0.0; 4], [0.0; 24]);
         fun.jacobian(&x, &mut y, &mut j);

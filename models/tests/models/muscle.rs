@@ -2,7 +2,7 @@
 //! `data/gait2d_reference_cases.toml`, and its derivatives against finite differences.
 
 use ad::check::{self, FdOptions};
-use ad::{Evaluator, Scalar, VectorFn};
+use ad::{Evaluator, Scalar, SingleWidth, VectorFn};
 use models::muscle::HillMuscle;
 use models::muscle_table::gait2d_muscles;
 use proptest::prelude::*;
@@ -115,7 +115,7 @@ proptest! {
         v in prop_oneof![-12.0f64..-1e-3, 1e-3f64..12.0], dl in prop_oneof![-0.05f64..-1e-3, 1e-3f64..0.05],
     ) {
         let pm = &gait2d_muscles()[k];
-        let fun = MuscleFn(pm.hill.clone());
+        let fun = SingleWidth(MuscleFn(pm.hill.clone()));
         // L_mt around the slack length of the tendon at this fibre length
         let lmt = pm.hill.see_slack + l * pm.hill.lceopt + dl;
         let x = [u, a, l, v, lmt];
