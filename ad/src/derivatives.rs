@@ -172,11 +172,7 @@ impl<F: VectorFn> Evaluator for SingleWidth<F> {
         if n == 0 {
             return self.0.eval(x, y);
         }
-        let mut c0 = 0;
-        while c0 < n {
-            jac_pass::<F, 16>(&self.0, x, c0, y, jac);
-            c0 += 16;
-        }
+        jacobian_in_chunks(&self.0, x, y, jac);
     }
     fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
         let n = x.len();
@@ -204,17 +200,18 @@ pub fn jacobian_dense<F: VectorFn + ?Sized>(f: &F, x: &[f64], y: &mut [f64], jac
         ($($k:literal)*) => {
             match n {
                 $($k => jac_pass::<F, $k>(f, x, 0, y, jac),)*
-                _ => {
-                    let mut c0 = 0;
-                    while c0 < n {
-                        jac_pass::<F, 16>(f, x, c0, y, jac);
-                        c0 += 16;
-                    }
-                }
+                _ => jacobian_in_chunks(f, x, y, jac),
             }
         };
     }
     exact!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+}
+
+/// The Jacobian in forward passes of 16 columns each (the last one clipped).
+fn jacobian_in_chunks<F: VectorFn + ?Sized>(f: &F, x: &[f64], y: &mut [f64], jac: &mut [f64]) {
+    for c0 in (0..x.len()).step_by(16) {
+        jac_pass::<F, 16>(f, x, c0, y, jac);
+    }
 }
 
 /// One forward pass seeding columns `c0 .. c0 + K` (clipped to n).

@@ -78,11 +78,6 @@ impl Claims {
         self.dir.join(format!("{id}.claim"))
     }
 
-    /// Who holds this process's claims: `host:pid`.
-    pub fn owner(&self) -> &str {
-        &self.owner
-    }
-
     /// Claim job `id`, taking over a stale claim.
     ///
     /// # Errors
@@ -95,7 +90,7 @@ impl Claims {
             match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
                 Ok(mut f) => {
                     let now = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).unwrap_or_default();
-                    let text = format!("{{\"owner\": \"{}\", \"claimed_unix_s\": {}}}\n", self.owner, now.as_secs());
+                    let text = serde_json::json!({ "owner": self.owner, "claimed_unix_s": now.as_secs() }).to_string();
                     f.write_all(text.as_bytes()).map_err(|e| StudyError::io("write", &path, e))?;
                     self.held.lock().unwrap_or_else(|e| e.into_inner()).insert(path);
                     return Ok(ClaimOutcome::Claimed { took_over });

@@ -236,12 +236,14 @@ where
                     let (run, success, claims, held, say, done) = (&run, &success, &claims, &held, &say, &done);
                     let (ran, by_others) = (&ran, &by_others);
                     s.spawn_fifo(move |_| {
-                        // another worker may have finished it since the list was made
-                        if done(id) {
+                        let finished_elsewhere = || {
                             by_others.fetch_add(1, Ordering::SeqCst);
                             finished.fetch_add(1, Ordering::SeqCst);
                             overall.inc(1);
-                            return;
+                        };
+                        // another worker may have finished it since the list was made
+                        if done(id) {
+                            return finished_elsewhere();
                         }
                         match claims.try_claim(id) {
                             Ok(ClaimOutcome::HeldBy(owner)) => {
@@ -261,10 +263,7 @@ where
                         // finished by a worker that released its claim after the look above
                         if done(id) {
                             claims.release(id);
-                            by_others.fetch_add(1, Ordering::SeqCst);
-                            finished.fetch_add(1, Ordering::SeqCst);
-                            overall.inc(1);
-                            return;
+                            return finished_elsewhere();
                         }
                         let bar = tty.then(|| {
                             let b = multi.add(ProgressBar::new_spinner());
