@@ -341,6 +341,64 @@ impl NewtonSystem {
     }
 }
 
+/// The Newton systems of the last few active-set structures, most recent first.
+///
+/// A system's structure (pattern, AMD order, symbolic factor) depends only on which
+/// variables are free and which rows are held, not on the side a bound or row is held at,
+/// and its numeric factorisation starts from zero every time, so a system found here is
+/// the one [`NewtonSystem::new`] would build: reusing it changes no result, only the time.
+/// The active sets of successive iterations often return to a structure seen a few
+/// iterations before (the rounds of one attempt add and release the same bounds).
+pub(crate) struct SystemCache {
+    systems: Vec<NewtonSystem>,
+    capacity: usize,
+}
+
+impl SystemCache {
+    /// A cache of at most `capacity` (≥ 1) systems.
+    pub fn new(capacity: usize) -> Self {
+        Self { systems: Vec::new(), capacity: capacity.max(1) }
+    }
+
+    /// Makes the system of `active`'s structure the current one, built by `build` when
+    /// no cached system has it; returns whether it was built.
+    ///
+    /// # Errors
+    /// What `build` returns.
+    pub fn select(
+        &mut self,
+        active: &ActiveSet,
+        build: impl FnOnce() -> Result<NewtonSystem, KktError>,
+    ) -> Result<bool, KktError> {
+        if let Some(k) = self.systems.iter().position(|s| same_structure(&s.active, active)) {
+            let mut sys = self.systems.remove(k);
+            if sys.active != *active {
+                sys.active = active.clone();
+            }
+            self.systems.insert(0, sys);
+            return Ok(false);
+        }
+        let sys = build()?;
+        self.systems.insert(0, sys);
+        self.systems.truncate(self.capacity);
+        Ok(true)
+    }
+
+    /// The system [`SystemCache::select`] made current (`None` before the first).
+    pub fn current(&mut self) -> Option<&mut NewtonSystem> {
+        self.systems.first_mut()
+    }
+}
+
+/// Whether two active sets free the same variables and hold the same rows (the sides
+/// they are held at may differ).
+fn same_structure(a: &ActiveSet, b: &ActiveSet) -> bool {
+    a.var.len() == b.var.len()
+        && a.row.len() == b.row.len()
+        && a.var.iter().zip(&b.var).all(|(x, y)| (*x == 0) == (*y == 0))
+        && a.row.iter().zip(&b.row).all(|(x, y)| (*x == 0) == (*y == 0))
+}
+
 /// What contradicts an active set after a Newton step, as a corrected set (None: the
 /// step confirms it).
 #[allow(clippy::too_many_arguments)]
@@ -466,6 +524,8 @@ pub(crate) struct Accepted {
 #[derive(Default)]
 pub(crate) struct Counters {
     pub factorisations: usize,
+    /// Newton systems built (each an ordering and a symbolic factorisation).
+    pub symbolic_analyses: usize,
     pub time_kkt: f64,
     pub time_functions: f64,
 }
@@ -477,6 +537,10 @@ pub(crate) struct Counters {
 /// 0.16265 with 714 QPs, 12 rounds at 0.158160 with 434 QPs (but 4534 instead of 2073
 /// factorisations: each round is a new symbolic analysis).
 const MAX_ACTIVE_SET_ROUNDS: usize = 12;
+/// Newton systems an SQP solve keeps ([`SystemCache`]).
+pub(crate) const NEWTON_SYSTEMS: usize = 8;
+/// Projection systems a [`Projector`] keeps.
+const PROJECTOR_SYSTEMS: usize = 4;
 /// An attempt is given up when a round changes more than this many bounds and rows and
 /// more than twice the round before: its step is far longer than the region where the
 /// linearisation holds, and it crosses bounds all over the trajectory. Measured on the gait
@@ -545,7 +609,7 @@ pub(crate) enum Declined {
 /// φ = f + ν·ℓ1(c). `Err` says why the QP step must be taken instead.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn newton_iteration(
-    cache: &mut Option<NewtonSystem>,
+    cache: &mut SystemCache,
     mut active: ActiveSet,
     it: &Iterate<'_>,
     b: &Bounds<'_>,
@@ -568,20 +632,19 @@ pub(crate) fn newton_iteration(
     // bounds and rows the previous round changed
     let mut last_changes: Option<usize> = None;
     let (d, lambda, wd) = loop {
-        if cache.as_ref().is_none_or(|s| s.active != active) {
-            let ts = Instant::now();
-            *cache = Some(
-                NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::AmdCurvedFirst)
-                    .map_err(Declined::System)?,
-            );
-            // the symbolic analysis is part of the Newton systems' time
-            counters.time_kkt += ts.elapsed().as_secs_f64();
+        let ts = Instant::now();
+        let built = cache
+            .select(&active, || NewtonSystem::new(active.clone(), b.hpat, b.jpat, KktOrder::AmdCurvedFirst))
+            .map_err(Declined::System)?;
+        // the symbolic analysis is part of the Newton systems' time
+        counters.time_kkt += ts.elapsed().as_secs_f64();
+        let sys = cache.current().expect("just selected");
+        if built {
+            counters.symbolic_analyses += 1;
             if crate::debug::debug_enabled() {
-                let s = cache.as_ref().expect("built");
-                eprintln!("  symbolic {:.1} ms, factor nnz {}", 1e3 * ts.elapsed().as_secs_f64(), s.factor_nnz());
+                eprintln!("  symbolic {:.1} ms, factor nnz {}", 1e3 * ts.elapsed().as_secs_f64(), sys.factor_nnz());
             }
         }
-        let sys = cache.as_mut().expect("just built");
         let t0 = Instant::now();
         // Rounds after the first start at the shift the last round needed: W is the same,
         // only the active set moved, and the ladder from the proximal shift up took 4
@@ -761,7 +824,7 @@ pub(crate) fn newton_iteration(
             if projection == MAX_PROJECTIONS || l1 <= l0 {
                 break;
             }
-            let sys = cache.as_mut().expect("built above");
+            let sys = cache.current().expect("selected above");
             let Some(xp) = sys.projected(&xs, &c, b.xl, b.xu, b.gl, b.gu, counters) else { break };
             point = try_point(xp, counters).filter(|p| p.3 < 0.5 * l1);
         }
@@ -775,7 +838,7 @@ pub(crate) fn newton_iteration(
 pub(crate) struct Projector {
     diag: Pattern,
     diag_vals: Vec<f64>,
-    cache: Option<NewtonSystem>,
+    cache: SystemCache,
 }
 
 impl Projector {
@@ -784,7 +847,7 @@ impl Projector {
         Self {
             diag: Pattern::from_entries(n, n, (0..n).map(|j| (j, j))),
             diag_vals: scale.iter().map(|s| 1.0 / (s * s)).collect(),
-            cache: None,
+            cache: SystemCache::new(PROJECTOR_SYSTEMS),
         }
     }
 
@@ -833,13 +896,13 @@ impl Projector {
             .collect();
         let active = ActiveSet { var, row };
         let t0 = Instant::now();
-        if self.cache.as_ref().is_none_or(|s| s.active != active) {
-            // the primal block is a positive diagonal: quasi-definite, any order works
-            // (measured on the gait NLP: 160k factor non-zeros, ~10 ms per factorisation;
-            // dual-first: 579k non-zeros, 64–120 ms)
-            self.cache = NewtonSystem::new(active.clone(), &self.diag, jpat, KktOrder::Amd).ok();
-        }
-        let sys = self.cache.as_mut()?;
+        // the primal block is a positive diagonal: quasi-definite, any order works
+        // (measured on the gait NLP: 160k factor non-zeros, ~10 ms per factorisation;
+        // dual-first: 579k non-zeros, 64–120 ms)
+        let built =
+            self.cache.select(&active, || NewtonSystem::new(active.clone(), &self.diag, jpat, KktOrder::Amd)).ok()?;
+        counters.symbolic_analyses += usize::from(built);
+        let sys = self.cache.current()?;
         let mut shift = 0.0;
         let fact = sys.factorise(&self.diag_vals, &jac.values, &mut shift, 0.0);
         counters.time_kkt += t0.elapsed().as_secs_f64();
@@ -958,5 +1021,42 @@ mod tests {
         let mut last = 9.0;
         let (delta_w, f) = sys.factorise(&[1.0, -2.0], &[1.0], &mut last, 0.01).unwrap();
         assert!((delta_w - 3.0).abs() < 1e-12 && f == 2 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");
+    }
+
+    /// A cached system serves an active set of the same structure held at other sides,
+    /// with the solution a freshly built system gives; another structure is built.
+    #[test]
+    fn the_cache_reuses_a_system_for_the_same_structure_and_builds_another() {
+        let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
+        let hvals = [1.0, 1.0];
+        let jpat = Pattern::from_entries(1, 2, [(0, 0), (0, 1)]);
+        let jac = Csc { nrows: 1, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 0], values: vec![1.0, 1.0] };
+        let build = |active: &ActiveSet| NewtonSystem::new(active.clone(), &hpat, &jpat, KktOrder::AmdCurvedFirst);
+        let solve = |sys: &mut NewtonSystem, x: &[f64], xl: &[f64], xu: &[f64]| {
+            let mut last = 0.0;
+            sys.factorise(&hvals, &jac.values, &mut last, 0.0).unwrap();
+            let grad = [x[0] - 1.0, x[1]];
+            let sol = sys.solve(&hpat, &hvals, &jac, &grad, &[x[0] + x[1] - 1.0], x, xl, xu).unwrap();
+            sys.unpack(&sol, x, xl, xu)
+        };
+        let mut cache = SystemCache::new(2);
+        let at_lower = ActiveSet { var: vec![0, -1], row: vec![2] };
+        assert!(cache.select(&at_lower, || build(&at_lower)).unwrap());
+        // x1 held at its upper bound 0.3 instead: same structure, no new system
+        let at_upper = ActiveSet { var: vec![0, 1], row: vec![2] };
+        assert!(!cache.select(&at_upper, || panic!("the structure is cached")).unwrap());
+        let (x, xl, xu) = ([0.5, 0.2], [-10.0, -10.0], [10.0, 0.3]);
+        let cached = solve(cache.current().unwrap(), &x, &xl, &xu);
+        let fresh = solve(&mut build(&at_upper).unwrap(), &x, &xl, &xu);
+        assert_eq!(cached, fresh);
+        assert!((x[1] + cached.0[1] - 0.3).abs() < 1e-12 && (x[0] + cached.0[0] - 0.7).abs() < 1e-9, "{cached:?}");
+        // both variables free: another structure
+        let free = ActiveSet { var: vec![0, 0], row: vec![2] };
+        assert!(cache.select(&free, || build(&free)).unwrap());
+        // capacity 2: the first structure is still there, a third one evicts the oldest
+        assert!(!cache.select(&at_lower, || panic!("still cached")).unwrap());
+        let none_held = ActiveSet { var: vec![0, 0], row: vec![0] };
+        assert!(cache.select(&none_held, || build(&none_held)).unwrap());
+        assert!(cache.select(&free, || build(&free)).unwrap());
     }
 }

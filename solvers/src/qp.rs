@@ -84,6 +84,10 @@ pub struct QpSolution {
     pub iterations: u32,
     /// Whether the solver reached full accuracy (`false`: reduced accuracy).
     pub full_accuracy: bool,
+    /// Rows (and columns) of the KKT matrix the solver factorised (0: not reported).
+    pub kkt_dim: usize,
+    /// Non-zeros of the factor L of that matrix (0: not reported).
+    pub factor_nnz: usize,
 }
 
 /// Why a QP produced no usable solution.
@@ -206,6 +210,8 @@ impl QpSolver for ClarabelQp {
             y: solver.solution.z.iter().map(|y| y / cost_scale).collect(),
             iterations: solver.solution.iterations,
             full_accuracy: full,
+            kkt_dim: qp.a.ncols + m,
+            factor_nnz: solver.info.linsolver.nnzL,
         })
     }
 }

@@ -14,7 +14,7 @@ use super::ACTIVE_TOL;
 use super::{debug_enabled, ElasticStructure, IterInfo, Observer, SqpResult, SqpSettings, SqpStats, SqpStatus};
 use super::{eval_point, kkt_errors, pt_trial, stalled_penalty, update_radius, violation, Filter, Point, StepKind};
 use crate::convexify::Convexifier;
-use crate::newton::{self, ActiveSet, NewtonSystem};
+use crate::newton::{self, ActiveSet};
 use crate::nlp::{finite, Nlp};
 use crate::qp::{Csc, Qp, QpError, QpSolution, QpSolver};
 use ad::Pattern;
@@ -124,7 +124,7 @@ struct Run<'a, P: Nlp, Q: QpSolver> {
     // Newton step's set), the last system, the last Hessian shift, and a back-off after
     // failed attempts.
     active_now: ActiveSet,
-    newton_cache: Option<NewtonSystem>,
+    newton_cache: newton::SystemCache,
     projector: newton::Projector,
     delta_w_last: f64,
     prox: f64,
@@ -285,7 +285,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             acceptable_run: VecDeque::new(),
             last_raise: 0,
             merit_history: VecDeque::new(),
-            newton_cache: None,
+            newton_cache: newton::SystemCache::new(newton::NEWTON_SYSTEMS),
             delta_w_last: 0.0,
             prox: 0.0,
             newton_used: false,
@@ -459,6 +459,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             &mut counters,
         );
         self.stats.factorisations += counters.factorisations;
+        self.stats.symbolic_analyses += counters.symbolic_analyses;
         self.stats.time_kkt += counters.time_kkt;
         self.stats.time_functions += counters.time_functions;
         match r {
@@ -578,6 +579,8 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         self.stats.qp_solves += 1;
         self.it_qps += 1;
         if let Ok(s) = &r {
+            self.stats.qp_kkt_dim = self.stats.qp_kkt_dim.max(s.kkt_dim);
+            self.stats.qp_factor_nnz = self.stats.qp_factor_nnz.max(s.factor_nnz);
             self.stats.qp_iterations += s.iterations as u64;
             self.it_qpit += s.iterations as u64;
         }
@@ -856,6 +859,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             &mut counters,
         );
         self.stats.factorisations += counters.factorisations;
+        self.stats.symbolic_analyses += counters.symbolic_analyses;
         self.stats.time_kkt += counters.time_kkt;
         self.stats.time_functions += counters.time_functions;
         let (xp, fp, cp) = projected?;

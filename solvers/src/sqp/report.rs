@@ -66,6 +66,11 @@ pub struct SqpStats {
     pub qp_solves: usize,
     /// Interior-point iterations over all subproblems.
     pub qp_iterations: u64,
+    /// Rows of the largest KKT matrix clarabel factorised (the elastic QP's variables and
+    /// rows; the same for every QP of a solve).
+    pub qp_kkt_dim: usize,
+    /// Non-zeros of the factor L of that KKT matrix.
+    pub qp_factor_nnz: usize,
     /// Second-order corrections tried.
     pub soc_tries: usize,
     /// QP steps accepted after backtracking along them (see `backtracking_trials`).
@@ -85,6 +90,9 @@ pub struct SqpStats {
     pub final_radius: f64,
     /// Sparse LDLᵀ factorisations of Newton systems (inertia corrections included).
     pub factorisations: usize,
+    /// Newton systems built, each with an ordering and a symbolic factorisation (a system
+    /// whose structure is still cached is not built again).
+    pub symbolic_analyses: usize,
     /// Total wall time \[s\].
     pub time_total: f64,
     /// Time in derivative evaluations (gradient, Jacobian, Hessian) \[s\].
@@ -122,6 +130,8 @@ impl SqpStats {
         self.accepted_steps += other.accepted_steps;
         self.qp_solves += other.qp_solves;
         self.qp_iterations += other.qp_iterations;
+        self.qp_kkt_dim = self.qp_kkt_dim.max(other.qp_kkt_dim);
+        self.qp_factor_nnz = self.qp_factor_nnz.max(other.qp_factor_nnz);
         self.soc_tries += other.soc_tries;
         self.backtracking_steps += other.backtracking_steps;
         self.nonmonotone_steps += other.nonmonotone_steps;
@@ -129,6 +139,7 @@ impl SqpStats {
         self.newton_steps += other.newton_steps;
         self.newton_fallbacks += other.newton_fallbacks;
         self.factorisations += other.factorisations;
+        self.symbolic_analyses += other.symbolic_analyses;
         self.time_kkt += other.time_kkt;
         self.time_total += other.time_total;
         self.time_derivatives += other.time_derivatives;

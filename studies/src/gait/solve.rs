@@ -68,6 +68,16 @@ pub struct StageOutcome {
     /// Sparse LDLᵀ factorisations of Newton systems and projections (none in older records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub factorisations: Option<usize>,
+    /// Newton and projection systems built (ordering and symbolic factorisation; none in
+    /// older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub symbolic_analyses: Option<usize>,
+    /// Rows of the QPs' KKT matrix in clarabel (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp_kkt_dim: Option<usize>,
+    /// Non-zeros of the factor L of that matrix (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp_factor_nnz: Option<usize>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -220,6 +230,9 @@ pub fn solve_stages<'o>(
             newton_steps: Some(r.stats.newton_steps),
             qp_iterations: Some(r.stats.qp_iterations),
             factorisations: Some(r.stats.factorisations),
+            symbolic_analyses: Some(r.stats.symbolic_analyses),
+            qp_kkt_dim: Some(r.stats.qp_kkt_dim),
+            qp_factor_nnz: Some(r.stats.qp_factor_nnz),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
