@@ -347,8 +347,9 @@ impl NewtonSystem {
 /// variables are free and which rows are held, not on the side a bound or row is held at,
 /// and its numeric factorisation starts from zero every time, so a system found here is
 /// the one [`NewtonSystem::new`] would build: reusing it changes no result, only the time.
-/// The active sets of successive iterations often return to a structure seen a few
-/// iterations before (the rounds of one attempt add and release the same bounds).
+/// The saving is small: active sets seldom return to a structure seen before (measured on
+/// the effort start of seed 1: 1 465 Newton and projection systems built for 2 653
+/// factorisations, against 1 443 Newton systems alone without the cache).
 pub(crate) struct SystemCache {
     systems: Vec<NewtonSystem>,
     capacity: usize,
@@ -372,9 +373,7 @@ impl SystemCache {
     ) -> Result<bool, KktError> {
         if let Some(k) = self.systems.iter().position(|s| same_structure(&s.active, active)) {
             let mut sys = self.systems.remove(k);
-            if sys.active != *active {
-                sys.active = active.clone();
-            }
+            sys.active.clone_from(active);
             self.systems.insert(0, sys);
             return Ok(false);
         }
@@ -944,14 +943,20 @@ mod tests {
         assert!(!active_set_diverges(Some(20), 90));
     }
 
+    /// The derivatives of min ½(x0² + x1²) − x0 s.t. x0 + x1 = 1: Hessian pattern and
+    /// values, Jacobian pattern and matrix.
+    fn two_variable_qp() -> (Pattern, [f64; 2], Pattern, Csc) {
+        let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
+        let jpat = Pattern::from_entries(1, 2, [(0, 0), (0, 1)]);
+        let jac = Csc { nrows: 1, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 0], values: vec![1.0, 1.0] };
+        (hpat, [1.0, 1.0], jpat, jac)
+    }
+
     /// min ½(x0² + x1²) − x0 s.t. x0 + x1 = 1, x1 ≥ 0.8 (active): the Newton step from
     /// any point lands on the solution (0.2, 0.8) with λ = 0.8.
     #[test]
     fn newton_step_of_a_quadratic_program_is_its_solution() {
-        let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
-        let hvals = [1.0, 1.0];
-        let jpat = Pattern::from_entries(1, 2, [(0, 0), (0, 1)]);
-        let jac = Csc { nrows: 1, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 0], values: vec![1.0, 1.0] };
+        let (hpat, hvals, jpat, jac) = two_variable_qp();
         let (xl, xu) = ([-10.0, 0.8], [10.0, 10.0]);
         let x = [0.5, 0.8 + 1e-9];
         let active = ActiveSet::at(&x, &xl, &xu, &[1.0, 1.0], &[x[0] + x[1]], &[1.0], &[1.0], 1e-6);
@@ -1027,10 +1032,7 @@ mod tests {
     /// with the solution a freshly built system gives; another structure is built.
     #[test]
     fn the_cache_reuses_a_system_for_the_same_structure_and_builds_another() {
-        let hpat = Pattern::from_entries(2, 2, [(0, 0), (1, 1)]);
-        let hvals = [1.0, 1.0];
-        let jpat = Pattern::from_entries(1, 2, [(0, 0), (0, 1)]);
-        let jac = Csc { nrows: 1, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 0], values: vec![1.0, 1.0] };
+        let (hpat, hvals, jpat, jac) = two_variable_qp();
         let build = |active: &ActiveSet| NewtonSystem::new(active.clone(), &hpat, &jpat, KktOrder::AmdCurvedFirst);
         let solve = |sys: &mut NewtonSystem, x: &[f64], xl: &[f64], xu: &[f64]| {
             let mut last = 0.0;
