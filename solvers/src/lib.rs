@@ -91,5 +91,5 @@ pub mod sqp;
 
 pub use dense::DenseNlp;
 pub use nlp::{EvalError, Nlp, NlpBounds};
-pub use qp::{ClarabelQp, KktFactor, Qp, QpError, QpSolution, QpSolver};
+pub use qp::{ClarabelQp, KktFactor, Qp, QpError, QpSolution, QpSolver, Refinement};
 pub use sqp::{IterInfo, NoObserver, Observer, Sqp, SqpResult, SqpSettings, SqpStats, SqpStatus, TablePrinter};

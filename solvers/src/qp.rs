@@ -80,10 +80,13 @@ pub struct QpSolution {
     pub z: Vec<f64>,
     /// Duals of all rows of A.
     pub y: Vec<f64>,
-    /// Interior-point iterations.
+    /// Interior-point iterations (of both solves when it was [`retried`](Self::retried)).
     pub iterations: u32,
     /// Whether the solver reached full accuracy (`false`: reduced accuracy).
     pub full_accuracy: bool,
+    /// Whether the QP was solved a second time, with iterative refinement, after the
+    /// first solve without it ended short of a clean status (see [`Refinement`]).
+    pub retried: bool,
     /// Rows (and columns) of the KKT matrix the solver factorised (0: not reported).
     pub kkt_dim: usize,
     /// Non-zeros of the factor L of that matrix (0: not reported).
@@ -137,6 +140,29 @@ impl KktFactor {
     }
 }
 
+/// When clarabel refines the solutions of its regularised KKT systems.
+///
+/// clarabel adds a small static regularisation to its KKT matrix and, by default,
+/// corrects every solve with the unregularised matrix by iterative refinement: a KKT
+/// product and another solve per step, three systems per interior-point iteration. Its
+/// termination tests measure the QP's own residuals, so a QP reported solved meets the
+/// tolerances either way; refinement only sharpens the search directions, which the
+/// well-scaled QPs of the SQP rarely need. Measured on the last stage of the seed-1 gait
+/// effort start (30 nodes, clarabel's KKT 13 800 rows, nnz(L) 270 294; both runs side by
+/// side in one session): 23.0 ms per interior-point iteration with `Always`, 18.5 ms
+/// with `OnFailure` (6 of 107 QPs solved again), the stage 67.4 → 56.7 s, the same
+/// objective (0.1581240). On 10 of the stage's QPs solved alone: 23.3 → 16.6 ms per
+/// interior-point iteration, the same 172 iterations, solutions equal to 4e-8.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refinement {
+    /// Refine every solve (clarabel's default).
+    Always,
+    /// Solve without refinement; solve again with it when the first solve ends with
+    /// reduced accuracy, a numerical error or an iteration limit, or finds the QP only
+    /// almost infeasible.
+    OnFailure,
+}
+
 /// clarabel's interior-point solver with quiet, accurate settings. Each QP is solved
 /// cold (clarabel takes no starting point).
 #[derive(Clone, Debug)]
@@ -147,6 +173,8 @@ pub struct ClarabelQp {
     pub tol: f64,
     /// The KKT factorisation.
     pub factor: KktFactor,
+    /// When the KKT solves are refined.
+    pub refinement: Refinement,
     /// Largest cost coefficient clarabel is given (10): a QP whose ‖q‖∞ is larger has its
     /// cost (P and q) divided by ‖q‖∞ / `max_cost` first, and the duals are scaled back.
     /// The solution is the same; the point is clarabel's own cost scaling, which stops at
@@ -160,7 +188,39 @@ pub struct ClarabelQp {
 
 impl Default for ClarabelQp {
     fn default() -> Self {
-        Self { max_iter: 200, tol: 1e-9, factor: KktFactor::Faer, max_cost: 10.0 }
+        Self { max_iter: 200, tol: 1e-9, factor: KktFactor::Faer, refinement: Refinement::OnFailure, max_cost: 10.0 }
+    }
+}
+
+impl ClarabelQp {
+    /// One clarabel solve of the (cost-scaled) QP.
+    fn run(
+        &self,
+        p: &CscMatrix<f64>,
+        q: &[f64],
+        qp: &Qp<'_>,
+        cones: &[SupportedConeT<f64>],
+        refine: bool,
+    ) -> Result<DefaultSolver<f64>, QpError> {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(self.max_iter)
+            .tol_gap_abs(self.tol)
+            .tol_gap_rel(self.tol)
+            .tol_feas(self.tol)
+            .presolve_enable(false)
+            .iterative_refinement_enable(refine)
+            .direct_solve_method(self.factor.clarabel_name().to_string())
+            // one thread: measured on the 30-node gait tracking problem, faer's parallel
+            // kernels made an interior-point iteration 1.6× dearer (36.5 vs 22.9 ms), and
+            // the studies run their starts in parallel anyway
+            .max_threads(1)
+            .build()
+            .map_err(|e| QpError::Failed(format!("settings: {e:?}")))?;
+        let mut solver = DefaultSolver::new(p, q, &qp.a.to_clarabel(), qp.b, cones, settings)
+            .map_err(|e| QpError::Failed(format!("setup: {e}")))?;
+        solver.solve();
+        Ok(solver)
     }
 }
 
@@ -174,20 +234,6 @@ impl QpSolver for ClarabelQp {
         if m > qp.n_eq {
             cones.push(SupportedConeT::NonnegativeConeT(m - qp.n_eq));
         }
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .max_iter(self.max_iter)
-            .tol_gap_abs(self.tol)
-            .tol_gap_rel(self.tol)
-            .tol_feas(self.tol)
-            .presolve_enable(false)
-            .direct_solve_method(self.factor.clarabel_name().to_string())
-            // one thread: measured on the 30-node gait tracking problem, faer's parallel
-            // kernels made an interior-point iteration 1.6× dearer (36.5 vs 22.9 ms), and
-            // the studies run their starts in parallel anyway
-            .max_threads(1)
-            .build()
-            .map_err(|e| QpError::Failed(format!("settings: {e:?}")))?;
         let q_max = qp.q.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         let cost_scale = if q_max > self.max_cost { self.max_cost / q_max } else { 1.0 };
         let mut p = qp.p.to_clarabel();
@@ -195,9 +241,18 @@ impl QpSolver for ClarabelQp {
         if cost_scale != 1.0 {
             p.nzval.iter_mut().chain(q.to_mut().iter_mut()).for_each(|v| *v *= cost_scale);
         }
-        let mut solver = DefaultSolver::new(&p, &q, &qp.a.to_clarabel(), qp.b, &cones, settings)
-            .map_err(|e| QpError::Failed(format!("setup: {e}")))?;
-        solver.solve();
+        let refine_first = self.refinement == Refinement::Always;
+        let mut solver = self.run(&p, &q, qp, &cones, refine_first)?;
+        let mut iterations = solver.solution.iterations;
+        let clean = matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::PrimalInfeasible | SolverStatus::DualInfeasible
+        );
+        let retried = !refine_first && !clean;
+        if retried {
+            solver = self.run(&p, &q, qp, &cones, true)?;
+            iterations += solver.solution.iterations;
+        }
         let full = match solver.solution.status {
             SolverStatus::Solved => true,
             SolverStatus::AlmostSolved => false,
@@ -208,8 +263,9 @@ impl QpSolver for ClarabelQp {
         Ok(QpSolution {
             z: solver.solution.x.clone(),
             y: solver.solution.z.iter().map(|y| y / cost_scale).collect(),
-            iterations: solver.solution.iterations,
+            iterations,
             full_accuracy: full,
+            retried,
             kkt_dim: qp.a.ncols + m,
             factor_nnz: solver.info.linsolver.nnzL,
         })
@@ -235,6 +291,20 @@ mod tests {
         let a2 = Csc { nrows: 3, ncols: 2, colptr: vec![0, 2, 4], rowidx: vec![0, 1, 0, 2], values: vec![1.0; 4] };
         let r = ClarabelQp::default().solve(&Qp { p: &p, q: &[0.0, 0.0], a: &a2, b: &[1.0, 0.0, 0.0], n_eq: 1 });
         assert_eq!(r.unwrap_err(), QpError::Infeasible);
+    }
+
+    #[test]
+    fn refinement_on_failure_solves_a_clean_qp_once_and_as_always_refining_does() {
+        // the QP of the first test, with both policies
+        let p = Csc { nrows: 2, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 1], values: vec![1.0, 1.0] };
+        let a = Csc { nrows: 2, ncols: 2, colptr: vec![0, 2, 3], rowidx: vec![0, 1, 0], values: vec![1.0, 1.0, 1.0] };
+        let qp = Qp { p: &p, q: &[-1.0, 0.0], a: &a, b: &[1.0, 0.3], n_eq: 1 };
+        let lazy = ClarabelQp { refinement: Refinement::OnFailure, ..ClarabelQp::default() }.solve(&qp).unwrap();
+        let always = ClarabelQp { refinement: Refinement::Always, ..ClarabelQp::default() }.solve(&qp).unwrap();
+        assert!(!lazy.retried && !always.retried && lazy.full_accuracy);
+        for (l, r) in lazy.z.iter().chain(&lazy.y).zip(always.z.iter().chain(&always.y)) {
+            assert!((l - r).abs() < 1e-7, "{lazy:?} vs {always:?}");
+        }
     }
 
     #[test]

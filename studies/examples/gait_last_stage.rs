@@ -118,11 +118,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let (qp_its, factorisations) = (s.qp_iterations.unwrap_or(0), s.factorisations.unwrap_or(0));
     println!(
-        "  unit costs: {qp_its} interior-point iterations, {:.1} ms each (clarabel's KKT {} rows, nnz(L) {}); \
-         {factorisations} Newton-system factorisations and {} symbolic analyses, {:.1} ms per factorisation (solves included)",
+        "  unit costs: {qp_its} interior-point iterations, {:.1} ms each (clarabel's KKT {} rows, nnz(L) {}; \
+         {} QPs solved again with refinement); {factorisations} Newton-system factorisations and {} symbolic analyses, {:.1} ms per factorisation (solves included)",
         1e3 * s.time_qp_solve_s / qp_its.max(1) as f64,
         s.qp_kkt_dim.unwrap_or(0),
         s.qp_factor_nnz.unwrap_or(0),
+        s.qp_retries.unwrap_or(0),
         s.symbolic_analyses.unwrap_or(0),
         1e3 * s.time_newton_systems_s.unwrap_or(0.0) / factorisations.max(1) as f64
     );

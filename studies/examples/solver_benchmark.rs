@@ -143,13 +143,14 @@ fn main() {
                         None => format!("stage {}", k + 1 - study.problem.random_guess_stages.len().min(k)),
                     };
                     let extra = format!(
-                        "{label}, {} nodes: violation {:.2e}, objective {:.6e}, {:.1} ms per IP iteration (KKT {} rows, nnz(L) {})",
+                        "{label}, {} nodes: violation {:.2e}, objective {:.6e}, {:.1} ms per IP iteration (KKT {} rows, nnz(L) {}, {} QPs solved again)",
                         s.nodes.unwrap_or(problem.nodes),
                         s.primal_infeasibility,
                         s.objective_value,
                         1e3 * s.time_qp_solve_s / s.qp_iterations.unwrap_or(0).max(1) as f64,
                         s.qp_kkt_dim.unwrap_or(0),
-                        s.qp_factor_nnz.unwrap_or(0)
+                        s.qp_factor_nnz.unwrap_or(0),
+                        s.qp_retries.unwrap_or(0)
                     );
                     row(&format!("{name} [{}]", k + 1), &s.status, &stats, &extra);
                 }

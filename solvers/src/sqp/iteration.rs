@@ -581,6 +581,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         if let Ok(s) = &r {
             self.stats.qp_kkt_dim = self.stats.qp_kkt_dim.max(s.kkt_dim);
             self.stats.qp_factor_nnz = self.stats.qp_factor_nnz.max(s.factor_nnz);
+            self.stats.qp_retries += usize::from(s.retried);
             self.stats.qp_iterations += s.iterations as u64;
             self.it_qpit += s.iterations as u64;
         }

@@ -71,6 +71,8 @@ pub struct SqpStats {
     pub qp_kkt_dim: usize,
     /// Non-zeros of the factor L of that KKT matrix.
     pub qp_factor_nnz: usize,
+    /// QPs solved a second time, with iterative refinement (see [`crate::Refinement`]).
+    pub qp_retries: usize,
     /// Second-order corrections tried.
     pub soc_tries: usize,
     /// QP steps accepted after backtracking along them (see `backtracking_trials`).
@@ -132,6 +134,7 @@ impl SqpStats {
         self.qp_iterations += other.qp_iterations;
         self.qp_kkt_dim = self.qp_kkt_dim.max(other.qp_kkt_dim);
         self.qp_factor_nnz = self.qp_factor_nnz.max(other.qp_factor_nnz);
+        self.qp_retries += other.qp_retries;
         self.soc_tries += other.soc_tries;
         self.backtracking_steps += other.backtracking_steps;
         self.nonmonotone_steps += other.nonmonotone_steps;

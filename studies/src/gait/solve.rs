@@ -78,6 +78,9 @@ pub struct StageOutcome {
     /// Non-zeros of the factor L of that matrix (none in older records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub qp_factor_nnz: Option<usize>,
+    /// QPs solved a second time with iterative refinement (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp_retries: Option<usize>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -233,6 +236,7 @@ pub fn solve_stages<'o>(
             symbolic_analyses: Some(r.stats.symbolic_analyses),
             qp_kkt_dim: Some(r.stats.qp_kkt_dim),
             qp_factor_nnz: Some(r.stats.qp_factor_nnz),
+            qp_retries: Some(r.stats.qp_retries),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
