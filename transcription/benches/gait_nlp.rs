@@ -8,7 +8,7 @@ use ad::{Element, ElementSum, Scalar, VectorFn};
 use models::gait2d::{Gait2d, Gait2dParams};
 use models::{Layout, Model};
 use solvers::qp::Csc;
-use solvers::{ClarabelQp, KktFactor, Nlp, Qp, QpSolver};
+use solvers::{ClarabelQp, KktFactor, Nlp, Qp, QpSolver, Refinement};
 use std::sync::Arc;
 use std::time::Instant;
 use transcription::{Boundary, Goal, IntervalPoint, OcpProblem, Transcription};
@@ -114,17 +114,18 @@ fn report<M: Model>(label: &str, t: &Transcription<M>, reps: usize) -> f64 {
     rhs.extend((0..n).map(|j| b.x_upper[j] - y[j]));
     rhs.extend((0..n).map(|j| y[j] - b.x_lower[j]));
     let mut ipit = 0;
-    let mut qp_time = |factor| {
-        let mut qp = ClarabelQp { factor, ..ClarabelQp::default() };
+    let mut qp_time = |factor, refinement| {
+        let mut qp = ClarabelQp { factor, refinement, ..ClarabelQp::default() };
         time(3, || {
             let s = qp.solve(&Qp { p: &p, q: &g, a: &a, b: &rhs, n_eq: m });
             ipit = s.map(|s| s.iterations).unwrap_or(0);
         })
     };
-    let tq_qdldl = qp_time(KktFactor::Qdldl);
-    let tq = qp_time(KktFactor::Faer);
+    let tq_qdldl = qp_time(KktFactor::Qdldl, Refinement::OnFailure);
+    let tq_refined = qp_time(KktFactor::Faer, Refinement::Always);
+    let tq = qp_time(KktFactor::Faer, Refinement::OnFailure);
     println!(
-        "{label:>11} {:>9} {:>10} {:>10.3} {:>10.2} {:>10.2} {:>10.2} {:>11.1} {:>11.1} {:>6}",
+        "{label:>11} {:>9} {:>10} {:>10.3} {:>10.2} {:>10.2} {:>10.2} {:>11.1} {:>13.1} {:>11.1} {:>6}",
         jp.nnz(),
         hp.nnz(),
         tc * 1e3,
@@ -132,6 +133,7 @@ fn report<M: Model>(label: &str, t: &Transcription<M>, reps: usize) -> f64 {
         th * 1e3,
         tp * 1e3,
         tq_qdldl * 1e3,
+        tq_refined * 1e3,
         tq * 1e3,
         ipit
     );
@@ -141,8 +143,18 @@ fn report<M: Model>(label: &str, t: &Transcription<M>, reps: usize) -> f64 {
 fn main() {
     println!("30-node gait NLP (1980 variables, 1500 constraints): median times [ms]");
     println!(
-        "{:>11} {:>9} {:>10} {:>10} {:>10} {:>10} {:>10} {:>11} {:>11} {:>6}",
-        "gait2d as", "jac nnz", "hess nnz", "constr", "jacobian", "hessian", "PSD hess", "QP qdldl", "QP faer", "IP it"
+        "{:>11} {:>9} {:>10} {:>10} {:>10} {:>10} {:>10} {:>11} {:>13} {:>11} {:>6}",
+        "gait2d as",
+        "jac nnz",
+        "hess nnz",
+        "constr",
+        "jacobian",
+        "hessian",
+        "PSD hess",
+        "QP qdldl",
+        "QP faer+refine",
+        "QP faer",
+        "IP it"
     );
     let t0 = Instant::now();
     let mut s = problem(Gait2d::new(Gait2dParams::recommended()), true, true);
