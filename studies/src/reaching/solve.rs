@@ -7,7 +7,7 @@ use super::solution::{ReachingSolution, StageRecord};
 use crate::error::StudyError;
 use models::arm::TwoMuscleArm;
 use models::metabolics::AnyEnergyModel;
-use solvers::{Observer, Sqp, SqpSettings};
+use solvers::{ClarabelQp, Observer, Refinement, Sqp, SqpSettings};
 use std::time::Instant;
 use transcription::Transcription;
 
@@ -130,7 +130,13 @@ pub fn solve_reusing(
             verbose: cfg.verbose,
             times: Vec::new(),
         };
-        let r = Sqp::new(settings.clone()).solve_warm(&t, &y0, lambda0.as_deref(), &mut obs);
+        // clarabel refines every KKT solve here: the reaching QPs carry elastic penalties up
+        // to 1e8 and are worse conditioned than the gait's. Measured with refinement only
+        // on a retry (the solver's default), run after run: the 200-node effort solve took
+        // 23.6 s and 392 iterations instead of 5.0 s and 263, and the 20-node metabolic
+        // solve of the test pipeline stopped at the acceptable level instead of converging.
+        let qp = ClarabelQp { refinement: Refinement::Always, ..ClarabelQp::default() };
+        let r = Sqp { settings: settings.clone(), qp }.solve_warm(&t, &y0, lambda0.as_deref(), &mut obs);
         eprintln!(
             "  {name}: stage {}/{} ({n} nodes, {}): {} after {} iterations, {} QPs, objective {:.6}, {:.2} s",
             s + 1,
