@@ -148,8 +148,8 @@ impl KktFactor {
 /// termination tests measure the QP's own residuals, so a QP reported solved meets the
 /// tolerances either way; refinement only sharpens the search directions, which the
 /// well-scaled QPs of the SQP rarely need. Measured on the last stage of the seed-1 gait
-/// effort start (30 nodes, clarabel's KKT 13 800 rows, nnz(L) 270 294; both runs side by
-/// side in one session): 23.0 ms per interior-point iteration with `Always`, 18.5 ms
+/// effort start (30 nodes, clarabel's KKT 13 800 rows, nnz(L) 270 294; the two runs one
+/// after the other): 23.0 ms per interior-point iteration with `Always`, 18.5 ms
 /// with `OnFailure` (6 of 107 QPs solved again), the stage 67.4 → 56.7 s, the same
 /// objective (0.1581240). On 10 of the stage's QPs solved alone: 23.3 → 16.6 ms per
 /// interior-point iteration, the same 172 iterations, solutions equal to 4e-8.
