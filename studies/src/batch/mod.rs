@@ -170,6 +170,82 @@ where
     J: Sync,
     R: Serialize + DeserializeOwned + Send,
 {
+    run_batch_gated(jobs, dir, shard, threads, run, success, redo, Gate::default())
+}
+
+/// A limit on the jobs running at once, shared by batches that run side by side: each job
+/// holds a permit while it runs. Why: a study's reference solves and the simulations
+/// waiting for them run as two batches at the same time, so that a core freed by one
+/// reference takes up simulations while another reference is still solving, and the
+/// permits keep the two batches together at one job per core.
+pub struct Permits {
+    free: Mutex<usize>,
+    freed: std::sync::Condvar,
+}
+
+impl Permits {
+    /// `n` permits (at least one).
+    pub fn new(n: usize) -> Self {
+        Self { free: Mutex::new(n.max(1)), freed: std::sync::Condvar::new() }
+    }
+
+    /// Wait for a permit; it is given back when the guard is dropped.
+    pub fn acquire(&self) -> Permit<'_> {
+        let mut free = self.free.lock().unwrap_or_else(|e| e.into_inner());
+        while *free == 0 {
+            free = self.freed.wait(free).unwrap_or_else(|e| e.into_inner());
+        }
+        *free -= 1;
+        Permit(self)
+    }
+}
+
+/// A permit of [`Permits`], held while a job runs.
+pub struct Permit<'a>(&'a Permits);
+
+impl Drop for Permit<'_> {
+    fn drop(&mut self) {
+        *self.0.free.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+        self.0.freed.notify_one();
+    }
+}
+
+/// When a job of [`run_batch_gated`] may start, beyond its claim: `ready` (none: always)
+/// says whether what it starts from exists yet (a job that is not ready waits, without
+/// its claim, and is looked at again after the others), and `permits` (none: the batch's
+/// own threads) limits the jobs running at once together with other batches.
+pub struct Gate<'a, J> {
+    /// Whether a job can start now.
+    pub ready: Option<&'a (dyn Fn(&J) -> bool + Sync)>,
+    /// Permits shared with other batches.
+    pub permits: Option<&'a Permits>,
+}
+
+impl<J> Default for Gate<'_, J> {
+    fn default() -> Self {
+        Self { ready: None, permits: None }
+    }
+}
+
+/// [`run_batch_redoing`] whose jobs also pass a [`Gate`] before they start.
+///
+/// # Errors
+/// As [`run_batch`].
+#[allow(clippy::too_many_arguments)]
+pub fn run_batch_gated<J, R>(
+    jobs: &[(String, J)],
+    dir: &Path,
+    shard: Shard,
+    threads: usize,
+    run: impl Fn(&J, &JobProgress) -> Result<R, StudyError> + Sync,
+    success: impl Fn(&R) -> bool + Sync,
+    redo: impl Fn(&R) -> bool + Sync,
+    gate: Gate<'_, J>,
+) -> Result<BatchReport, StudyError>
+where
+    J: Sync,
+    R: Serialize + DeserializeOwned + Send,
+{
     let start = Instant::now();
     std::fs::create_dir_all(dir).map_err(|e| StudyError::io("create", dir, e))?;
     let claims = Claims::new(dir, claim_timeout_from_env()?);
@@ -223,8 +299,9 @@ where
         beat.spawn(|| claims.heartbeat(&stop));
         let mut pending = todo;
         loop {
-            // jobs another live worker holds: looked at again after this round
+            // jobs another live worker holds, and jobs not ready: looked at again after this round
             let held = Mutex::new(Vec::new());
+            let waiting = Mutex::new(Vec::new());
             // FIFO: the jobs start in the order given (rayon's plain scope runs a thread's
             // spawned jobs last-in first-out, so a one-thread `--starts 50` began with seed
             // 50, and an interrupted batch held the last seeds instead of the first)
@@ -234,7 +311,7 @@ where
                     let (multi, overall, successes, finished, errors) =
                         (&multi, &overall, &successes, &finished, &errors);
                     let (run, success, claims, held, say, done) = (&run, &success, &claims, &held, &say, &done);
-                    let (ran, by_others) = (&ran, &by_others);
+                    let (ran, by_others, waiting, gate) = (&ran, &by_others, &waiting, &gate);
                     s.spawn_fifo(move |_| {
                         let finished_elsewhere = || {
                             by_others.fetch_add(1, Ordering::SeqCst);
@@ -244,6 +321,10 @@ where
                         // another worker may have finished it since the list was made
                         if done(id) {
                             return finished_elsewhere();
+                        }
+                        if gate.ready.is_some_and(|ready| !ready(work)) {
+                            waiting.lock().unwrap_or_else(|e| e.into_inner()).push(*job);
+                            return;
                         }
                         match claims.try_claim(id) {
                             Ok(ClaimOutcome::HeldBy(owner)) => {
@@ -271,12 +352,14 @@ where
                             b
                         });
                         let progress = JobProgress { bar, label: id.clone(), last_print: Mutex::new(Instant::now()) };
+                        let permit = gate.permits.map(Permits::acquire);
                         let t = Instant::now();
                         let outcome = run(work, &progress).and_then(|r| {
                             let path = record_path(dir, id);
                             write_atomic(&path, record_text(&r, &path)?.as_bytes())?;
                             Ok(r)
                         });
+                        drop(permit);
                         claims.release(id);
                         ran.fetch_add(1, Ordering::SeqCst);
                         if let Some(b) = &progress.bar {
@@ -308,19 +391,31 @@ where
                 }
             });
             let held = held.into_inner().unwrap_or_else(|e| e.into_inner());
-            if held.is_empty() {
+            let waiting = waiting.into_inner().unwrap_or_else(|e| e.into_inner());
+            if held.is_empty() && waiting.is_empty() {
                 break;
             }
             let owners: std::collections::BTreeSet<&str> = held.iter().map(|(_, o)| o.as_str()).collect();
-            overall.set_message(format!(
-                "{} successful; {} held by {}",
-                successes.load(Ordering::SeqCst),
-                held.len(),
-                owners.into_iter().collect::<Vec<_>>().join(", ")
-            ));
-            // wait for the other workers: their jobs finish, or their heartbeats stop
-            std::thread::sleep(claims.poll_interval());
-            pending = held.into_iter().map(|(j, _)| j).collect();
+            let mut message = format!("{} successful", successes.load(Ordering::SeqCst));
+            if !held.is_empty() {
+                message += &format!("; {} held by {}", held.len(), owners.into_iter().collect::<Vec<_>>().join(", "));
+            }
+            if !waiting.is_empty() {
+                message += &format!("; {} waiting for what they start from", waiting.len());
+            }
+            overall.set_message(message);
+            // wait for the other workers (their jobs finish, or their heartbeats stop) and
+            // for what the waiting jobs start from
+            let pause = if held.is_empty() {
+                claims.poll_interval().min(Duration::from_secs(1))
+            } else {
+                claims.poll_interval()
+            };
+            std::thread::sleep(pause);
+            // in the order given
+            let mut next: Vec<&(String, J)> = held.into_iter().map(|(j, _)| j).chain(waiting).collect();
+            next.sort_by_key(|j| jobs.iter().position(|k| std::ptr::eq(k, *j)));
+            pending = next;
         }
         stop.store(true, Ordering::SeqCst);
     });
@@ -367,6 +462,51 @@ mod tests {
         run_batch(&jobs, &dir, Shard::default(), 1, note, |_| true).unwrap();
         assert_eq!(*started.lock().unwrap(), vec![0, 1, 2, 3, 4, 5]);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Jobs that are not ready wait without blocking the others, start once ready, and two
+    /// batches side by side never run more jobs at once than their shared permits.
+    #[test]
+    fn gated_jobs_wait_for_what_they_start_from_and_share_permits() {
+        let dir = std::env::temp_dir().join(format!("batch_gate_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let permits = Permits::new(1);
+        let (running, most) = (AtomicUsize::new(0), AtomicUsize::new(0));
+        let work = |v: u32| {
+            let now = running.fetch_add(1, Ordering::SeqCst) + 1;
+            most.fetch_max(now, Ordering::SeqCst);
+            std::thread::sleep(Duration::from_millis(20));
+            running.fetch_sub(1, Ordering::SeqCst);
+            Ok::<u32, StudyError>(v)
+        };
+        let first: Vec<(String, u32)> = vec![("first".into(), 100)];
+        let later: Vec<(String, u32)> = (0..4).map(|k| (format!("later_{k}"), k)).collect();
+        let first_done = || record_path(&dir, "first").exists();
+        // job 3 does not need the first batch: it may run before it
+        let ready = |k: &u32| *k == 3 || first_done();
+        let started_early = Mutex::new(Vec::new());
+        std::thread::scope(|s| {
+            let a = s.spawn(|| {
+                let gate = Gate { ready: None, permits: Some(&permits) };
+                run_batch_gated(&first, &dir, Shard::default(), 2, |v, _| work(*v), |_| true, |_| false, gate)
+            });
+            let gate = Gate { ready: Some(&ready), permits: Some(&permits) };
+            let run = |k: &u32, _: &JobProgress| {
+                if !first_done() {
+                    started_early.lock().unwrap().push(*k);
+                }
+                work(*k)
+            };
+            let b = run_batch_gated(&later, &dir, Shard::default(), 2, run, |_| true, |_| false, gate).unwrap();
+            assert_eq!((b.ran, b.errors.len()), (4, 0));
+            assert_eq!(a.join().unwrap().unwrap().ran, 1);
+        });
+        let early = started_early.into_inner().unwrap();
+        assert!(early.iter().all(|&k| k == 3), "{early:?}");
+        assert_eq!(most.load(Ordering::SeqCst), 1, "one permit: one job at a time");
+        let values: Vec<u32> = read_records::<u32>(&dir).0.iter().map(|(_, v)| *v).collect();
+        assert_eq!(values, vec![100, 0, 1, 2, 3]);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

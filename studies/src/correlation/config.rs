@@ -84,6 +84,18 @@ pub struct CorrelationConfig {
     /// converged in 1103 iterations (at 1000 it had a violation of ~1e-2 and a falling
     /// objective), 4.3 m/s from it in 303; walking 1.3 m/s in 824.
     pub reference_max_iter: usize,
+    /// Stages on coarser meshes run before `problem.stages` when a simulation starts from
+    /// the tracked data (the reference subject's first speed of each gait, and a subject's
+    /// retry from the data), each from the solution of the one before
+    /// ([`GaitStage::nodes`]). A stage on a mesh at least as fine as the problem's is left
+    /// out. Not part of the settings a folder is tied to: the last stage is the problem's,
+    /// so a converged solution is a solution of the same problem whatever came before.
+    /// Measured (reference subject, from the data, the 30-node problem's one stage alone
+    /// against 15 nodes first): walking 1.3 m/s 1 549 iterations and 1 172.8 s against
+    /// 145 + 95 iterations and 54.0 s, to the same minimum (0.38490); running 3.6 m/s
+    /// 825 iterations and 290.9 s against 408 + 98 and 161.2 s (4.0722 against 4.0768,
+    /// both plausible).
+    pub data_guess_stages: Vec<GaitStage>,
     /// Solve a subject again from the data when its solve from the reference's solution
     /// does not converge (the record lists the earlier attempt).
     pub retry_from_data: bool,
@@ -150,6 +162,7 @@ impl Default for CorrelationConfig {
             reference_start: true,
             reference_start_max_iter: 500,
             reference_max_iter: 3000,
+            data_guess_stages: vec![GaitStage { nodes: Some(15), ..GaitStage::new(1e-3, 0.0) }],
             retry_from_data: true,
             subject_continuation_steps: 3,
             give_up: vec![GiveUp { iteration: 150, violation: 1.0 }, GiveUp { iteration: 300, violation: 0.1 }],
@@ -217,8 +230,13 @@ impl CorrelationConfig {
                 format!("must be [lo, hi] with 0 < lo ≤ 1 ≤ hi, got [{lo}, {hi}]"),
             ));
         }
+        for (k, s) in self.data_guess_stages.iter().enumerate() {
+            GaitProblemConfig { stages: vec![*s], ..self.problem.clone() }
+                .validate()
+                .map_err(|e| e.within(format!("data_guess_stages[{k}]")))?;
+        }
         for (k, c) in self.conditions.iter().enumerate() {
-            self.problem_for(c).validate().map_err(|e| e.within(format!("conditions[{k}] ({})", c.label())))?;
+            self.problem_from_data(c).validate().map_err(|e| e.within(format!("conditions[{k}] ({})", c.label())))?;
         }
         let t = &self.tracking;
         if !(t.effort_weight.is_finite() && t.effort_weight >= 0.0) {
@@ -262,6 +280,16 @@ impl CorrelationConfig {
             cycle_duration_bounds_s: (lo < hi).then_some([lo * c.cycle_duration_s, hi * c.cycle_duration_s]),
             ..self.problem.clone()
         }
+    }
+
+    /// The problem of a condition ([`Self::problem_for`]) as a solve from the tracked data
+    /// runs it: the [`Self::data_guess_stages`] on meshes coarser than the problem's, then
+    /// the problem's stages.
+    pub fn problem_from_data(&self, c: &Condition) -> GaitProblemConfig {
+        let mut p = self.problem_for(c);
+        let coarse = self.data_guess_stages.iter().filter(|s| s.mesh_nodes(p.nodes) < p.nodes);
+        p.stages = coarse.chain(&p.stages).copied().collect();
+        p
     }
 
     /// Plausibility thresholds of a condition.

@@ -93,6 +93,7 @@ pub fn summary_json(cfg: &CorrelationConfig, records: &[RunRecord]) -> serde_jso
         "rm_corr": rm_corr_json(&cot_rm_corr(records, original, "CONT18")),
         "rm_corr_cont18_against": others,
         "nodes_per_half_cycle": cfg.problem.nodes, "stages": cfg.problem.stages,
+        "data_guess_stages": cfg.data_guess_stages,
         "effort_weight": cfg.tracking.effort_weight,
         "tolerance": cfg.problem.tolerance, "max_iter_per_stage": cfg.problem.max_iter_per_stage,
         "runs": runs,

@@ -191,7 +191,12 @@ pub fn run_simulation(
     keep_solution: bool,
     progress: &JobProgress,
 ) -> Result<Solved, StudyError> {
-    let problem = cfg.problem_for(condition);
+    let from_data = match start {
+        Start::Data => true,
+        Start::OtherSpeed(p) | Start::Continued(p, _) => !p.record.converged(),
+        Start::Reference(r) | Start::OwnSpeed(r) => !r.converged(),
+    };
+    let problem = if from_data { cfg.problem_from_data(condition) } else { cfg.problem_for(condition) };
     let data = guess_data(condition.gait)?;
     let reference = reference_subject(cfg)?;
     let label = format!("{:.2} m/s", condition.speed_m_per_s);

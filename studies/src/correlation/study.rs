@@ -11,14 +11,15 @@ use super::retries::{solve_failed_by_subject_continuation, solve_failed_from_own
 use super::simulation::{run_simulation, Solved, Start};
 use super::tracking::build_tracking;
 use crate::batch::{
-    read_record, read_records, run_batch_redoing, set_aside_records, unreadable_json, unreadable_markdown,
-    write_atomic, JobProgress, Shard,
+    read_record, read_records, run_batch_gated, set_aside_records, unreadable_json, unreadable_markdown, write_atomic,
+    Gate, JobProgress, Permits, Shard,
 };
 use crate::error::StudyError;
 use crate::gait::GaitStage;
 use crate::output::{ensure_dir, write_json};
 use crate::subjects::{write_subjects, Subject};
 use models::gait2d::Gait2dParams;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// One batch job: a subject's conditions of one gait kind, slowest first, each faster one
 /// continued from the one before (a speed continuation: measured, subject 3 running at
@@ -139,78 +140,90 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     let threads =
         if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
     let mut batch = crate::batch::BatchReport::default();
-    if shard.is_some() && !reference_jobs.is_empty() {
-        // every shard needs the references; one that finds them on disk skips them
-        eprintln!(
-            "correlation: the reference subject (height {:.3} m, mass {:.1} kg, nominal muscles) first, {} jobs",
-            reference.height_m,
-            reference.mass_kg,
-            reference_jobs.len()
-        );
-        // The reference's solves are not given up at the checkpoints: every subject starts
-        // from them, and the checkpoints were measured on subjects. Measured (this solver,
-        // from the data): the reference's running at 4.3 m/s was given up at iteration 150
-        // with a violation above 1, and without a running reference every running
-        // simulation starts from the data.
-        let mut reference_cfg = CorrelationConfig { give_up: Vec::new(), ..cfg.clone() };
-        if cfg.reference_max_iter > 0 {
-            reference_cfg.problem.max_iter_per_stage = cfg.reference_max_iter;
-        }
-        let earlier = |cs: &[&Condition]| {
-            let id = format!("reference_{}", cs.first().map_or(GaitKind::Walking, |c| c.gait).as_str());
-            read_record::<GroupRecord>(&dir, &id)
-        };
-        let r = run_batch_redoing(
-            &reference_jobs,
-            &dir,
-            Shard::default(),
-            threads,
-            |(s, cs), p| run_group(&reference_cfg, s, cs, true, earlier(cs).as_ref(), p),
-            |g: &GroupRecord| g.runs.iter().all(RunRecord::converged),
-            group_needs_second_pass,
-        )?;
-        batch.errors.extend(r.errors);
-        batch.time_s += r.time_s;
+    let reference_id = |k: GaitKind| format!("reference_{}", k.as_str());
+    // The reference's solves are not given up at the checkpoints: every subject starts
+    // from them, and the checkpoints were measured on subjects. Measured (this solver,
+    // from the data): the reference's running at 4.3 m/s was given up at iteration 150
+    // with a violation above 1, and without a running reference every running
+    // simulation starts from the data.
+    let mut reference_cfg = CorrelationConfig { give_up: Vec::new(), ..cfg.clone() };
+    if cfg.reference_max_iter > 0 {
+        reference_cfg.problem.max_iter_per_stage = cfg.reference_max_iter;
     }
-    let reference_ids: std::collections::HashSet<&String> = reference_jobs.iter().map(|j| &j.0).collect();
-    let references: Vec<RunRecord> = read_records::<GroupRecord>(&dir)
-        .0
-        .into_iter()
-        .filter(|(id, _)| reference_ids.contains(id))
-        .flat_map(|(_, g)| g.runs)
-        .collect();
-    // the reference's converged solution of the same gait nearest in speed (measured: its
-    // running at 3.6 m/s from the data ended at the iteration limit, at 4.3 m/s it converged)
-    let reference_for = |c: &Condition| {
-        nearest_in_speed(
-            references.iter().filter(|r| r.gait == c.gait && r.converged() && !r.solution.is_empty()),
-            c.speed_m_per_s,
-            |r| r.speed_m_per_s,
-        )
+    let solve_references = shard.is_some() && !reference_jobs.is_empty();
+    let references_over = AtomicBool::new(!solve_references);
+    // at most `threads` solves at once over both batches
+    let permits = Permits::new(threads);
+    // a simulation starts once its gait's reference is final (or the references' batch
+    // has ended without it: it then starts from the data)
+    let reference_final =
+        |k: GaitKind| read_record::<GroupRecord>(&dir, &reference_id(k)).is_some_and(|g| !group_needs_second_pass(&g));
+    let ready = |(_, cs): &(&Subject, Vec<&Condition>)| {
+        !cfg.reference_start
+            || references_over.load(Ordering::SeqCst)
+            || cs.first().is_none_or(|c| reference_final(c.gait))
     };
-    if let Some(shard) = shard {
-        eprintln!(
-            "correlation: {} simulations ({} subjects × {} conditions) in {} jobs ({}), shard {}/{}, {threads} at \
-             a time; records in {}",
-            subjects.len() * cfg.conditions.len(),
-            subjects.len(),
-            cfg.conditions.len(),
-            jobs.len(),
-            if cfg.reference_start {
-                "one simulation each, from the reference subject's solution"
-            } else {
-                "a subject's speeds of one gait in turn"
-            },
-            shard.index,
-            shard.count,
-            dir.display()
-        );
-        let r = run_batch_redoing(
-            &jobs,
-            &dir,
-            shard,
-            threads,
-            |(s, cs), p| {
+    // the reference's converged solution of the same gait nearest in speed, as on disk
+    // when the simulation starts (measured: its running at 3.6 m/s from the data ended at
+    // the iteration limit, at 4.3 m/s it converged)
+    let reference_now = |c: &Condition| {
+        let runs = read_record::<GroupRecord>(&dir, &reference_id(c.gait)).map_or_else(Vec::new, |g| g.runs);
+        nearest_in_speed(runs.into_iter().filter(|r| r.converged() && !r.solution.is_empty()), c.speed_m_per_s, |r| {
+            r.speed_m_per_s
+        })
+    };
+    let (reference_report, simulations_report) = std::thread::scope(|scope| {
+        // The references and the simulations run side by side, sharing `threads`
+        // permits: a core that a finished reference frees takes up that gait's
+        // simulations while the other gait's reference is still solving.
+        let references = solve_references.then(|| {
+            scope.spawn(|| {
+                // every shard needs the references; one that finds them on disk skips them
+                eprintln!(
+                    "correlation: the reference subject (height {:.3} m, mass {:.1} kg, nominal muscles) first, {} jobs",
+                    reference.height_m,
+                    reference.mass_kg,
+                    reference_jobs.len()
+                );
+                let earlier = |cs: &[&Condition]| {
+                    read_record::<GroupRecord>(&dir, &reference_id(cs.first().map_or(GaitKind::Walking, |c| c.gait)))
+                };
+                let run = |(s, cs): &(&Subject, Vec<&Condition>), p: &JobProgress| {
+                    run_group(&reference_cfg, s, cs, true, earlier(cs).as_ref(), p)
+                };
+                let gate = Gate { ready: None, permits: Some(&permits) };
+                let r = run_batch_gated(
+                    &reference_jobs,
+                    &dir,
+                    Shard::default(),
+                    threads,
+                    run,
+                    |g: &GroupRecord| g.runs.iter().all(RunRecord::converged),
+                    group_needs_second_pass,
+                    gate,
+                );
+                references_over.store(true, Ordering::SeqCst);
+                r
+            })
+        });
+        let simulations = shard.map(|shard| {
+            eprintln!(
+                "correlation: {} simulations ({} subjects × {} conditions) in {} jobs ({}), shard {}/{}, {threads} at \
+                 a time; records in {}",
+                subjects.len() * cfg.conditions.len(),
+                subjects.len(),
+                cfg.conditions.len(),
+                jobs.len(),
+                if cfg.reference_start {
+                    "one simulation each, from the reference subject's solution once it is solved"
+                } else {
+                    "a subject's speeds of one gait in turn"
+                },
+                shard.index,
+                shard.count,
+                dir.display()
+            );
+            let run = |(s, cs): &(&Subject, Vec<&Condition>), p: &JobProgress| {
                 if cfg.reference_start {
                     // a record from the reference that failed (what --retry-failed reruns):
                     // its start is not tried again
@@ -222,25 +235,54 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
                         .filter(|r| !r.included() && r.earlier_attempts.is_empty());
                     let record = match failed {
                         Some(first) => retry_from_data(cfg, s, cs[0], first, p)?,
-                        None => solve_from_reference(cfg, s, cs[0], reference_for(cs[0]), p)?,
+                        None => solve_from_reference(cfg, s, cs[0], reference_now(cs[0]).as_ref(), p)?,
                     };
                     Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![record] })
                 } else {
                     run_group(cfg, s, cs, false, None, p)
                 }
-            },
-            |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
-            // solved again: a record started from the reference that failed and was not retried
-            |g: &GroupRecord| {
-                cfg.retry_failed
-                    && g.runs
-                        .iter()
-                        .any(|r| !r.included() && r.earlier_attempts.is_empty() && r.initial_guess != r.gait.data().0)
-            },
-        )?;
+            };
+            let gate = Gate { ready: Some(&ready), permits: Some(&permits) };
+            run_batch_gated(
+                &jobs,
+                &dir,
+                shard,
+                threads,
+                run,
+                |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
+                // solved again: a record started from the reference that failed and was not retried
+                |g: &GroupRecord| {
+                    cfg.retry_failed
+                        && g.runs.iter().any(|r| {
+                            !r.included() && r.earlier_attempts.is_empty() && r.initial_guess != r.gait.data().0
+                        })
+                },
+                gate,
+            )
+        });
+        let references =
+            references.map(|h| h.join().unwrap_or_else(|_| Err(StudyError::run("the references' batch panicked"))));
+        (references, simulations)
+    });
+    for r in [reference_report, simulations_report].into_iter().flatten() {
+        let r = r?;
         batch.errors.extend(r.errors);
         batch.time_s += r.time_s;
     }
+    let reference_ids: std::collections::HashSet<&String> = reference_jobs.iter().map(|j| &j.0).collect();
+    let references: Vec<RunRecord> = read_records::<GroupRecord>(&dir)
+        .0
+        .into_iter()
+        .filter(|(id, _)| reference_ids.contains(id))
+        .flat_map(|(_, g)| g.runs)
+        .collect();
+    let reference_for = |c: &Condition| {
+        nearest_in_speed(
+            references.iter().filter(|r| r.gait == c.gait && r.converged() && !r.solution.is_empty()),
+            c.speed_m_per_s,
+            |r| r.speed_m_per_s,
+        )
+    };
     if let (Some(shard), true) = (shard, cfg.reference_start && cfg.retry_from_data) {
         let r = solve_failed_from_own_speeds(cfg, &jobs, &dir, shard, threads)?;
         batch.errors.extend(r.errors);

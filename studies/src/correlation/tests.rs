@@ -24,6 +24,7 @@ fn record_settings_leave_out_what_only_chooses_what_runs() {
     more.retry_failed = true;
     more.subject_continuation_steps = 5;
     more.reference_max_iter = 10;
+    more.data_guess_stages.clear();
     more.original_model = "KDB18".into();
     assert_eq!(base.record_settings(), more.record_settings());
     let mut other = base.clone();
@@ -197,6 +198,46 @@ fn reference_guess_scales_the_hip_height_and_keeps_the_rest() {
     // a solution of another problem is an error, not a guess
     let e = reference_guess(&t1, &y0[1..], &reference.params, ratio, 1.0).unwrap_err().to_string();
     assert!(e.contains("variables"), "{e}");
+}
+
+/// A solve from the data runs the coarse `data_guess_stages` first, one from a converged
+/// solution only the problem's stages; a stage not coarser than the problem is left out,
+/// and a bad one is named.
+#[test]
+fn a_start_from_the_data_begins_on_the_coarse_mesh() {
+    use crate::gait::GaitStage;
+    let dir = std::env::temp_dir().join(format!("correlation_data_stages_{}", std::process::id()));
+    let coarse = GaitStage { nodes: Some(4), max_iter: Some(1), ..GaitStage::new(1e-3, 0.0) };
+    let as_fine = GaitStage { nodes: Some(6), ..coarse };
+    let cfg = CorrelationConfig {
+        problem: GaitProblemConfig {
+            nodes: 6,
+            max_iter_per_stage: 2,
+            // the next stage follows a stage that did not converge
+            stage_continue_violation: 1e9,
+            ..CorrelationConfig::default().problem
+        },
+        data_guess_stages: vec![coarse, as_fine],
+        output: dir.clone(),
+        ..Default::default()
+    };
+    cfg.validate().unwrap();
+    let c = &cfg.conditions[0];
+    assert_eq!(cfg.problem_from_data(c).stages, vec![coarse, cfg.problem.stages[0]]);
+    let progress = crate::batch::JobProgress::quiet("test");
+    let reference = reference_subject(&cfg).unwrap();
+    let from_data = run_simulation(&cfg, &reference, c, Start::Data, true, &progress).unwrap();
+    let nodes: Vec<_> = from_data.record.stages.iter().map(|s| (s.nodes, s.iterations)).collect();
+    assert_eq!(nodes, vec![(Some(4), 1), (Some(6), 2)]);
+    assert_eq!(from_data.y.len(), solvers::Nlp::n(&from_data.transcription));
+    let mut converged = from_data.record;
+    converged.status = "converged".into();
+    let from_solution = run_simulation(&cfg, &reference, c, Start::Reference(&converged), false, &progress).unwrap();
+    assert_eq!(from_solution.record.stages.iter().map(|s| s.nodes).collect::<Vec<_>>(), vec![Some(6)]);
+    let bad = CorrelationConfig { data_guess_stages: vec![GaitStage { epsilon: -1.0, ..coarse }], ..cfg.clone() };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("data_guess_stages[0]") && e.contains("epsilon"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

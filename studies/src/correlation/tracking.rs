@@ -84,7 +84,8 @@ pub fn build_tracking(
 ) -> Result<transcription::Transcription<Gait2d>, StudyError> {
     let problem = cfg.problem_for(condition);
     let data = tracking_data(condition.gait, &cfg.tracking)?;
-    let n = problem.nodes as f64;
+    // a mean over the stage's own nodes, so that a coarse stage's objective is on the scale of the problem's
+    let n = stage.mesh_nodes(problem.nodes) as f64;
     let w = cfg.tracking.effort_weight;
     crate::gait::build_with(&problem, &subject.params, stage, &mut |p| {
         p.add_node_goal(TrackingGoal::new(data.clone()), 1.0 / n);
