@@ -91,10 +91,10 @@ pub struct CorrelationConfig {
     /// out. Not part of the settings a folder is tied to: the last stage is the problem's,
     /// so a converged solution is a solution of the same problem whatever came before.
     /// Measured (reference subject, from the data, the 30-node problem's one stage alone
-    /// against 15 nodes first): walking 1.3 m/s 1 549 iterations and 1 172.8 s against
-    /// 145 + 95 iterations and 54.0 s, to the same minimum (0.38490); running 3.6 m/s
-    /// 825 iterations and 290.9 s against 408 + 98 and 161.2 s (4.0722 against 4.0768,
-    /// both plausible).
+    /// against this default): walking 1.3 m/s 1 549 iterations and 1 172.8 s against
+    /// 133 + 58 iterations and 29.2 s (objective 0.38490 against 0.38541); running 3.6 m/s
+    /// 825 iterations and 290.9 s against 628 + 35 and 210.0 s (4.0722 against 4.1337),
+    /// all plausible.
     pub data_guess_stages: Vec<GaitStage>,
     /// Solve a subject again from the data when its solve from the reference's solution
     /// does not converge (the record lists the earlier attempt).

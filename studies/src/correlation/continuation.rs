@@ -82,6 +82,16 @@ pub(super) fn retry_from_data(
     Ok(run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record.after(&first))
 }
 
+/// Among `runs`, the converged one with its solution stored (what another simulation can
+/// start from) whose speed is nearest `speed_m_per_s` ([`nearest_in_speed`]).
+pub(super) fn nearest_solution<T: std::borrow::Borrow<RunRecord>>(
+    runs: impl IntoIterator<Item = T>,
+    speed_m_per_s: f64,
+) -> Option<T> {
+    let usable = runs.into_iter().filter(|r| r.borrow().converged() && !r.borrow().solution.is_empty());
+    nearest_in_speed(usable, speed_m_per_s, |r| r.borrow().speed_m_per_s)
+}
+
 /// The candidate whose speed is nearest `speed_m_per_s` (the first of equally near ones), or
 /// `None` when there is none. Every "start from the nearest solved speed" choice of the study
 /// goes through here, so they all break ties the same way.

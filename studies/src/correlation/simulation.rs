@@ -1,7 +1,7 @@
 //! One simulation of one subject at one condition, from its starting trajectory, with its give-up checkpoints.
 
 use super::config::{CorrelationConfig, GiveUp};
-use super::continuation::{nearest_in_speed, CONTINUED};
+use super::continuation::{nearest_solution, CONTINUED};
 use super::data::{guess_data, Condition};
 use super::records::{run_id, GroupRecord, RunRecord};
 use super::reference::{reference_guess, reference_subject, OWN_SOLUTION};
@@ -165,12 +165,7 @@ pub fn simulation_on_disk(
         dir: runs.clone(),
         reason: format!("has no readable {id}.json (run the study first)"),
     })?;
-    let r = nearest_in_speed(
-        group.runs.into_iter().filter(|r| r.converged() && !r.solution.is_empty()),
-        c.speed_m_per_s,
-        |r| r.speed_m_per_s,
-    )
-    .ok_or_else(|| StudyError::OutputFolder {
+    let r = nearest_solution(group.runs, c.speed_m_per_s).ok_or_else(|| StudyError::OutputFolder {
         dir: runs.clone(),
         reason: format!("{id}: no converged solution with its point stored"),
     })?;
@@ -191,6 +186,7 @@ pub fn run_simulation(
     keep_solution: bool,
     progress: &JobProgress,
 ) -> Result<Solved, StudyError> {
+    // a start whose solution did not converge starts from the data
     let from_data = match start {
         Start::Data => true,
         Start::OtherSpeed(p) | Start::Continued(p, _) => !p.record.converged(),
@@ -213,31 +209,31 @@ pub fn run_simulation(
     let used = std::cell::RefCell::new(condition.gait.data().0.to_string());
     let guess = |t: &transcription::Transcription<Gait2d>| {
         let from = match start {
+            _ if from_data => None,
             Start::Data => None,
-            Start::OtherSpeed(p) if p.record.converged() => {
+            Start::OtherSpeed(p) => {
                 let ratio = condition.speed_m_per_s / p.record.speed_m_per_s;
                 speed_continuation_guess(t, &p.transcription, &p.y, ratio)
                     .ok()
                     .map(|y| (y, format!("{:.2} m/s solution", p.record.speed_m_per_s)))
             }
-            Start::Reference(r) if r.converged() => {
+            Start::Reference(r) => {
                 let (height_ratio, speed_ratio) =
                     (subject.height_m / reference.height_m, condition.speed_m_per_s / r.speed_m_per_s);
                 reference_guess(t, &r.solution, &reference.params, height_ratio, speed_ratio)
                     .ok()
                     .map(|y| (y, format!("reference subject's {:.2} m/s solution", r.speed_m_per_s)))
             }
-            Start::OwnSpeed(r) if r.converged() => {
+            Start::OwnSpeed(r) => {
                 reference_guess(t, &r.solution, &subject.params, 1.0, condition.speed_m_per_s / r.speed_m_per_s)
                     .ok()
                     .map(|y| (y, format!("{:.2} m/s solution {OWN_SOLUTION}", r.speed_m_per_s)))
             }
-            Start::Continued(p, height_ratio) if p.record.converged() => {
+            Start::Continued(p, height_ratio) => {
                 reference_guess(t, &p.y, &p.transcription.problem().model().params, height_ratio, 1.0)
                     .ok()
                     .map(|y| (y, CONTINUED.to_string()))
             }
-            _ => None,
         };
         match from {
             Some((y, what)) => {

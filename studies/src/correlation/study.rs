@@ -1,7 +1,7 @@
 //! The correlation study as a batch of simulations, grouped by subject and gait.
 
 use super::config::CorrelationConfig;
-use super::continuation::{nearest_in_speed, retry_from_data};
+use super::continuation::{nearest_in_speed, nearest_solution, retry_from_data};
 use super::data::{Condition, GaitKind};
 use super::figures::scatter;
 use super::records::{group_id, run_id, GroupRecord, RunRecord};
@@ -168,9 +168,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     // the iteration limit, at 4.3 m/s it converged)
     let reference_now = |c: &Condition| {
         let runs = read_record::<GroupRecord>(&dir, &reference_id(c.gait)).map_or_else(Vec::new, |g| g.runs);
-        nearest_in_speed(runs.into_iter().filter(|r| r.converged() && !r.solution.is_empty()), c.speed_m_per_s, |r| {
-            r.speed_m_per_s
-        })
+        nearest_solution(runs, c.speed_m_per_s)
     };
     let (reference_report, simulations_report) = std::thread::scope(|scope| {
         // The references and the simulations run side by side, sharing `threads`
@@ -276,13 +274,8 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         .filter(|(id, _)| reference_ids.contains(id))
         .flat_map(|(_, g)| g.runs)
         .collect();
-    let reference_for = |c: &Condition| {
-        nearest_in_speed(
-            references.iter().filter(|r| r.gait == c.gait && r.converged() && !r.solution.is_empty()),
-            c.speed_m_per_s,
-            |r| r.speed_m_per_s,
-        )
-    };
+    let reference_for =
+        |c: &Condition| nearest_solution(references.iter().filter(|r| r.gait == c.gait), c.speed_m_per_s);
     if let (Some(shard), true) = (shard, cfg.reference_start && cfg.retry_from_data) {
         let r = solve_failed_from_own_speeds(cfg, &jobs, &dir, shard, threads)?;
         batch.errors.extend(r.errors);
