@@ -29,6 +29,9 @@ pub(super) struct ElasticStructure {
     jmap: Vec<[(usize, f64); 2]>,
     /// First row of the d-bound block.
     bound_row: usize,
+    /// The same QP without the slacks (columns d, rows up to the bound block's end): the
+    /// constraints linearised as they are. See [`ElasticStructure::tight_qp`].
+    pub(super) tight: Csc,
 }
 
 const NONE: usize = usize::MAX;
@@ -139,7 +142,70 @@ impl ElasticStructure {
             .collect();
         let a =
             Csc { nrows: n_rows, ncols: nz, colptr: pat.col_ptr().to_vec(), rowidx: pat.row_idx().to_vec(), values };
-        Self { n, nz, eq_row, lo_row, up_row, n_eq, n_rows, a, jmap, bound_row }
+        // the d columns come first and hold no slack row: their entries are A's first ones
+        let tight_nnz = a.colptr[n];
+        let tight = Csc {
+            nrows: slack_row,
+            ncols: n,
+            colptr: a.colptr[..=n].to_vec(),
+            rowidx: a.rowidx[..tight_nnz].to_vec(),
+            values: a.values[..tight_nnz].to_vec(),
+        };
+        Self { n, nz, eq_row, lo_row, up_row, n_eq, n_rows, a, jmap, bound_row, tight }
+    }
+
+    /// Rows of the tight QP: the elastic QP's rows without the slacks' sign rows.
+    fn tight_rows(&self) -> usize {
+        self.bound_row + 2 * self.n
+    }
+
+    /// The elastic QP (P over z, q, b) without its slacks: P and q over d, b without the
+    /// slacks' rows. Solved with [`ElasticStructure::tight`] as A, it gives the elastic
+    /// QP's solution with zero slacks whenever that is one ([`ElasticStructure::widen`]).
+    pub(super) fn tight_qp(&self, p: &Csc, q: &[f64], b: &[f64]) -> (Csc, Vec<f64>, Vec<f64>) {
+        let n = self.n;
+        let nnz = p.colptr[n];
+        let pt = Csc {
+            nrows: n,
+            ncols: n,
+            colptr: p.colptr[..=n].to_vec(),
+            rowidx: p.rowidx[..nnz].to_vec(),
+            values: p.values[..nnz].to_vec(),
+        };
+        (pt, q[..n].to_vec(), b[..self.tight_rows()].to_vec())
+    }
+
+    /// A tight QP's solution (z over d, y over its rows) as a solution of the elastic QP
+    /// with linear cost `q`: zero slacks, and the slacks' sign-row duals from their
+    /// stationarity, q_s + Σ A_rs y_r − y_sign = 0. `None` when a dual would be negative,
+    /// i.e. when a multiplier exceeds its slack's penalty and the elastic QP's solution
+    /// pays for violation instead (exact-penalty theory: otherwise the two coincide).
+    pub(super) fn widen(&self, z: &[f64], y: &[f64], q: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+        let (n, rows) = (self.n, self.tight_rows());
+        let mut zw = z.to_vec();
+        zw.resize(self.nz, 0.0);
+        let mut yw = y.to_vec();
+        yw.resize(self.n_rows, 0.0);
+        for s in n..self.nz {
+            let mut dual = q[s];
+            for k in self.a.colptr[s]..self.a.colptr[s + 1] {
+                let r = self.a.rowidx[k];
+                if r < rows {
+                    dual += self.a.values[k] * y[r];
+                }
+            }
+            if dual < -1e-9 * (1.0 + q[s].abs()) {
+                return None;
+            }
+            yw[rows + s - n] = dual.max(0.0);
+        }
+        Some((zw, yw))
+    }
+
+    /// Whether the elastic QP's solution `z` pays for no violation (its slacks are zero to
+    /// the QP's tolerance): then the next QP is likely to be solved tight.
+    pub(super) fn slacks_vanish(&self, z: &[f64]) -> bool {
+        z[self.n..].iter().all(|s| s.abs() <= 1e-8)
     }
 
     pub(super) fn set_jacobian(&mut self, jv: &[f64]) {
@@ -150,6 +216,8 @@ impl ElasticStructure {
                 }
             }
         }
+        let nnz = self.tight.values.len();
+        self.tight.values.copy_from_slice(&self.a.values[..nnz]);
     }
 
     /// Right-hand side for constraint values `c` and the step box [lo, hi].
@@ -249,5 +317,60 @@ impl ElasticStructure {
                 l
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qp::{ClarabelQp, Qp, QpSolver};
+
+    /// min ½|d|² + gᵀd, g = (−4, 0), s.t. d0 + d1 = 1 and d0 − d1 ≤ 0.5 (linearised at
+    /// c = 0), |d|∞ ≤ 10: the solution is d = (0.75, 0.25) with multipliers λ = 1.5 on the
+    /// equality and 1.75 on the inequality. Returns the elastic structure, P, the right-hand
+    /// side and the linear cost for the penalty `nu`.
+    fn small_qp(nu: f64) -> (ElasticStructure, Csc, Vec<f64>, Vec<f64>) {
+        let (gl, gu) = ([1.0, f64::NEG_INFINITY], [1.0, 0.5]);
+        let jpat = Pattern::from_entries(2, 2, [(0, 0), (1, 0), (0, 1), (1, 1)]);
+        let mut es = ElasticStructure::new(2, &gl, &gu, &jpat);
+        let jv: Vec<f64> = jpat.entries().map(|(i, j)| if i == 1 && j == 1 { -1.0 } else { 1.0 }).collect();
+        es.set_jacobian(&jv);
+        let h = Csc { nrows: 2, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 1], values: vec![1.0, 1.0] };
+        let p = es.quad(&h, 1.0);
+        let b = es.rhs(&[0.0, 0.0], &gl, &gu, &[-10.0, -10.0], &[10.0, 10.0]);
+        let q = es.linear_cost(Some(&[-4.0, 0.0]), nu);
+        (es, p, b, q)
+    }
+
+    fn solve(es: &ElasticStructure, a: &Csc, p: &Csc, q: &[f64], b: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let s = ClarabelQp::default().solve(&Qp { p, q, a, b, n_eq: es.n_eq }).expect("solved");
+        (s.z, s.y)
+    }
+
+    #[test]
+    fn the_tight_qp_widened_is_the_elastic_solution_when_the_penalty_covers_the_multipliers() {
+        let (es, p, b, q) = small_qp(10.0);
+        let (pt, qt, bt) = es.tight_qp(&p, &q, &b);
+        let (zt, yt) = solve(&es, &es.tight, &pt, &qt, &bt);
+        let (zw, yw) = es.widen(&zt, &yt, &q).expect("multipliers below the penalty");
+        let (ze, ye) = solve(&es, &es.a, &p, &q, &b);
+        assert!(es.slacks_vanish(&ze) && es.slacks_vanish(&zw), "{ze:?}");
+        for (w, e) in zw.iter().zip(&ze).chain(yw.iter().zip(&ye)) {
+            assert!((w - e).abs() < 1e-6, "widened {zw:?} {yw:?}\nelastic {ze:?} {ye:?}");
+        }
+        assert!((zw[0] - 0.75).abs() < 1e-7 && (zw[1] - 0.25).abs() < 1e-7, "{zw:?}");
+        let lambda = es.multipliers(&yw, 2);
+        assert!((lambda[0] - 1.5).abs() < 1e-6 && (lambda[1] - 1.75).abs() < 1e-6, "{lambda:?}");
+    }
+
+    #[test]
+    fn a_multiplier_above_the_penalty_sends_the_qp_back_to_its_slacks() {
+        // ν = 1 < 1.75: the elastic QP pays for violating the inequality instead
+        let (es, p, b, q) = small_qp(1.0);
+        let (pt, qt, bt) = es.tight_qp(&p, &q, &b);
+        let (zt, yt) = solve(&es, &es.tight, &pt, &qt, &bt);
+        assert!(es.widen(&zt, &yt, &q).is_none());
+        let (ze, _) = solve(&es, &es.a, &p, &q, &b);
+        assert!(!es.slacks_vanish(&ze), "{ze:?}");
     }
 }

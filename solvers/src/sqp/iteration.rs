@@ -104,6 +104,8 @@ struct Run<'a, P: Nlp, Q: QpSolver> {
     last_step: f64,
     last_ratio: f64,
     soc_used: bool,
+    /// Whether the last QP paid for no violation, so that the next is tried tight.
+    tight_hint: bool,
     null_steps: usize,
     restorations: usize,
     /// QP solves, their interior-point iterations, and rejected trial steps in this iteration.
@@ -124,7 +126,7 @@ struct Run<'a, P: Nlp, Q: QpSolver> {
     // Newton step's set), the last system, the last Hessian shift, and a back-off after
     // failed attempts.
     active_now: ActiveSet,
-    newton_cache: newton::SystemCache,
+    newton_cache: newton::SharedSystem,
     projector: newton::Projector,
     delta_w_last: f64,
     prox: f64,
@@ -276,6 +278,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             last_step: 0.0,
             last_ratio: f64::NAN,
             soc_used: false,
+            tight_hint: false,
             null_steps: 0,
             restorations: 0,
             it_qps: 0,
@@ -285,7 +288,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             acceptable_run: VecDeque::new(),
             last_raise: 0,
             merit_history: VecDeque::new(),
-            newton_cache: newton::SystemCache::new(newton::NEWTON_SYSTEMS),
+            newton_cache: newton::SharedSystem::new(),
             delta_w_last: 0.0,
             prox: 0.0,
             newton_used: false,
@@ -571,11 +574,40 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         Ok(Quadratic { h, full, zero })
     }
 
-    /// One QP solve, counted and timed.
+    /// One elastic QP (P over the slacks too, its linear cost, its right-hand side),
+    /// solved first without the slacks when the last one paid for no violation
+    /// ([`SqpSettings::tight_qps`](crate::SqpSettings)).
     fn solve_qp(&mut self, p: &Csc, q: &[f64], b: &[f64]) -> Result<QpSolution, QpError> {
+        if self.set.tight_qps && self.tight_hint {
+            let (pt, qt, bt) = self.es.tight_qp(p, q, b);
+            let widened = self
+                .solve_counted(&pt, &qt, &bt, true)
+                .ok()
+                .and_then(|s| self.es.widen(&s.z, &s.y, q).map(|(z, y)| QpSolution { z, y, ..s }));
+            if let Some(sol) = widened {
+                self.stats.qp_tight += 1;
+                return Ok(sol);
+            }
+            self.stats.qp_tight_failed += 1;
+        }
+        let r = self.solve_counted(p, q, b, false);
+        if let Ok(s) = &r {
+            self.tight_hint = self.es.slacks_vanish(&s.z);
+        }
+        r
+    }
+
+    /// One QP solve with the elastic structure's A (or its tight part), counted and timed.
+    fn solve_counted(&mut self, p: &Csc, q: &[f64], b: &[f64], tight: bool) -> Result<QpSolution, QpError> {
         let ts = Instant::now();
-        let r = self.qp.solve(&Qp { p, q, a: &self.es.a, b, n_eq: self.es.n_eq });
-        self.stats.time_qp_solve += ts.elapsed().as_secs_f64();
+        let a = if tight { &self.es.tight } else { &self.es.a };
+        let r = self.qp.solve(&Qp { p, q, a, b, n_eq: self.es.n_eq });
+        let dt = ts.elapsed().as_secs_f64();
+        self.stats.time_qp_solve += dt;
+        if tight {
+            self.stats.time_qp_tight += dt;
+            self.stats.qp_tight_iterations += r.as_ref().map_or(0, |s| s.iterations as u64);
+        }
         self.stats.qp_solves += 1;
         self.it_qps += 1;
         if let Ok(s) = &r {

@@ -73,6 +73,16 @@ pub struct SqpStats {
     pub qp_factor_nnz: usize,
     /// QPs solved a second time, with iterative refinement (see [`crate::Refinement`]).
     pub qp_retries: usize,
+    /// QPs solved without their elastic slacks (`SqpSettings::tight_qps`), and the
+    /// attempts at that which ended in the elastic QP after all.
+    pub qp_tight: usize,
+    /// See `qp_tight`.
+    pub qp_tight_failed: usize,
+    /// Interior-point iterations and time of the tight attempts (all of them, the failed
+    /// included; also counted in `qp_iterations` and `time_qp_solve`).
+    pub qp_tight_iterations: u64,
+    /// See `qp_tight_iterations` \[s\].
+    pub time_qp_tight: f64,
     /// Second-order corrections tried.
     pub soc_tries: usize,
     /// QP steps accepted after backtracking along them (see `backtracking_trials`).
@@ -92,8 +102,9 @@ pub struct SqpStats {
     pub final_radius: f64,
     /// Sparse LDLᵀ factorisations of Newton systems (inertia corrections included).
     pub factorisations: usize,
-    /// Newton systems built, each with an ordering and a symbolic factorisation (a system
-    /// whose structure is still cached is not built again).
+    /// Newton systems built, each with an ordering and a symbolic factorisation: one per
+    /// solve for the Newton steps and one for the projections (their structure serves
+    /// every active set).
     pub symbolic_analyses: usize,
     /// Total wall time \[s\].
     pub time_total: f64,
@@ -135,6 +146,10 @@ impl SqpStats {
         self.qp_kkt_dim = self.qp_kkt_dim.max(other.qp_kkt_dim);
         self.qp_factor_nnz = self.qp_factor_nnz.max(other.qp_factor_nnz);
         self.qp_retries += other.qp_retries;
+        self.qp_tight += other.qp_tight;
+        self.qp_tight_failed += other.qp_tight_failed;
+        self.qp_tight_iterations += other.qp_tight_iterations;
+        self.time_qp_tight += other.time_qp_tight;
         self.soc_tries += other.soc_tries;
         self.backtracking_steps += other.backtracking_steps;
         self.nonmonotone_steps += other.nonmonotone_steps;

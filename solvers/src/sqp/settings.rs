@@ -27,6 +27,11 @@ pub struct SqpSettings {
     pub eig_margin: f64,
     /// Try a second-order correction when a step is rejected (true).
     pub second_order_correction: bool,
+    /// Solve a QP first without its elastic slacks when the last QP paid for no
+    /// violation (true): the same solution whenever no multiplier exceeds the penalty,
+    /// from a KKT matrix without the slacks' columns and rows; the elastic QP is solved
+    /// when the tight one is infeasible, fails or has a multiplier above the penalty.
+    pub tight_qps: bool,
     /// Most corrections per rejected step, each from the previous corrected point while
     /// each at least halves the violation (1). Measured: near feasibility on the gait
     /// problem (ν = 10, steps ~1e-3) one correction takes the ℓ1 violation of a rejected
@@ -160,6 +165,7 @@ impl Default for SqpSettings {
             max_block: 200,
             eig_margin: 1e-8,
             second_order_correction: true,
+            tight_qps: true,
             max_second_order_corrections: 1,
             backtracking_trials: 0,
             max_time_s: None,

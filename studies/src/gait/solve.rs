@@ -81,6 +81,20 @@ pub struct StageOutcome {
     /// QPs solved a second time with iterative refinement (none in older records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub qp_retries: Option<usize>,
+    /// QPs solved without their elastic slacks, the attempts that fell back to the
+    /// elastic QP, and the attempts' interior-point iterations and time \[s\]
+    /// (`solvers::SqpSettings::tight_qps`; none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp_tight: Option<usize>,
+    /// See `qp_tight`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp_tight_failed: Option<usize>,
+    /// See `qp_tight`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qp_tight_iterations: Option<u64>,
+    /// See `qp_tight`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_qp_tight_s: Option<f64>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -237,6 +251,10 @@ pub fn solve_stages<'o>(
             qp_kkt_dim: Some(r.stats.qp_kkt_dim),
             qp_factor_nnz: Some(r.stats.qp_factor_nnz),
             qp_retries: Some(r.stats.qp_retries),
+            qp_tight: Some(r.stats.qp_tight),
+            qp_tight_failed: Some(r.stats.qp_tight_failed),
+            qp_tight_iterations: Some(r.stats.qp_tight_iterations),
+            time_qp_tight_s: Some(r.stats.time_qp_tight),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
