@@ -27,6 +27,8 @@ use crate::kkt::{KktError, KktMatrix, KktOrder, Supernodes};
 use crate::qp::Csc;
 use ad::Pattern;
 
+const NONE: usize = usize::MAX;
+
 /// Which bounds and rows a Newton step holds.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub(crate) struct ActiveSet {
@@ -71,29 +73,18 @@ impl ActiveSet {
     }
 }
 
-/// The KKT system of every active set on one structure: all variables and all rows, so
-/// that the pattern, the AMD order and the symbolic factor are built once per solve.
-///
-/// An active set changes values, not the pattern: a held variable's row and column are
-/// the identity (its step is the move onto its bound), a dropped row's are −I (its
-/// multiplier is zero), and the Hessian and Jacobian entries that couple them are zeros.
-/// Held variables add positive and dropped rows negative pivots, so the inertia of a
-/// minimum is still n positive and m negative pivots, and the free variables and held
-/// rows are factorised as the reduced system of the active set would be (up to roundoff:
-/// the elimination order differs). Why: the active sets of a gait stage seldom repeat,
-/// and a reduced system per set cost an ordering and a symbolic analysis nearly every
-/// time (664 of them for 1 152 factorisations on the seed-1 effort last stage, 6.6 ms
-/// each against 3.6 ms for a numeric factorisation of the full structure, whose factor
-/// has 242 820 non-zeros against ~225 000 for a reduced one).
+/// The KKT system of one active set: structure, AMD order and symbolic factor are built
+/// once and reused while the set stays.
 pub(crate) struct NewtonSystem {
     pub active: ActiveSet,
     kkt: KktMatrix,
-    /// (row, column) of each Hessian value and (constraint, variable) of each Jacobian
-    /// value, with its KKT slot.
-    h_entries: Vec<(usize, usize, usize)>,
-    j_entries: Vec<(usize, usize, usize)>,
-    /// Variables: the first `n` KKT rows; constraint row i is KKT row n + i.
-    n: usize,
+    /// KKT row of each free variable / each held row (NONE otherwise).
+    col_of_var: Vec<usize>,
+    row_of_con: Vec<usize>,
+    /// KKT slot of each Hessian / Jacobian value (NONE where a held variable is involved).
+    h_slot: Vec<usize>,
+    j_slot: Vec<usize>,
+    n_free: usize,
     delta_c: f64,
 }
 
@@ -101,28 +92,62 @@ impl NewtonSystem {
     pub fn new(active: ActiveSet, hpat: &Pattern, jpat: &Pattern, order: KktOrder) -> Result<Self, KktError> {
         let n = active.var.len();
         let m = active.row.len();
-        let h: Vec<(usize, usize)> = hpat.entries().collect();
-        let j: Vec<(usize, usize)> = jpat.entries().collect();
-        let entries: Vec<(usize, usize)> =
-            h.iter().map(|&(r, c)| (r.min(c), r.max(c))).chain(j.iter().map(|&(i, v)| (v, n + i))).collect();
-        let (kkt, slots) = KktMatrix::with_options(n + m, n, &entries, order, Supernodes::Relaxed)?;
-        let h_entries = h.iter().zip(&slots).map(|(&(r, c), &s)| (r, c, s)).collect();
-        let j_entries = j.iter().zip(&slots[h.len()..]).map(|(&(i, v), &s)| (i, v, s)).collect();
-        Ok(Self { active, kkt, h_entries, j_entries, n, delta_c: 1e-8 })
+        let mut col_of_var = vec![NONE; n];
+        let mut k = 0;
+        for j in 0..n {
+            if active.var[j] == 0 {
+                col_of_var[j] = k;
+                k += 1;
+            }
+        }
+        let n_free = k;
+        let mut row_of_con = vec![NONE; m];
+        for i in 0..m {
+            if active.row[i] != 0 {
+                row_of_con[i] = k;
+                k += 1;
+            }
+        }
+        let dim = k;
+        let mut entries = Vec::with_capacity(hpat.nnz() + jpat.nnz());
+        let mut h_owner = Vec::with_capacity(hpat.nnz());
+        for (r, c) in hpat.entries() {
+            let (a, b) = (col_of_var[r], col_of_var[c]);
+            if a != NONE && b != NONE {
+                h_owner.push(entries.len());
+                entries.push((a.min(b), a.max(b)));
+            } else {
+                h_owner.push(NONE);
+            }
+        }
+        let mut j_owner = Vec::with_capacity(jpat.nnz());
+        for (i, j) in jpat.entries() {
+            let (a, b) = (col_of_var[j], row_of_con[i]);
+            if a != NONE && b != NONE {
+                j_owner.push(entries.len());
+                entries.push((a, b));
+            } else {
+                j_owner.push(NONE);
+            }
+        }
+        let (kkt, slots) = KktMatrix::with_options(dim, n_free, &entries, order, Supernodes::Relaxed)?;
+        let map = |owner: Vec<usize>| owner.into_iter().map(|e| if e == NONE { NONE } else { slots[e] }).collect();
+        Ok(Self {
+            active,
+            kkt,
+            col_of_var,
+            row_of_con,
+            h_slot: map(h_owner),
+            j_slot: map(j_owner),
+            n_free,
+            delta_c: 1e-8,
+        })
     }
 
-    fn free(&self, j: usize) -> bool {
-        self.active.var[j] == 0
-    }
-
-    fn held(&self, i: usize) -> bool {
-        self.active.row[i] != 0
-    }
-
-    /// Fills the matrix with W + δ_w I and J of the current active set and factorises it,
-    /// raising δ_w until the inertia is right (IPOPT's rule): first δ_w = `delta_min`,
-    /// then a third of the last successful shift `delta_w_last` (at least 8 `delta_min`),
-    /// then ×8 (×100 while no shift has succeeded yet). `delta_w_last` is updated.
+    /// Fills the matrix with W + δ_w I and J and factorises it, raising δ_w until the
+    /// inertia is right (IPOPT's rule): first δ_w = `delta_min`, then a third of the last
+    /// successful shift `delta_w_last` (at least 8 `delta_min`), then ×8 (×100 while no
+    /// shift has succeeded yet). `delta_w_last` is updated.
     pub fn factorise(
         &mut self,
         hvals: &[f64],
@@ -130,36 +155,27 @@ impl NewtonSystem {
         delta_w_last: &mut f64,
         delta_min: f64,
     ) -> Result<(f64, usize), KktError> {
-        let (n, m) = (self.n, self.active.row.len());
-        let (var, row) = (&self.active.var, &self.active.row);
+        let dim = self.kkt.dim();
         let v = self.kkt.values_mut();
         v.fill(0.0);
-        for (k, &(r, c, s)) in self.h_entries.iter().enumerate() {
-            if var[r] == 0 && var[c] == 0 {
+        for (k, &s) in self.h_slot.iter().enumerate() {
+            if s != NONE {
                 v[s] += hvals[k];
             }
         }
-        for (k, &(i, j, s)) in self.j_entries.iter().enumerate() {
-            if var[j] == 0 && row[i] != 0 {
+        for (k, &s) in self.j_slot.iter().enumerate() {
+            if s != NONE {
                 v[s] += jvals[k];
             }
         }
-        for j in 0..n {
-            if !self.free(j) {
-                self.kkt.add_to_diagonal(j, 1.0);
-            }
-        }
-        for i in 0..m {
-            let d = if self.held(i) { -self.delta_c } else { -1.0 };
-            self.kkt.add_to_diagonal(n + i, d);
+        for r in self.n_free..dim {
+            self.kkt.add_to_diagonal(r, -self.delta_c);
         }
         let mut factorisations = 0;
         let (mut delta_w, mut applied) = (delta_min, 0.0);
         loop {
-            for j in 0..n {
-                if self.free(j) {
-                    self.kkt.add_to_diagonal(j, delta_w - applied);
-                }
+            for j in 0..self.n_free {
+                self.kkt.add_to_diagonal(j, delta_w - applied);
             }
             applied = delta_w;
             factorisations += 1;
@@ -203,52 +219,57 @@ impl NewtonSystem {
     #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
+        hpat: &Pattern,
         hvals: &[f64],
-        jvals: &[f64],
+        jac: &Csc,
         grad: &[f64],
         resid: &[f64],
         x: &[f64],
         xl: &[f64],
         xu: &[f64],
     ) -> Result<Vec<f64>, KktError> {
-        let n = self.n;
-        let d_held = self.held_moves(x, xl, xu);
-        let mut b = vec![0.0; self.kkt.dim()];
+        let n = self.col_of_var.len();
+        let dim = self.kkt.dim();
+        let mut d_held = vec![0.0; n];
         for j in 0..n {
-            // a held variable's identity row gives its move
-            b[j] = if self.free(j) { -grad[j] } else { d_held[j] };
-        }
-        for (i, r) in resid.iter().enumerate() {
-            if self.held(i) {
-                b[n + i] = -r;
-            }
-        }
-        // the held variables' moves, through the couplings the matrix leaves out, go to
-        // the right-hand side
-        for (k, &(r, c, _)) in self.h_entries.iter().enumerate() {
-            match (self.free(r), self.free(c)) {
-                (true, false) => b[r] -= hvals[k] * d_held[c],
-                (false, true) => b[c] -= hvals[k] * d_held[r],
-                _ => {}
-            }
-        }
-        for (k, &(i, j, _)) in self.j_entries.iter().enumerate() {
-            if !self.free(j) && self.held(i) {
-                b[n + i] -= jvals[k] * d_held[j];
-            }
-        }
-        self.solve_system(&b)
-    }
-
-    /// The moves of the held variables onto their bounds (0 for free ones).
-    fn held_moves(&self, x: &[f64], xl: &[f64], xu: &[f64]) -> Vec<f64> {
-        (0..self.n)
-            .map(|j| match self.active.var[j] {
+            d_held[j] = match self.active.var[j] {
                 -1 => xl[j] - x[j],
                 1 => xu[j] - x[j],
                 _ => 0.0,
-            })
-            .collect()
+            };
+        }
+        let mut b = vec![0.0; dim];
+        for j in 0..n {
+            if self.col_of_var[j] != NONE {
+                b[self.col_of_var[j]] = -grad[j];
+            }
+        }
+        for (i, &r) in self.row_of_con.iter().enumerate() {
+            if r != NONE {
+                b[r] = -resid[i];
+            }
+        }
+        // move the held variables' contribution to the right-hand side
+        for (k, (r, c)) in hpat.entries().enumerate() {
+            let (fr, fc) = (self.col_of_var[r], self.col_of_var[c]);
+            if fr != NONE && fc == NONE {
+                b[fr] -= hvals[k] * d_held[c];
+            } else if fc != NONE && fr == NONE {
+                b[fc] -= hvals[k] * d_held[r];
+            }
+        }
+        for j in 0..n {
+            if self.col_of_var[j] != NONE || d_held[j] == 0.0 {
+                continue;
+            }
+            for k in jac.colptr[j]..jac.colptr[j + 1] {
+                let r = self.row_of_con[jac.rowidx[k]];
+                if r != NONE {
+                    b[r] -= jac.values[k] * d_held[j];
+                }
+            }
+        }
+        self.solve_system(&b)
     }
 
     /// One chord step from the point (x, c(x)) back onto the held rows: x + p (inside
@@ -267,33 +288,31 @@ impl NewtonSystem {
         counters: &mut Counters,
     ) -> Option<Vec<f64>> {
         let t0 = std::time::Instant::now();
-        let n = self.n;
         let mut b = vec![0.0; self.kkt.dim()];
-        for (i, &ci) in c.iter().enumerate() {
-            if self.held(i) {
-                b[n + i] = -(ci - if self.active.row[i] == 1 { gu[i] } else { gl[i] });
+        for (i, &r) in self.row_of_con.iter().enumerate() {
+            if r != NONE {
+                b[r] = -(c[i] - if self.active.row[i] == 1 { gu[i] } else { gl[i] });
             }
         }
         let sol = self.solve_system(&b);
         counters.time_kkt += t0.elapsed().as_secs_f64();
-        let p = sol.ok()?;
-        p[..n].iter().all(|v| v.is_finite()).then(|| (0..n).map(|j| (x[j] + p[j]).clamp(xl[j], xu[j])).collect())
+        let sol = sol.ok()?;
+        let p: Vec<f64> = self.col_of_var.iter().map(|&k| if k == NONE { 0.0 } else { sol[k] }).collect();
+        p.iter().all(|v| v.is_finite()).then(|| (0..x.len()).map(|j| (x[j] + p[j]).clamp(xl[j], xu[j])).collect())
     }
 
     /// K⁻¹b with the current factor, refined against the matrix without the dual
-    /// regularisation of the held rows.
+    /// regularisation.
     fn solve_system(&mut self, b: &[f64]) -> Result<Vec<f64>, KktError> {
-        let (n, dim) = (self.n, self.kkt.dim());
+        let dim = self.kkt.dim();
         let mut sol = b.to_vec();
         self.kkt.solve(&mut sol)?;
         for _ in 0..5 {
             let mut kx = vec![0.0; dim];
             self.kkt.mul_add(&sol, &mut kx);
             let mut r: Vec<f64> = (0..dim).map(|i| b[i] - kx[i]).collect();
-            for (i, ri) in r[n..].iter_mut().enumerate() {
-                if self.active.row[i] != 0 {
-                    *ri -= self.delta_c * sol[n + i];
-                }
+            for i in self.n_free..dim {
+                r[i] -= self.delta_c * sol[i];
             }
             let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             if rmax <= 1e-14 * (1.0 + b.iter().fold(0.0f64, |a, v| a.max(v.abs()))) {
@@ -309,28 +328,41 @@ impl NewtonSystem {
 
     /// Splits a solution into the full step and the multipliers of all rows.
     pub fn unpack(&self, sol: &[f64], x: &[f64], xl: &[f64], xu: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let n = self.n;
-        let d_held = self.held_moves(x, xl, xu);
-        let d = (0..n).map(|j| if self.free(j) { sol[j] } else { d_held[j] }).collect();
-        let lambda = (0..self.active.row.len()).map(|i| if self.held(i) { sol[n + i] } else { 0.0 }).collect();
+        let n = self.col_of_var.len();
+        let d = (0..n)
+            .map(|j| match self.active.var[j] {
+                -1 => xl[j] - x[j],
+                1 => xu[j] - x[j],
+                _ => sol[self.col_of_var[j]],
+            })
+            .collect();
+        let lambda = self.row_of_con.iter().map(|&r| if r == NONE { 0.0 } else { sol[r] }).collect();
         (d, lambda)
     }
 }
 
-/// The one Newton system of a solve (or of a projector), built at its first use: its
-/// structure serves every active set ([`NewtonSystem`]), so a new set only changes the
-/// values it is filled with.
-pub(crate) struct SharedSystem {
-    system: Option<NewtonSystem>,
+/// The Newton systems of the last few active-set structures, most recent first.
+///
+/// A system's structure (pattern, AMD order, symbolic factor) depends only on which
+/// variables are free and which rows are held, not on the side a bound or row is held at,
+/// and its numeric factorisation starts from zero every time, so a system found here is
+/// the one [`NewtonSystem::new`] would build: reusing it changes no result, only the time.
+/// The saving is small: active sets seldom return to a structure seen before (measured on
+/// the effort start of seed 1: 1 465 Newton and projection systems built for 2 653
+/// factorisations, against 1 443 Newton systems alone without the cache).
+pub(crate) struct SystemCache {
+    systems: Vec<NewtonSystem>,
+    capacity: usize,
 }
 
-impl SharedSystem {
-    pub fn new() -> Self {
-        Self { system: None }
+impl SystemCache {
+    /// A cache of at most `capacity` (≥ 1) systems.
+    pub fn new(capacity: usize) -> Self {
+        Self { systems: Vec::new(), capacity: capacity.max(1) }
     }
 
-    /// Makes `active` the current system's active set, building the system by `build`
-    /// at the first call; returns whether it was built.
+    /// Makes the system of `active`'s structure the current one, built by `build` when
+    /// no cached system has it; returns whether it was built.
     ///
     /// # Errors
     /// What `build` returns.
@@ -339,22 +371,31 @@ impl SharedSystem {
         active: &ActiveSet,
         build: impl FnOnce() -> Result<NewtonSystem, KktError>,
     ) -> Result<bool, KktError> {
-        match &mut self.system {
-            Some(sys) => {
-                sys.active.clone_from(active);
-                Ok(false)
-            }
-            None => {
-                self.system = Some(build()?);
-                Ok(true)
-            }
+        if let Some(k) = self.systems.iter().position(|s| same_structure(&s.active, active)) {
+            let mut sys = self.systems.remove(k);
+            sys.active.clone_from(active);
+            self.systems.insert(0, sys);
+            return Ok(false);
         }
+        let sys = build()?;
+        self.systems.insert(0, sys);
+        self.systems.truncate(self.capacity);
+        Ok(true)
     }
 
-    /// The system (`None` before the first [`SharedSystem::select`]).
+    /// The system [`SystemCache::select`] made current (`None` before the first).
     pub fn current(&mut self) -> Option<&mut NewtonSystem> {
-        self.system.as_mut()
+        self.systems.first_mut()
     }
+}
+
+/// Whether two active sets free the same variables and hold the same rows (the sides
+/// they are held at may differ).
+fn same_structure(a: &ActiveSet, b: &ActiveSet) -> bool {
+    a.var.len() == b.var.len()
+        && a.row.len() == b.row.len()
+        && a.var.iter().zip(&b.var).all(|(x, y)| (*x == 0) == (*y == 0))
+        && a.row.iter().zip(&b.row).all(|(x, y)| (*x == 0) == (*y == 0))
 }
 
 /// What contradicts an active set after a Newton step, as a corrected set (None: the
@@ -493,8 +534,12 @@ pub(crate) struct Counters {
 /// muscle's activation at successive nodes), so few rounds rarely settle. Measured on the
 /// gait effort stage 2 from a stage-1 solution, 500 iterations: 4 rounds ended at objective
 /// 0.16265 with 714 QPs, 12 rounds at 0.158160 with 434 QPs (but 4534 instead of 2073
-/// factorisations, when each round was a new symbolic analysis).
+/// factorisations: each round is a new symbolic analysis).
 const MAX_ACTIVE_SET_ROUNDS: usize = 12;
+/// Newton systems an SQP solve keeps ([`SystemCache`]).
+pub(crate) const NEWTON_SYSTEMS: usize = 8;
+/// Projection systems a [`Projector`] keeps.
+const PROJECTOR_SYSTEMS: usize = 4;
 /// An attempt is given up when a round changes more than this many bounds and rows and
 /// more than twice the round before: its step is far longer than the region where the
 /// linearisation holds, and it crosses bounds all over the trajectory. Measured on the gait
@@ -563,7 +608,7 @@ pub(crate) enum Declined {
 /// φ = f + ν·ℓ1(c). `Err` says why the QP step must be taken instead.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn newton_iteration(
-    cache: &mut SharedSystem,
+    cache: &mut SystemCache,
     mut active: ActiveSet,
     it: &Iterate<'_>,
     b: &Bounds<'_>,
@@ -611,7 +656,7 @@ pub(crate) fn newton_iteration(
             (0..m).map(|i| if active.row[i] != 0 { it.c[i] - target(i, active.row[i]) } else { 0.0 }).collect();
         let sol = fact.and_then(|(_, k)| {
             counters.factorisations += k;
-            sys.solve(it.hvals, &it.jac.values, it.grad, &resid, it.x, b.xl, b.xu)
+            sys.solve(b.hpat, it.hvals, it.jac, it.grad, &resid, it.x, b.xl, b.xu)
         });
         counters.time_kkt += t0.elapsed().as_secs_f64();
         let sol = sol.map_err(Declined::System)?;
@@ -792,7 +837,7 @@ pub(crate) fn newton_iteration(
 pub(crate) struct Projector {
     diag: Pattern,
     diag_vals: Vec<f64>,
-    cache: SharedSystem,
+    cache: SystemCache,
 }
 
 impl Projector {
@@ -801,7 +846,7 @@ impl Projector {
         Self {
             diag: Pattern::from_entries(n, n, (0..n).map(|j| (j, j))),
             diag_vals: scale.iter().map(|s| 1.0 / (s * s)).collect(),
-            cache: SharedSystem::new(),
+            cache: SystemCache::new(PROJECTOR_SYSTEMS),
         }
     }
 
@@ -922,7 +967,7 @@ mod tests {
         assert_eq!(delta_w, 0.0);
         let grad = [x[0] - 1.0, x[1]];
         let resid = [x[0] + x[1] - 1.0];
-        let sol = sys.solve(&hvals, &jac.values, &grad, &resid, &x, &xl, &xu).unwrap();
+        let sol = sys.solve(&hpat, &hvals, &jac, &grad, &resid, &x, &xl, &xu).unwrap();
         let (d, lambda) = sys.unpack(&sol, &x, &xl, &xu);
         assert!((x[0] + d[0] - 0.2).abs() < 1e-9 && (x[1] + d[1] - 0.8).abs() < 1e-12, "{d:?}");
         // stationarity in x0: (x0 − 1) + λ = 0 at x0 = 0.2
@@ -983,57 +1028,37 @@ mod tests {
         assert!((delta_w - 3.0).abs() < 1e-12 && f == 2 && last == delta_w, "δ_w = {delta_w}, {f} factorisations");
     }
 
-    /// The held negative direction needs no shift: with x1 on its bound (identity row)
-    /// the system has the inertia of a minimum as it is; with the row dropped as well
-    /// (−1 row) too; only free x1 with the row held or dropped needs δ_w > 2.
+    /// A cached system serves an active set of the same structure held at other sides,
+    /// with the solution a freshly built system gives; another structure is built.
     #[test]
-    fn held_variables_and_dropped_rows_keep_the_inertia_of_a_minimum() {
-        let mut sys = negative_curvature_system();
-        let w = [1.0, -2.0];
-        for (var, row, shifted) in [
-            (vec![0, -1], vec![2], false),
-            (vec![0, 1], vec![0], false),
-            (vec![0, 0], vec![0], true),
-            (vec![-1, 0], vec![2], true),
-        ] {
-            sys.active = ActiveSet { var: var.clone(), row: row.clone() };
-            let mut last = 0.0;
-            let (delta_w, _) = sys.factorise(&w, &[1.0], &mut last, 0.0).unwrap();
-            assert_eq!(delta_w > 2.0, shifted, "{var:?} {row:?}: δ_w = {delta_w}");
-            assert!(shifted || delta_w == 0.0, "{var:?} {row:?}: δ_w = {delta_w}");
-        }
-    }
-
-    /// One system, built once, serves every active set: held at either side, released,
-    /// or with the row dropped, it gives each set's own solution.
-    #[test]
-    fn the_shared_system_is_built_once_and_solves_every_active_set() {
-        // min ½(x0² + x1²) − x0 s.t. x0 + x1 = 1 (held) or dropped, bounds x1 ∈ [−10, 0.3]
+    fn the_cache_reuses_a_system_for_the_same_structure_and_builds_another() {
         let (hpat, hvals, jpat, jac) = two_variable_qp();
         let build = |active: &ActiveSet| NewtonSystem::new(active.clone(), &hpat, &jpat, KktOrder::AmdCurvedFirst);
-        let (x, xl, xu) = ([0.5, 0.2], [-10.0, -10.0], [10.0, 0.3]);
-        let mut shared = SharedSystem::new();
-        // (active set, expected x + d, expected λ)
-        let cases = [
-            (ActiveSet { var: vec![0, 1], row: vec![2] }, [0.7, 0.3], 0.3),
-            (ActiveSet { var: vec![0, -1], row: vec![2] }, [11.0, -10.0], -10.0),
-            (ActiveSet { var: vec![0, 0], row: vec![2] }, [1.0, 0.0], 0.0),
-            (ActiveSet { var: vec![0, 0], row: vec![0] }, [1.0, 0.0], 0.0),
-            (ActiveSet { var: vec![0, 1], row: vec![0] }, [1.0, 0.3], 0.0),
-        ];
-        for (k, (active, x_new, lambda_new)) in cases.iter().enumerate() {
-            let built = shared.select(active, || build(active)).unwrap();
-            assert_eq!(built, k == 0, "case {k}");
-            let sys = shared.current().unwrap();
+        let solve = |sys: &mut NewtonSystem, x: &[f64], xl: &[f64], xu: &[f64]| {
             let mut last = 0.0;
             sys.factorise(&hvals, &jac.values, &mut last, 0.0).unwrap();
             let grad = [x[0] - 1.0, x[1]];
-            let sol = sys.solve(&hvals, &jac.values, &grad, &[x[0] + x[1] - 1.0], &x, &xl, &xu).unwrap();
-            let (d, lambda) = sys.unpack(&sol, &x, &xl, &xu);
-            for j in 0..2 {
-                assert!((x[j] + d[j] - x_new[j]).abs() < 1e-9, "case {k}: x + d = {:?}", [x[0] + d[0], x[1] + d[1]]);
-            }
-            assert!((lambda[0] - lambda_new).abs() < 1e-9, "case {k}: λ = {lambda:?}");
-        }
+            let sol = sys.solve(&hpat, &hvals, &jac, &grad, &[x[0] + x[1] - 1.0], x, xl, xu).unwrap();
+            sys.unpack(&sol, x, xl, xu)
+        };
+        let mut cache = SystemCache::new(2);
+        let at_lower = ActiveSet { var: vec![0, -1], row: vec![2] };
+        assert!(cache.select(&at_lower, || build(&at_lower)).unwrap());
+        // x1 held at its upper bound 0.3 instead: same structure, no new system
+        let at_upper = ActiveSet { var: vec![0, 1], row: vec![2] };
+        assert!(!cache.select(&at_upper, || panic!("the structure is cached")).unwrap());
+        let (x, xl, xu) = ([0.5, 0.2], [-10.0, -10.0], [10.0, 0.3]);
+        let cached = solve(cache.current().unwrap(), &x, &xl, &xu);
+        let fresh = solve(&mut build(&at_upper).unwrap(), &x, &xl, &xu);
+        assert_eq!(cached, fresh);
+        assert!((x[1] + cached.0[1] - 0.3).abs() < 1e-12 && (x[0] + cached.0[0] - 0.7).abs() < 1e-9, "{cached:?}");
+        // both variables free: another structure
+        let free = ActiveSet { var: vec![0, 0], row: vec![2] };
+        assert!(cache.select(&free, || build(&free)).unwrap());
+        // capacity 2: the first structure is still there, a third one evicts the oldest
+        assert!(!cache.select(&at_lower, || panic!("still cached")).unwrap());
+        let none_held = ActiveSet { var: vec![0, 0], row: vec![0] };
+        assert!(cache.select(&none_held, || build(&none_held)).unwrap());
+        assert!(cache.select(&free, || build(&free)).unwrap());
     }
 }

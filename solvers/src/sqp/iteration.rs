@@ -126,7 +126,7 @@ struct Run<'a, P: Nlp, Q: QpSolver> {
     // Newton step's set), the last system, the last Hessian shift, and a back-off after
     // failed attempts.
     active_now: ActiveSet,
-    newton_cache: newton::SharedSystem,
+    newton_cache: newton::SystemCache,
     projector: newton::Projector,
     delta_w_last: f64,
     prox: f64,
@@ -288,7 +288,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             acceptable_run: VecDeque::new(),
             last_raise: 0,
             merit_history: VecDeque::new(),
-            newton_cache: newton::SharedSystem::new(),
+            newton_cache: newton::SystemCache::new(newton::NEWTON_SYSTEMS),
             delta_w_last: 0.0,
             prox: 0.0,
             newton_used: false,

@@ -102,9 +102,8 @@ pub struct SqpStats {
     pub final_radius: f64,
     /// Sparse LDLᵀ factorisations of Newton systems (inertia corrections included).
     pub factorisations: usize,
-    /// Newton systems built, each with an ordering and a symbolic factorisation: one per
-    /// solve for the Newton steps and one for the projections (their structure serves
-    /// every active set).
+    /// Newton systems built, each with an ordering and a symbolic factorisation (a system
+    /// whose structure is still cached is not built again).
     pub symbolic_analyses: usize,
     /// Total wall time \[s\].
     pub time_total: f64,

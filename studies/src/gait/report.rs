@@ -42,6 +42,17 @@ pub struct TimeProfile {
     pub qp_solves: usize,
     /// Newton steps taken.
     pub newton_steps: usize,
+    /// Interior-point iterations over all QPs, and those of the QPs tried without their
+    /// elastic slacks, with their time \[s\] (zero in records without them).
+    pub qp_iterations: u64,
+    /// See `qp_iterations`.
+    pub qp_tight_iterations: u64,
+    /// See `qp_iterations`.
+    pub qp_tight_s: f64,
+    /// QPs solved without their elastic slacks.
+    pub qp_tight: usize,
+    /// Factorisations of Newton systems and projections.
+    pub factorisations: usize,
 }
 
 impl TimeProfile {
@@ -65,6 +76,11 @@ impl TimeProfile {
                 p.iterations += s.iterations;
                 p.qp_solves += s.qp_solves;
                 p.newton_steps += s.newton_steps.unwrap_or(0);
+                p.qp_iterations += s.qp_iterations.unwrap_or(0);
+                p.qp_tight_iterations += s.qp_tight_iterations.unwrap_or(0);
+                p.qp_tight_s += s.time_qp_tight_s.unwrap_or(0.0);
+                p.qp_tight += s.qp_tight.unwrap_or(0);
+                p.factorisations += s.factorisations.unwrap_or(0);
             }
         }
         (p.starts > 0).then_some(p)
@@ -73,6 +89,19 @@ impl TimeProfile {
     /// The time not in a measured phase \[s\].
     pub fn other_s(&self) -> f64 {
         (self.total_s - self.derivatives_s - self.qp_s - self.newton_systems_s - self.trial_points_s).max(0.0)
+    }
+
+    /// The unit costs: ms per interior-point iteration of the QPs solved without their
+    /// slacks and of the others, and ms per Newton-system factorisation (its solves
+    /// included); none where nothing was counted.
+    pub fn unit_costs_ms(&self) -> (Option<f64>, Option<f64>, Option<f64>) {
+        let per = |t: f64, k: u64| (k > 0).then(|| 1e3 * t / k as f64);
+        let elastic_its = self.qp_iterations.saturating_sub(self.qp_tight_iterations);
+        (
+            per(self.qp_tight_s, self.qp_tight_iterations),
+            per(self.qp_s - self.qp_tight_s, elastic_its),
+            per(self.newton_systems_s, self.factorisations as u64),
+        )
     }
 
     /// One line: the shares of the phases and the counts per start.
@@ -94,6 +123,23 @@ impl TimeProfile {
             per(self.qp_solves),
             per(self.newton_steps),
             self.total_s / self.iterations.max(1) as f64,
+        ) + &self.unit_cost_clause()
+    }
+
+    /// The unit costs as a clause of [`TimeProfile::line`] (empty without counts).
+    fn unit_cost_clause(&self) -> String {
+        let ms = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.1}"));
+        let (tight, elastic, factor) = self.unit_costs_ms();
+        if tight.is_none() && elastic.is_none() && factor.is_none() {
+            return String::new();
+        }
+        format!(
+            "; {:.0} QPs per start without their slacks; ms per interior-point iteration {} without slacks, {} with; \
+             {} ms per Newton factorisation",
+            self.qp_tight as f64 / self.starts as f64,
+            ms(tight),
+            ms(elastic),
+            ms(factor)
         )
     }
 }
@@ -401,5 +447,22 @@ mod tests {
         assert!((p.total_s - 60.0).abs() < 1e-12 && (p.qp_s - 21.0).abs() < 1e-12);
         assert!((p.other_s() - 2.0 * (30.0 - 13.0 - 10.5 - 4.0 - 1.5)).abs() < 1e-12);
         assert!(p.line().contains("time over 2 starts: derivatives 43 %"), "{}", p.line());
+        assert!(!p.line().contains("interior-point"), "no unit costs without counts: {}", p.line());
+        // with the QP and factorisation counts: 2 × 100 interior-point iterations, 60 of
+        // them tight in 2 × 0.3 s, the rest in 2 × 10.5 − 0.6 s; 2 × 50 factorisations in 8 s
+        for s in &mut new.stages {
+            (s.qp_iterations, s.qp_tight_iterations, s.time_qp_tight_s) = (Some(100), Some(30), Some(0.3));
+            (s.qp_tight, s.factorisations) = (Some(5), Some(50));
+        }
+        let p = TimeProfile::of(&[&new, &new]).expect("both records count");
+        let (tight, elastic, factor) = p.unit_costs_ms();
+        assert!((tight.unwrap() - 10.0).abs() < 1e-9, "{tight:?}");
+        assert!((elastic.unwrap() - 1e3 * 20.4 / 140.0).abs() < 1e-9, "{elastic:?}");
+        assert!((factor.unwrap() - 80.0).abs() < 1e-9, "{factor:?}");
+        assert!(
+            p.line().contains("5 QPs per start without their slacks; ms per interior-point iteration 10.0"),
+            "{}",
+            p.line()
+        );
     }
 }
