@@ -129,14 +129,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let (tight_its, tight_s) = (s.qp_tight_iterations.unwrap_or(0), s.time_qp_tight_s.unwrap_or(0.0));
     let elastic_its = qp_its.saturating_sub(tight_its);
-    println!(
-        "  QPs without their elastic slacks: {} solved, {} fell back to the elastic QP; {tight_its} interior-point \
-         iterations at {:.1} ms, the other {elastic_its} (elastic) at {:.1} ms",
-        s.qp_tight.unwrap_or(0),
-        s.qp_tight_failed.unwrap_or(0),
-        1e3 * tight_s / tight_its.max(1) as f64,
-        1e3 * (s.time_qp_solve_s - tight_s) / elastic_its.max(1) as f64
-    );
+    if s.qp_tight.unwrap_or(0) + s.qp_tight_failed.unwrap_or(0) > 0 {
+        println!(
+            "  QPs without their elastic slacks: {} solved, {} fell back to the elastic QP; {tight_its} interior-point \
+             iterations at {:.1} ms, the other {elastic_its} (elastic) at {:.1} ms",
+            s.qp_tight.unwrap_or(0),
+            s.qp_tight_failed.unwrap_or(0),
+            1e3 * tight_s / tight_its.max(1) as f64,
+            1e3 * (s.time_qp_solve_s - tight_s) / elastic_its.max(1) as f64
+        );
+    }
     let cycle = full_cycle(&r.transcription, &r.y, &cfg);
     let p = check_plausibility(r.transcription.problem().model(), &cycle, &plausibility);
     println!(

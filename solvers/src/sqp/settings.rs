@@ -28,9 +28,13 @@ pub struct SqpSettings {
     /// Try a second-order correction when a step is rejected (true).
     pub second_order_correction: bool,
     /// Solve a QP first without its elastic slacks when the last QP paid for no
-    /// violation (true): the same solution whenever no multiplier exceeds the penalty,
-    /// from a KKT matrix without the slacks' columns and rows; the elastic QP is solved
-    /// when the tight one is infeasible, fails or has a multiplier above the penalty.
+    /// violation (false): the same solution whenever no multiplier exceeds the penalty,
+    /// from a KKT matrix without the slacks' columns and sign rows; the elastic QP is
+    /// solved when the tight one is infeasible, fails or has a multiplier above the
+    /// penalty. Off by default: on the gait problem's 30-node stage an interior-point
+    /// iteration costs ~0.6 of an elastic one (11.4 against 17.8 ms in one run), but
+    /// the directions differ at roundoff level and the paths with them, and over the
+    /// whole starts measured side by side no gain showed (docs/solver.md).
     pub tight_qps: bool,
     /// Most corrections per rejected step, each from the previous corrected point while
     /// each at least halves the violation (1). Measured: near feasibility on the gait
@@ -165,7 +169,7 @@ impl Default for SqpSettings {
             max_block: 200,
             eig_margin: 1e-8,
             second_order_correction: true,
-            tight_qps: true,
+            tight_qps: false,
             max_second_order_corrections: 1,
             backtracking_trials: 0,
             max_time_s: None,

@@ -569,14 +569,13 @@ fn bank_with_backtracking_along_rejected_steps() {
     assert!(backtracked > 0, "no step of the bank was taken by backtracking");
 }
 
-/// The bank converges to its optima with and without the tight QPs, and with them (the
-/// default) most QPs are solved without their elastic slacks, while the QPs of the
-/// problems whose linearisation is inconsistent at some iterate still fall back to them.
+/// The bank converges to its optima with and without the tight QPs, and with them most
+/// QPs are solved without their elastic slacks.
 #[test]
 fn tight_qps_reach_the_same_optima_and_replace_most_elastic_qps() {
     let base = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
-    let tight = solve_bank_to_optimum(&base);
-    let elastic = solve_bank_to_optimum(&SqpSettings { tight_qps: false, ..base });
+    let elastic = solve_bank_to_optimum(&base);
+    let tight = solve_bank_to_optimum(&SqpSettings { tight_qps: true, ..base });
     assert!(elastic.iter().all(|s| s.qp_tight == 0 && s.qp_tight_failed == 0));
     let (solved, qps): (usize, usize) = tight.iter().fold((0, 0), |(a, b), s| (a + s.qp_tight, b + s.qp_solves));
     assert!(2 * solved > qps, "{solved} of {qps} QPs solved tight");

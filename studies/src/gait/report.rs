@@ -126,21 +126,26 @@ impl TimeProfile {
         ) + &self.unit_cost_clause()
     }
 
-    /// The unit costs as a clause of [`TimeProfile::line`] (empty without counts).
+    /// The unit costs as a clause of [`TimeProfile::line`] (empty without counts): ms
+    /// per interior-point iteration (split into the QPs solved without their slacks and
+    /// the others when there were any) and per Newton factorisation.
     fn unit_cost_clause(&self) -> String {
         let ms = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.1}"));
         let (tight, elastic, factor) = self.unit_costs_ms();
         if tight.is_none() && elastic.is_none() && factor.is_none() {
             return String::new();
         }
-        format!(
-            "; {:.0} QPs per start without their slacks; ms per interior-point iteration {} without slacks, {} with; \
-             {} ms per Newton factorisation",
-            self.qp_tight as f64 / self.starts as f64,
-            ms(tight),
-            ms(elastic),
-            ms(factor)
-        )
+        let qp = if tight.is_some() {
+            format!(
+                "{:.0} QPs per start without their slacks; ms per interior-point iteration {} without slacks, {} with",
+                self.qp_tight as f64 / self.starts as f64,
+                ms(tight),
+                ms(elastic)
+            )
+        } else {
+            format!("{} ms per interior-point iteration", ms(elastic))
+        };
+        format!("; {qp}; {} ms per Newton factorisation", ms(factor))
     }
 }
 
@@ -460,7 +465,18 @@ mod tests {
         assert!((elastic.unwrap() - 1e3 * 20.4 / 140.0).abs() < 1e-9, "{elastic:?}");
         assert!((factor.unwrap() - 80.0).abs() < 1e-9, "{factor:?}");
         assert!(
-            p.line().contains("5 QPs per start without their slacks; ms per interior-point iteration 10.0"),
+            p.line()
+                .contains("5 QPs per start without their slacks; ms per interior-point iteration 10.0 without slacks"),
+            "{}",
+            p.line()
+        );
+        // without tight QPs: one interior-point cost
+        for s in &mut new.stages {
+            (s.qp_tight_iterations, s.time_qp_tight_s, s.qp_tight) = (Some(0), Some(0.0), Some(0));
+        }
+        let p = TimeProfile::of(&[&new]).expect("counts");
+        assert!(
+            p.line().ends_with("; 105.0 ms per interior-point iteration; 80.0 ms per Newton factorisation"),
             "{}",
             p.line()
         );
