@@ -52,6 +52,20 @@ impl Csc {
         }
         s
     }
+    /// The first `ncols` columns with their entries in the first `nrows` rows, for a
+    /// matrix whose first `ncols` columns have no entry below row `nrows` (checked in
+    /// debug builds): a prefix of the column pointers, row indices and values.
+    pub fn leading_columns(&self, ncols: usize, nrows: usize) -> Csc {
+        let nnz = self.colptr[ncols];
+        debug_assert!(self.rowidx[..nnz].iter().all(|&r| r < nrows), "an entry below row {nrows}");
+        Csc {
+            nrows,
+            ncols,
+            colptr: self.colptr[..=ncols].to_vec(),
+            rowidx: self.rowidx[..nnz].to_vec(),
+            values: self.values[..nnz].to_vec(),
+        }
+    }
     fn to_clarabel(&self) -> CscMatrix<f64> {
         CscMatrix::new(self.nrows, self.ncols, self.colptr.clone(), self.rowidx.clone(), self.values.clone())
     }

@@ -29,9 +29,6 @@ pub(super) struct ElasticStructure {
     jmap: Vec<[(usize, f64); 2]>,
     /// First row of the d-bound block.
     bound_row: usize,
-    /// The same QP without the slacks (columns d, rows up to the bound block's end): the
-    /// constraints linearised as they are. See [`ElasticStructure::tight_qp`].
-    pub(super) tight: Csc,
 }
 
 const NONE: usize = usize::MAX;
@@ -142,16 +139,7 @@ impl ElasticStructure {
             .collect();
         let a =
             Csc { nrows: n_rows, ncols: nz, colptr: pat.col_ptr().to_vec(), rowidx: pat.row_idx().to_vec(), values };
-        // the d columns come first and hold no slack row: their entries are A's first ones
-        let tight_nnz = a.colptr[n];
-        let tight = Csc {
-            nrows: slack_row,
-            ncols: n,
-            colptr: a.colptr[..=n].to_vec(),
-            rowidx: a.rowidx[..tight_nnz].to_vec(),
-            values: a.values[..tight_nnz].to_vec(),
-        };
-        Self { n, nz, eq_row, lo_row, up_row, n_eq, n_rows, a, jmap, bound_row, tight }
+        Self { n, nz, eq_row, lo_row, up_row, n_eq, n_rows, a, jmap, bound_row }
     }
 
     /// Rows of the tight QP: the elastic QP's rows without the slacks' sign rows.
@@ -159,20 +147,13 @@ impl ElasticStructure {
         self.bound_row + 2 * self.n
     }
 
-    /// The elastic QP (P over z, q, b) without its slacks: P and q over d, b without the
-    /// slacks' rows. Solved with [`ElasticStructure::tight`] as A, it gives the elastic
-    /// QP's solution with zero slacks whenever that is one ([`ElasticStructure::widen`]).
-    pub(super) fn tight_qp(&self, p: &Csc, q: &[f64], b: &[f64]) -> (Csc, Vec<f64>, Vec<f64>) {
-        let n = self.n;
-        let nnz = p.colptr[n];
-        let pt = Csc {
-            nrows: n,
-            ncols: n,
-            colptr: p.colptr[..=n].to_vec(),
-            rowidx: p.rowidx[..nnz].to_vec(),
-            values: p.values[..nnz].to_vec(),
-        };
-        (pt, q[..n].to_vec(), b[..self.tight_rows()].to_vec())
+    /// The elastic QP (P over z, q, b) without its slacks, the constraints linearised as
+    /// they are: A, P and q over d, A and b without the slacks' sign rows. Its solution,
+    /// widened ([`ElasticStructure::widen`]), is the elastic QP's whenever that has zero
+    /// slacks. Built per call: only a tight attempt pays for it.
+    pub(super) fn tight_qp(&self, p: &Csc, q: &[f64], b: &[f64]) -> (Csc, Csc, Vec<f64>, Vec<f64>) {
+        let (n, rows) = (self.n, self.tight_rows());
+        (self.a.leading_columns(n, rows), p.leading_columns(n, n), q[..n].to_vec(), b[..rows].to_vec())
     }
 
     /// A tight QP's solution (z over d, y over its rows) as a solution of the elastic QP
@@ -216,8 +197,6 @@ impl ElasticStructure {
                 }
             }
         }
-        let nnz = self.tight.values.len();
-        self.tight.values.copy_from_slice(&self.a.values[..nnz]);
     }
 
     /// Right-hand side for constraint values `c` and the step box [lo, hi].
@@ -350,8 +329,8 @@ mod tests {
     #[test]
     fn the_tight_qp_widened_is_the_elastic_solution_when_the_penalty_covers_the_multipliers() {
         let (es, p, b, q) = small_qp(10.0);
-        let (pt, qt, bt) = es.tight_qp(&p, &q, &b);
-        let (zt, yt) = solve(&es, &es.tight, &pt, &qt, &bt);
+        let (at, pt, qt, bt) = es.tight_qp(&p, &q, &b);
+        let (zt, yt) = solve(&es, &at, &pt, &qt, &bt);
         let (zw, yw) = es.widen(&zt, &yt, &q).expect("multipliers below the penalty");
         let (ze, ye) = solve(&es, &es.a, &p, &q, &b);
         assert!(es.slacks_vanish(&ze) && es.slacks_vanish(&zw), "{ze:?}");
@@ -367,8 +346,8 @@ mod tests {
     fn a_multiplier_above_the_penalty_sends_the_qp_back_to_its_slacks() {
         // ν = 1 < 1.75: the elastic QP pays for violating the inequality instead
         let (es, p, b, q) = small_qp(1.0);
-        let (pt, qt, bt) = es.tight_qp(&p, &q, &b);
-        let (zt, yt) = solve(&es, &es.tight, &pt, &qt, &bt);
+        let (at, pt, qt, bt) = es.tight_qp(&p, &q, &b);
+        let (zt, yt) = solve(&es, &at, &pt, &qt, &bt);
         assert!(es.widen(&zt, &yt, &q).is_none());
         let (ze, _) = solve(&es, &es.a, &p, &q, &b);
         assert!(!es.slacks_vanish(&ze), "{ze:?}");

@@ -579,9 +579,9 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
     /// ([`SqpSettings::tight_qps`](crate::SqpSettings)).
     fn solve_qp(&mut self, p: &Csc, q: &[f64], b: &[f64]) -> Result<QpSolution, QpError> {
         if self.set.tight_qps && self.tight_hint {
-            let (pt, qt, bt) = self.es.tight_qp(p, q, b);
+            let (at, pt, qt, bt) = self.es.tight_qp(p, q, b);
             let widened = self
-                .solve_counted(&pt, &qt, &bt, true)
+                .solve_counted(Some(&at), &pt, &qt, &bt)
                 .ok()
                 .and_then(|s| self.es.widen(&s.z, &s.y, q).map(|(z, y)| QpSolution { z, y, ..s }));
             if let Some(sol) = widened {
@@ -590,21 +590,22 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             }
             self.stats.qp_tight_failed += 1;
         }
-        let r = self.solve_counted(p, q, b, false);
+        let r = self.solve_counted(None, p, q, b);
         if let Ok(s) = &r {
             self.tight_hint = self.es.slacks_vanish(&s.z);
         }
         r
     }
 
-    /// One QP solve with the elastic structure's A (or its tight part), counted and timed.
-    fn solve_counted(&mut self, p: &Csc, q: &[f64], b: &[f64], tight: bool) -> Result<QpSolution, QpError> {
+    /// One QP solve, counted and timed: with the elastic structure's A, or with the
+    /// tight QP's `tight_a`.
+    fn solve_counted(&mut self, tight_a: Option<&Csc>, p: &Csc, q: &[f64], b: &[f64]) -> Result<QpSolution, QpError> {
         let ts = Instant::now();
-        let a = if tight { &self.es.tight } else { &self.es.a };
+        let a = tight_a.unwrap_or(&self.es.a);
         let r = self.qp.solve(&Qp { p, q, a, b, n_eq: self.es.n_eq });
         let dt = ts.elapsed().as_secs_f64();
         self.stats.time_qp_solve += dt;
-        if tight {
+        if tight_a.is_some() {
             self.stats.time_qp_tight += dt;
             self.stats.qp_tight_iterations += r.as_ref().map_or(0, |s| s.iterations as u64);
         }
