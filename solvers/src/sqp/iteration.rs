@@ -10,6 +10,7 @@
 //!    [`Run::second_order_correction`] and [`Run::backtrack`];
 //! 6. [`Run::take`] the accepted step, or [`Run::restore_after_stall`].
 
+use super::steering::Linearised;
 use super::ACTIVE_TOL;
 use super::{debug_enabled, ElasticStructure, IterInfo, Observer, SqpResult, SqpSettings, SqpStats, SqpStatus};
 use super::{eval_point, kkt_errors, pt_trial, stalled_penalty, update_radius, violation, Filter, Point, StepKind};
@@ -662,7 +663,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
                     continue;
                 }
             };
-            let sol = self.steer_penalty(quad, &rhs, sol, l0)?;
+            let sol = self.steer_penalty(quad, (&rhs, &lo, &hi), sol, l0)?;
             let c = self.candidate(quad, lo, hi, sol, l0);
             if c.negligible && c.step == 0.0 {
                 // x is stationary for the model: keep it and take the QP's multipliers (the
@@ -692,11 +693,13 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
     /// things: whether ν must rise (the step achieves less than 10 % of the LP's
     /// linearised decrease l0 − l∞) and whether x is an infeasible stationary point
     /// (l0 − l∞ ≈ 0). A step that already removes 10 % of l0 settles both, since
-    /// l0 − l∞ ≤ l0: the LP cannot change the outcome and is skipped.
+    /// l0 − l∞ ≤ l0: the LP cannot change the outcome and is skipped. The same holds with
+    /// any lower bound b ≤ l∞ in place of 0, and LP duality gives one for the price of a
+    /// few products with the Jacobian ([`Linearised::best_bound`]).
     fn steer_penalty(
         &mut self,
         quad: &Quadratic,
-        rhs: &[f64],
+        (rhs, lo, hi): (&[f64], &[f64], &[f64]),
         mut sol: QpSolution,
         l0: f64,
     ) -> Result<QpSolution, SqpStatus> {
@@ -705,6 +708,18 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         if !(ld > 1e-9 * (1.0 + l0) && l0 - ld < 0.1 * l0) {
             return Ok(sol);
         }
+        // a lower bound on l∞ that already settles both questions makes the LP redundant
+        // (see `steering`); the margin keeps the infeasibility test's 1e-10 out of reach
+        // of the LP's interior-point tolerance
+        if self.set.skip_decided_feasibility_lps && l0 - ld > 1e-8 * (1.0 + l0) {
+            let lin = Linearised { c: &self.pt.c, gl: &self.gl, gu: &self.gu, jac: &self.jac, lo, hi };
+            let lambda = self.es.multipliers(&sol.y, self.m);
+            if l0 - ld >= 0.1 * (l0 - lin.best_bound(&sol.z[..n], &lambda, self.penalty)) {
+                self.stats.feasibility_lps_skipped += 1;
+                return Ok(sol);
+            }
+        }
+        self.stats.feasibility_lps += 1;
         let feasibility_cost = self.es.linear_cost(None, 1.0);
         let Ok(fs) = self.solve_qp(&quad.zero, &feasibility_cost, rhs) else {
             return Ok(sol);

@@ -6,6 +6,7 @@
 //! - `scaling`: gradient-based scaling of the problem;
 //! - `elastic`: the elastic QP subproblem's structure;
 //! - `globalisation`: the filter, the trust-region update and the penalty watchdog;
+//! - `steering`: when penalty steering needs its feasibility LP;
 //! - `termination`: the scaled KKT errors of the termination test;
 //! - `iteration`: one solve, phase by phase;
 //! - this file: the solver's entry points and the iterate's evaluation.
@@ -16,6 +17,7 @@ mod iteration;
 pub mod report;
 mod scaling;
 pub mod settings;
+mod steering;
 mod termination;
 
 pub use report::{IterInfo, NoObserver, Observer, SqpResult, SqpStats, SqpStatus, TablePrinter};

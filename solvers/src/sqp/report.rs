@@ -83,6 +83,11 @@ pub struct SqpStats {
     pub qp_tight_iterations: u64,
     /// See `qp_tight_iterations` \[s\].
     pub time_qp_tight: f64,
+    /// Feasibility LPs solved for penalty steering (also counted in `qp_solves`), and
+    /// those a lower bound on their value showed to be redundant, not solved.
+    pub feasibility_lps: usize,
+    /// See `feasibility_lps`.
+    pub feasibility_lps_skipped: usize,
     /// Second-order corrections tried.
     pub soc_tries: usize,
     /// QP steps accepted after backtracking along them (see `backtracking_trials`).
@@ -149,6 +154,8 @@ impl SqpStats {
         self.qp_tight_failed += other.qp_tight_failed;
         self.qp_tight_iterations += other.qp_tight_iterations;
         self.time_qp_tight += other.time_qp_tight;
+        self.feasibility_lps += other.feasibility_lps;
+        self.feasibility_lps_skipped += other.feasibility_lps_skipped;
         self.soc_tries += other.soc_tries;
         self.backtracking_steps += other.backtracking_steps;
         self.nonmonotone_steps += other.nonmonotone_steps;

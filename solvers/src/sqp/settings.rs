@@ -36,6 +36,10 @@ pub struct SqpSettings {
     /// the directions differ at roundoff level and the paths with them, and over the
     /// whole starts measured side by side no gain showed (docs/solver.md).
     pub tight_qps: bool,
+    /// Leave out a penalty-steering feasibility LP when a lower bound on its value (LP
+    /// duality) shows it cannot change the decision (true). The iterates are the same
+    /// either way; false solves every LP, for comparison.
+    pub skip_decided_feasibility_lps: bool,
     /// Most corrections per rejected step, each from the previous corrected point while
     /// each at least halves the violation (1). Measured: near feasibility on the gait
     /// problem (ν = 10, steps ~1e-3) one correction takes the ℓ1 violation of a rejected
@@ -170,6 +174,7 @@ impl Default for SqpSettings {
             eig_margin: 1e-8,
             second_order_correction: true,
             tight_qps: false,
+            skip_decided_feasibility_lps: true,
             max_second_order_corrections: 1,
             backtracking_trials: 0,
             max_time_s: None,

@@ -581,3 +581,28 @@ fn tight_qps_reach_the_same_optima_and_replace_most_elastic_qps() {
     assert!(2 * solved > qps, "{solved} of {qps} QPs solved tight");
     assert!(tight.iter().all(|s| s.qp_tight + s.qp_tight_failed <= s.qp_solves));
 }
+
+/// Leaving out the feasibility LPs whose outcome a bound already settles changes nothing
+/// but the work: the bank's iterates are the same to the last bit with every LP solved,
+/// from the usual trust radius and from a small one (1e-3), where the radius limits how
+/// far a step can reduce the violation and steering asks for LPs; some are left out.
+#[test]
+fn decided_feasibility_lps_are_left_out_without_changing_an_iterate() {
+    let every = SqpSettings { max_iter: 1000, skip_decided_feasibility_lps: false, ..Default::default() };
+    let some = SqpSettings { skip_decided_feasibility_lps: true, ..every.clone() };
+    let (mut skipped, mut solved) = (0, 0);
+    for (p, small_radius) in PROBLEMS.iter().flat_map(|&p| [(p, false), (p, true)]) {
+        let (nlp, x0) = nlp_for(p);
+        let radius = if small_radius { 1e-3 } else { every.initial_radius };
+        let a = Sqp::new(SqpSettings { initial_radius: radius, ..every.clone() }).solve(&nlp, &x0, &mut NoObserver);
+        let b = Sqp::new(SqpSettings { initial_radius: radius, ..some.clone() }).solve(&nlp, &x0, &mut NoObserver);
+        assert_eq!(a.status, b.status, "HS{p}");
+        assert_eq!(a.stats.iterations, b.stats.iterations, "HS{p}");
+        assert_eq!(a.x, b.x, "HS{p}: the iterates differ");
+        assert_eq!(a.stats.feasibility_lps_skipped, 0, "HS{p}");
+        assert_eq!(a.stats.feasibility_lps, b.stats.feasibility_lps + b.stats.feasibility_lps_skipped, "HS{p}");
+        assert_eq!(a.stats.qp_solves, b.stats.qp_solves + b.stats.feasibility_lps_skipped, "HS{p}");
+        (skipped, solved) = (skipped + b.stats.feasibility_lps_skipped, solved + b.stats.feasibility_lps);
+    }
+    assert!(skipped > 0, "no feasibility LP of the bank was left out ({solved} solved)");
+}

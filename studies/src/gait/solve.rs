@@ -95,6 +95,13 @@ pub struct StageOutcome {
     /// See `qp_tight`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_qp_tight_s: Option<f64>,
+    /// Feasibility LPs of penalty steering solved (also in `qp_solves`), and those a
+    /// bound showed to be redundant and left unsolved (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feasibility_lps: Option<usize>,
+    /// See `feasibility_lps`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feasibility_lps_skipped: Option<usize>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -255,6 +262,8 @@ pub fn solve_stages<'o>(
             qp_tight_failed: Some(r.stats.qp_tight_failed),
             qp_tight_iterations: Some(r.stats.qp_tight_iterations),
             time_qp_tight_s: Some(r.stats.time_qp_tight),
+            feasibility_lps: Some(r.stats.feasibility_lps),
+            feasibility_lps_skipped: Some(r.stats.feasibility_lps_skipped),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
