@@ -134,6 +134,9 @@ struct Run<'a, P: Nlp, Q: QpSolver> {
     newton_used: bool,
     newton_backoff: usize,
     newton_resume: usize,
+    /// Iteration and dual infeasibility where the current window of consecutive Newton
+    /// steps began (see [`newton_stalls`]).
+    newton_window: Option<(usize, f64)>,
     stats: SqpStats,
 }
 
@@ -195,6 +198,34 @@ pub(super) fn solve<P: Nlp, Q: QpSolver>(
         }
     }
     run.finish(status, start)
+}
+
+/// QP steps after a stall of the Newton steps (see `SqpSettings::newton_stall_window`).
+/// Measured on the metabolic last stage of seed 11 (`gait_last_stage`): with one QP step
+/// after each stall the Newton steps crept on as before for another 470 iterations
+/// (converged after 912, 91.8 s); with 10, converged after 516 (52.7 s).
+const NEWTON_STALL_BACKOFF: usize = 10;
+
+/// Whether consecutive Newton steps stall: called after each accepted Newton step with the
+/// dual infeasibility `inf_du` of its iteration `iter`; true when `window` iterations
+/// since the window began (all of them Newton steps: any other iteration clears
+/// `start`) have not halved it. A window that did halve it starts again. `window` 0: never.
+fn newton_stalls(start: &mut Option<(usize, f64)>, window: usize, iter: usize, inf_du: f64) -> bool {
+    if window == 0 {
+        return false;
+    }
+    match *start {
+        None => {
+            *start = Some((iter, inf_du));
+            false
+        }
+        Some((first, before)) if iter >= first + window => {
+            let stalled = inf_du > 0.5 * before;
+            *start = if stalled { None } else { Some((iter, inf_du)) };
+            stalled
+        }
+        Some(_) => false,
+    }
 }
 
 /// What [`Run::newton_step`] did.
@@ -295,6 +326,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             newton_used: false,
             newton_backoff: 0,
             newton_resume: 0,
+            newton_window: None,
             stats: SqpStats::default(),
             xl,
             xu,
@@ -419,6 +451,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         self.newton_used = false;
         let set = &self.set;
         if !(set.newton_steps && inf_pr <= set.newton_max_violation && iter >= self.newton_resume) {
+            self.newton_window = None;
             return NewtonOutcome::NotTaken { exact_hessian_ready: false };
         }
         let t0 = Instant::now();
@@ -498,6 +531,11 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
                     // a QP step next: it re-estimates the active set
                     self.newton_resume = iter + 2;
                 }
+                let window = self.set.newton_stall_window;
+                if newton_stalls(&mut self.newton_window, window, iter, self.stats.dual_infeasibility) {
+                    self.newton_resume = iter + 1 + NEWTON_STALL_BACKOFF;
+                    self.stats.newton_stalls += 1;
+                }
                 self.null_steps = 0;
                 self.stats.accepted_steps += 1;
                 self.stats.newton_steps += 1;
@@ -516,6 +554,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
                 NewtonOutcome::Taken
             }
             Err(why) => {
+                self.newton_window = None;
                 if debug_enabled() {
                     eprintln!("Newton step at iteration {iter} given up: {why}");
                 }
@@ -1091,5 +1130,30 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             status,
             stats: self.stats,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::newton_stalls;
+
+    #[test]
+    fn newton_steps_stall_when_a_window_does_not_halve_the_dual_infeasibility() {
+        let mut start = None;
+        // a window of 3 iterations at a constant dual infeasibility stalls at its end
+        assert!(!newton_stalls(&mut start, 3, 10, 5e-4));
+        assert!(!newton_stalls(&mut start, 3, 11, 5e-4));
+        assert!(!newton_stalls(&mut start, 3, 12, 4e-4));
+        assert!(newton_stalls(&mut start, 3, 13, 3e-4));
+        assert_eq!(start, None);
+        // one that halves it starts a new window from where it ended
+        assert!(!newton_stalls(&mut start, 3, 20, 1e-3));
+        assert!(!newton_stalls(&mut start, 3, 23, 4e-4));
+        assert_eq!(start, Some((23, 4e-4)));
+        assert!(!newton_stalls(&mut start, 3, 25, 3e-4));
+        assert!(newton_stalls(&mut start, 3, 26, 3e-4));
+        // switched off
+        let mut start = None;
+        assert!((0..100).all(|k| !newton_stalls(&mut start, 0, k, 1.0)));
     }
 }

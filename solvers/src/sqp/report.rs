@@ -103,6 +103,9 @@ pub struct SqpStats {
     /// Newton steps tried and given up for the QP step (active set not settled, line
     /// search failed).
     pub newton_fallbacks: usize,
+    /// Windows of Newton steps that did not halve the dual infeasibility, each followed
+    /// by QP steps (see `SqpSettings::newton_stall_window`).
+    pub newton_stalls: usize,
     /// Trust radius at the end (a warm start of a neighbouring problem can begin there).
     pub final_radius: f64,
     /// Sparse LDLᵀ factorisations of Newton systems (inertia corrections included).
@@ -162,6 +165,7 @@ impl SqpStats {
         self.filter_steps += other.filter_steps;
         self.newton_steps += other.newton_steps;
         self.newton_fallbacks += other.newton_fallbacks;
+        self.newton_stalls += other.newton_stalls;
         self.factorisations += other.factorisations;
         self.symbolic_analyses += other.symbolic_analyses;
         self.time_kkt += other.time_kkt;

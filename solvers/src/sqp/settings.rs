@@ -40,6 +40,14 @@ pub struct SqpSettings {
     /// duality) shows it cannot change the decision (true). The iterates are the same
     /// either way; false solves every LP, for comparison.
     pub skip_decided_feasibility_lps: bool,
+    /// Consecutive Newton steps after which, when they have not halved the dual
+    /// infeasibility, ten QP steps come before the next Newton attempt (30; 0: never).
+    /// Measured on the metabolic gait last stage of seed 11: without it 700 Newton steps
+    /// of ~5e-6, each releasing ~40 bounds with wrong-sign multipliers and holding them
+    /// again at a Hessian shift of 50–135, crept on at a dual infeasibility of 5e-4 to
+    /// the iteration limit (1 000 iterations, 97 s, objective 4.5143); with it the stage
+    /// converged after 516 (52.7 s, 4.4945).
+    pub newton_stall_window: usize,
     /// Most corrections per rejected step, each from the previous corrected point while
     /// each at least halves the violation (1). Measured: near feasibility on the gait
     /// problem (ν = 10, steps ~1e-3) one correction takes the ℓ1 violation of a rejected
@@ -175,6 +183,7 @@ impl Default for SqpSettings {
             second_order_correction: true,
             tight_qps: false,
             skip_decided_feasibility_lps: true,
+            newton_stall_window: 30,
             max_second_order_corrections: 1,
             backtracking_trials: 0,
             max_time_s: None,

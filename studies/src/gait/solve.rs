@@ -102,6 +102,11 @@ pub struct StageOutcome {
     /// See `feasibility_lps`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub feasibility_lps_skipped: Option<usize>,
+    /// Windows of Newton steps that did not halve the dual infeasibility and were
+    /// followed by QP steps (`solvers::SqpSettings::newton_stall_window`; none in older
+    /// records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub newton_stalls: Option<usize>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -264,6 +269,7 @@ pub fn solve_stages<'o>(
             time_qp_tight_s: Some(r.stats.time_qp_tight),
             feasibility_lps: Some(r.stats.feasibility_lps),
             feasibility_lps_skipped: Some(r.stats.feasibility_lps_skipped),
+            newton_stalls: Some(r.stats.newton_stalls),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
