@@ -13,7 +13,7 @@
 //!
 //! the LP can neither ask for a raise nor report infeasibility, and solving it changes
 //! nothing. Measured on the gait effort start of seed 1 (the shipped configuration):
-//! 199 feasibility LPs, 9.3 s of its 79 s, 43 % of the first stage's QP time, and one of
+//! 199 feasibility LPs, 9.3 s of its 77 s, 39 % of the first stage's QP time, and one of
 //! them raised the penalty.
 //!
 //! The bound is LP weak duality. Each row's violation v(r) = max(gl − r, r − gu, 0) is
