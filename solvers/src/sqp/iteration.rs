@@ -810,7 +810,8 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
 
     /// Evaluate the candidate's trial point and run the acceptance tests in turn: the
     /// ratio test, then (for a step whose violation grew) the projection and the
-    /// second-order correction, the non-monotone test, the filter, and backtracking.
+    /// second-order correction, the non-monotone test, the filter, projected
+    /// backtracking, and backtracking.
     /// `None`: rejected, the trust region shrinks.
     fn judge(&mut self, quad: &Quadratic, c: &Candidate, l0: f64, inf_pr: f64) -> Result<Option<Accepted>, SqpStatus> {
         let n = self.n;
@@ -927,12 +928,85 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         if c.negligible {
             return Ok(None);
         }
+        // shorter steps along it, projected, before a new QP on a smaller trust region
+        if self.set.projection && inf_pr <= self.set.projected_backtracking_max_violation && violation_grew {
+            if let Some(acc) = self.projected_backtrack(c, l0) {
+                return Ok(Some(acc));
+            }
+        }
         Ok(self.backtrack(c, l0))
     }
 
     /// A trial point whose violation grew, projected back onto the constraints
     /// (Gauss–Newton steps on the iterate's Jacobian, one factorisation).
     fn project_trial(&mut self, c: &Candidate, tp: &Point) -> Option<Accepted> {
+        let pp = self.project_point(tp)?;
+        let rp = c.ratio_of(pp.f + self.penalty * violation(&pp.c, &self.gl, &self.gu).0);
+        if rp < 1e-8 {
+            return None;
+        }
+        self.stats.projections += 1;
+        self.null_steps = 0;
+        self.radius = update_radius(self.radius, rp, c.step, &self.set);
+        let active = self.es.active_set(&c.sol.y, &c.lo, &c.hi, &self.xl, &self.xu, &self.pt.x);
+        Some(Accepted { pt: pp, lambda: self.es.multipliers(&c.sol.y, self.m), step: c.step, ratio: rp, active })
+    }
+
+    /// After every other test rejected a step whose violation grew: the step halved, up to
+    /// `projected_backtracking_trials` times, each shorter trial point tested as it is and
+    /// then projected. The prediction for α·d is the model's (α ∇f·d + α² ½dᵀHd and the
+    /// linearised violation of α·d), at least α times that of d for a convex model; the
+    /// trust region restarts from the step taken, as after a QP on that radius.
+    /// Measured on the last stage of effort seed 1 (30 nodes, iteration 134): a step whose
+    /// ℓ1 violation grew from 5.4e-4 to 2.6e-2 was rejected and the QP solved again at
+    /// half, a quarter and an eighth of the radius (with a second-order-correction QP
+    /// after each), 7 QPs until the projection of the eighth passed.
+    fn projected_backtrack(&mut self, c: &Candidate, l0: f64) -> Option<Accepted> {
+        let n = self.n;
+        let gd: f64 = self.grad.iter().zip(&c.d).map(|(g, d)| g * d).sum();
+        let half_dhd = c.model_obj - gd;
+        let mut alpha = 1.0;
+        for _ in 0..self.set.projected_backtracking_trials {
+            alpha *= 0.5;
+            let da: Vec<f64> = c.d.iter().map(|v| alpha * v).collect();
+            let pred_a =
+                -(alpha * gd + alpha * alpha * half_dhd) + self.penalty * (l0 - self.linearised_violation(&da));
+            if pred_a <= 0.0 {
+                return None;
+            }
+            let ratio_of = |phi: f64| (c.phi0 - phi + c.noise) / (pred_a + c.noise);
+            let tf = Instant::now();
+            let trial_a = eval_point(self.nlp, (0..n).map(|j| self.pt.x[j] + da[j]).collect());
+            self.stats.time_functions += tf.elapsed().as_secs_f64();
+            let Ok(tp) = trial_a else { continue };
+            let mut ratio_a = ratio_of(tp.f + self.penalty * violation(&tp.c, &self.gl, &self.gu).0);
+            let pt = if ratio_a >= 1e-8 {
+                tp
+            } else {
+                let Some(pp) = self.project_point(&tp) else { continue };
+                ratio_a = ratio_of(pp.f + self.penalty * violation(&pp.c, &self.gl, &self.gu).0);
+                if ratio_a < 1e-8 {
+                    continue;
+                }
+                pp
+            };
+            self.stats.projections += 1;
+            self.stats.projected_backtracks += 1;
+            self.null_steps = 0;
+            let step_a = alpha * c.step;
+            self.radius = update_radius(step_a, ratio_a, step_a, &self.set);
+            let active = self.es.active_set(&c.sol.y, &c.lo, &c.hi, &self.xl, &self.xu, &self.pt.x);
+            let lam_qp = self.es.multipliers(&c.sol.y, self.m);
+            let lambda = self.lambda.iter().zip(&lam_qp).map(|(l, q)| l + alpha * (q - l)).collect();
+            return Some(Accepted { pt, lambda, step: step_a, ratio: ratio_a, active });
+        }
+        None
+    }
+
+    /// A point projected back onto the constraints by up to 3 Gauss–Newton steps on the
+    /// iterate's Jacobian (one factorisation), its work counted; None if the first step
+    /// did not halve the violation.
+    fn project_point(&mut self, tp: &Point) -> Option<Point> {
         let mut counters = newton::Counters::default();
         let nlp = self.nlp;
         let mut eval = |x: Vec<f64>| eval_point(nlp, x).ok().map(|p| (p.f, p.c));
@@ -950,22 +1024,8 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         self.stats.symbolic_analyses += counters.symbolic_analyses;
         self.stats.time_kkt += counters.time_kkt;
         self.stats.time_functions += counters.time_functions;
-        let (xp, fp, cp) = projected?;
-        let rp = c.ratio_of(fp + self.penalty * violation(&cp, &self.gl, &self.gu).0);
-        if rp < 1e-8 {
-            return None;
-        }
-        self.stats.projections += 1;
-        self.null_steps = 0;
-        self.radius = update_radius(self.radius, rp, c.step, &self.set);
-        let active = self.es.active_set(&c.sol.y, &c.lo, &c.hi, &self.xl, &self.xu, &self.pt.x);
-        Some(Accepted {
-            pt: Point { x: xp, f: fp, c: cp },
-            lambda: self.es.multipliers(&c.sol.y, self.m),
-            step: c.step,
-            ratio: rp,
-            active,
-        })
+        let (x, f, c) = projected?;
+        Some(Point { x, f, c })
     }
 
     /// Second-order correction (Maratos effect): re-linearise the constraints at the trial

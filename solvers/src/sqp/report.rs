@@ -98,6 +98,9 @@ pub struct SqpStats {
     pub filter_steps: usize,
     /// QP steps accepted after a projection onto the constraints.
     pub projections: usize,
+    /// Of those, shortened steps projected after the whole step's projection failed
+    /// (see `SqpSettings::projected_backtracking_trials`).
+    pub projected_backtracks: usize,
     /// Accepted Newton steps (no QP in those iterations).
     pub newton_steps: usize,
     /// Newton steps tried and given up for the QP step (active set not settled, line
@@ -161,6 +164,7 @@ impl SqpStats {
         self.feasibility_lps_skipped += other.feasibility_lps_skipped;
         self.soc_tries += other.soc_tries;
         self.backtracking_steps += other.backtracking_steps;
+        self.projected_backtracks += other.projected_backtracks;
         self.nonmonotone_steps += other.nonmonotone_steps;
         self.filter_steps += other.filter_steps;
         self.newton_steps += other.newton_steps;

@@ -149,6 +149,25 @@ pub struct SqpSettings {
     /// limit HS116 lands in another local minimum (97.591 instead of 97.5875) after a
     /// projection from a violation of 1e-2.
     pub projection_max_violation: f64,
+    /// A QP step whose violation grew and which neither its projection, the non-monotone
+    /// and filter tests nor a second-order correction made acceptable: shorter steps
+    /// along it (halving each time, up to this many, 3) are projected and tested before a
+    /// new QP is solved on a smaller trust region. A trial costs a function evaluation and
+    /// a projection (one Newton-system factorisation); the QP it replaces costs a whole
+    /// interior-point solve, and its second-order correction often another. Unlike plain
+    /// backtracking (`backtracking_trials`), the projection removes the curvature error
+    /// that makes short unprojected steps fail too. Tried before the second-order
+    /// correction, it preempted corrections that would have succeeded: HS106 without
+    /// Newton steps then crawled at a trust radius of ~5e-6 to the iteration limit. 0: none.
+    pub projected_backtracking_trials: usize,
+    /// Projected backtracking only from iterates with a violation (max norm, scaled
+    /// problem) at most this (1e-3). Measured on the gait effort start of seed 1, with
+    /// projected backtracking tried before the second-order correction: from violations
+    /// up to 1e-2 it also shortened 162 steps of the contact-continuation stages, which
+    /// then ended in another basin (the last stage stuck at objective 0.37 with a
+    /// violation of 2e-2); from ≤ 1e-3 it leaves the first contact stage alone and the
+    /// start reaches its usual minimum (0.163328).
+    pub projected_backtracking_max_violation: f64,
     /// Shorter steps tried along a rejected QP step, halving each time, before the trust
     /// region shrinks and a new QP is solved (0: none, the default). A trial costs one
     /// function evaluation; a QP costs a whole interior-point solve. With a convex model
@@ -207,6 +226,8 @@ impl Default for SqpSettings {
             acceptable_iter: 15,
             projection: true,
             projection_max_violation: 1e-2,
+            projected_backtracking_trials: 3,
+            projected_backtracking_max_violation: 1e-3,
             acceptable_tol_dual: 1e-4,
             acceptable_obj_change: 1e-8,
         }

@@ -389,11 +389,15 @@ fn debug_one() {
     let p: u32 = std::env::var("HS").ok().and_then(|v| v.parse().ok()).unwrap_or(28);
     let (nlp, x0) = nlp_for(p);
     let newton_steps = std::env::var("NEWTON").map_or(true, |v| v != "0");
-    let r = Sqp::new(SqpSettings { max_iter: 3000, newton_steps, acceptable_iter: 0, ..Default::default() }).solve(
-        &nlp,
-        &x0,
-        &mut solvers::TablePrinter::default(),
-    );
+    let projected_backtracking_trials = std::env::var("PBT").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
+    let r = Sqp::new(SqpSettings {
+        max_iter: 3000,
+        newton_steps,
+        acceptable_iter: 0,
+        projected_backtracking_trials,
+        ..Default::default()
+    })
+    .solve(&nlp, &x0, &mut solvers::TablePrinter::default());
     println!("{:?} {:?} lambda {:?}", r.status, r.x, r.lambda);
     let tight =
         SqpSettings { max_iter: 3000, tol_dual: 1e-12, tol_compl: 1e-12, tol_primal: 1e-12, ..Default::default() };
@@ -567,6 +571,23 @@ fn bank_with_backtracking_along_rejected_steps() {
     let settings = SqpSettings { max_iter: 1000, backtracking_trials: 6, ..Default::default() };
     let backtracked: usize = solve_bank_to_optimum(&settings).iter().map(|s| s.backtracking_steps).sum();
     assert!(backtracked > 0, "no step of the bank was taken by backtracking");
+}
+
+/// Projected backtracking along rejected QP steps (the default) and none both solve the
+/// bank to its optima, from the usual trust radius and without Newton steps (so that the
+/// QP steps are the bank's own); with it, some rejected step is taken shortened and
+/// projected instead of being solved again on a smaller trust region.
+#[test]
+fn bank_with_and_without_projected_backtracking() {
+    let on = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
+    assert!(on.projected_backtracking_trials > 0, "projected backtracking is on by default");
+    let off = SqpSettings { projected_backtracking_trials: 0, ..on.clone() };
+    let with = solve_bank_to_optimum(&on);
+    let without = solve_bank_to_optimum(&off);
+    assert!(without.iter().all(|s| s.projected_backtracks == 0));
+    assert!(with.iter().all(|s| s.projected_backtracks <= s.projections));
+    let taken: usize = with.iter().map(|s| s.projected_backtracks).sum();
+    assert!(taken > 0, "no rejected step of the bank was taken by projected backtracking");
 }
 
 /// The bank converges to its optima with and without the tight QPs, and with them most

@@ -29,8 +29,15 @@ impl VectorFn for SlackTendon {
 fn solve(stiffness: f64, memory: usize, x0: [f64; 2]) -> solvers::SqpResult {
     let nlp = DenseNlp::new(SlackTendon { stiffness }, vec![-10.0, -10.0], vec![10.0, 10.0], vec![0.0], vec![0.0]);
     // the trust-region QP steps' acceptance is under test: Newton steps (which cross the
-    // kink by their own line search) off
-    let settings = SqpSettings { nonmonotone_memory: memory, newton_steps: false, ..Default::default() };
+    // kink by their own line search) off, and projected backtracking off: with it, the
+    // three solves below converge to the same solutions, but on paths that take no
+    // non-monotone step
+    let settings = SqpSettings {
+        nonmonotone_memory: memory,
+        newton_steps: false,
+        projected_backtracking_trials: 0,
+        ..Default::default()
+    };
     Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver)
 }
 

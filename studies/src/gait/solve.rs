@@ -107,6 +107,10 @@ pub struct StageOutcome {
     /// records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub newton_stalls: Option<usize>,
+    /// Rejected QP steps taken shortened and projected instead of solving a new QP
+    /// (`solvers::SqpSettings::projected_backtracking_trials`; none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub projected_backtracks: Option<usize>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -270,6 +274,7 @@ pub fn solve_stages<'o>(
             feasibility_lps: Some(r.stats.feasibility_lps),
             feasibility_lps_skipped: Some(r.stats.feasibility_lps_skipped),
             newton_stalls: Some(r.stats.newton_stalls),
+            projected_backtracks: Some(r.stats.projected_backtracks),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
