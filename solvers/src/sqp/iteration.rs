@@ -988,9 +988,9 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
                 if ratio_a < 1e-8 {
                     continue;
                 }
+                self.stats.projections += 1;
                 pp
             };
-            self.stats.projections += 1;
             self.stats.projected_backtracks += 1;
             self.null_steps = 0;
             let step_a = alpha * c.step;

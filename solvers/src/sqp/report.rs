@@ -98,8 +98,9 @@ pub struct SqpStats {
     pub filter_steps: usize,
     /// QP steps accepted after a projection onto the constraints.
     pub projections: usize,
-    /// Of those, shortened steps projected after the whole step's projection failed
-    /// (see `SqpSettings::projected_backtracking_trials`).
+    /// Rejected QP steps taken shortened, each trial point projected when it did not
+    /// pass as it was (see `SqpSettings::projected_backtracking_trials`; the projected
+    /// ones are also counted in `projections`).
     pub projected_backtracks: usize,
     /// Accepted Newton steps (no QP in those iterations).
     pub newton_steps: usize,

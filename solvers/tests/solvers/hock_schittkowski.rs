@@ -585,7 +585,6 @@ fn bank_with_and_without_projected_backtracking() {
     let with = solve_bank_to_optimum(&on);
     let without = solve_bank_to_optimum(&off);
     assert!(without.iter().all(|s| s.projected_backtracks == 0));
-    assert!(with.iter().all(|s| s.projected_backtracks <= s.projections));
     let taken: usize = with.iter().map(|s| s.projected_backtracks).sum();
     assert!(taken > 0, "no rejected step of the bank was taken by projected backtracking");
 }
