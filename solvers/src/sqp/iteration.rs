@@ -930,11 +930,11 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         }
         // shorter steps along it, projected, before a new QP on a smaller trust region
         if self.set.projection && inf_pr <= self.set.projected_backtracking_max_violation && violation_grew {
-            if let Some(acc) = self.projected_backtrack(c, l0) {
+            if let Some(acc) = self.backtrack(c, l0, self.set.projected_backtracking_trials, true) {
                 return Ok(Some(acc));
             }
         }
-        Ok(self.backtrack(c, l0))
+        Ok(self.backtrack(c, l0, self.set.backtracking_trials, false))
     }
 
     /// A trial point whose violation grew, projected back onto the constraints
@@ -950,57 +950,6 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         self.radius = update_radius(self.radius, rp, c.step, &self.set);
         let active = self.es.active_set(&c.sol.y, &c.lo, &c.hi, &self.xl, &self.xu, &self.pt.x);
         Some(Accepted { pt: pp, lambda: self.es.multipliers(&c.sol.y, self.m), step: c.step, ratio: rp, active })
-    }
-
-    /// After every other test rejected a step whose violation grew: the step halved, up to
-    /// `projected_backtracking_trials` times, each shorter trial point tested as it is and
-    /// then projected. The prediction for α·d is the model's (α ∇f·d + α² ½dᵀHd and the
-    /// linearised violation of α·d), at least α times that of d for a convex model; the
-    /// trust region restarts from the step taken, as after a QP on that radius.
-    /// Measured on the last stage of effort seed 1 (30 nodes, iteration 134): a step whose
-    /// ℓ1 violation grew from 5.4e-4 to 2.6e-2 was rejected and the QP solved again at
-    /// half, a quarter and an eighth of the radius (with a second-order-correction QP
-    /// after each), 7 QPs until the projection of the eighth passed.
-    fn projected_backtrack(&mut self, c: &Candidate, l0: f64) -> Option<Accepted> {
-        let n = self.n;
-        let gd: f64 = self.grad.iter().zip(&c.d).map(|(g, d)| g * d).sum();
-        let half_dhd = c.model_obj - gd;
-        let mut alpha = 1.0;
-        for _ in 0..self.set.projected_backtracking_trials {
-            alpha *= 0.5;
-            let da: Vec<f64> = c.d.iter().map(|v| alpha * v).collect();
-            let pred_a =
-                -(alpha * gd + alpha * alpha * half_dhd) + self.penalty * (l0 - self.linearised_violation(&da));
-            if pred_a <= 0.0 {
-                return None;
-            }
-            let ratio_of = |phi: f64| (c.phi0 - phi + c.noise) / (pred_a + c.noise);
-            let tf = Instant::now();
-            let trial_a = eval_point(self.nlp, (0..n).map(|j| self.pt.x[j] + da[j]).collect());
-            self.stats.time_functions += tf.elapsed().as_secs_f64();
-            let Ok(tp) = trial_a else { continue };
-            let mut ratio_a = ratio_of(tp.f + self.penalty * violation(&tp.c, &self.gl, &self.gu).0);
-            let pt = if ratio_a >= 1e-8 {
-                tp
-            } else {
-                let Some(pp) = self.project_point(&tp) else { continue };
-                ratio_a = ratio_of(pp.f + self.penalty * violation(&pp.c, &self.gl, &self.gu).0);
-                if ratio_a < 1e-8 {
-                    continue;
-                }
-                self.stats.projections += 1;
-                pp
-            };
-            self.stats.projected_backtracks += 1;
-            self.null_steps = 0;
-            let step_a = alpha * c.step;
-            self.radius = update_radius(step_a, ratio_a, step_a, &self.set);
-            let active = self.es.active_set(&c.sol.y, &c.lo, &c.hi, &self.xl, &self.xu, &self.pt.x);
-            let lam_qp = self.es.multipliers(&c.sol.y, self.m);
-            let lambda = self.lambda.iter().zip(&lam_qp).map(|(l, q)| l + alpha * (q - l)).collect();
-            return Some(Accepted { pt, lambda, step: step_a, ratio: ratio_a, active });
-        }
-        None
     }
 
     /// A point projected back onto the constraints by up to 3 Gauss–Newton steps on the
@@ -1071,15 +1020,25 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         None
     }
 
-    /// Backtracking along a rejected step (function evaluations only): halve it while
-    /// the model still predicts a decrease, take the first fraction the ratio test accepts.
-    fn backtrack(&mut self, c: &Candidate, l0: f64) -> Option<Accepted> {
+    /// Backtracking along a rejected step: halve it, up to `trials` times, while the model
+    /// still predicts a decrease, and take the first fraction the ratio test accepts. The
+    /// prediction for α·d is the model's (α ∇f·d + α² ½dᵀHd and the linearised violation
+    /// of α·d), at least α times that of d for a convex model; the trust region restarts
+    /// from the step taken, as after a QP on that radius.
+    ///
+    /// With `project`, a fraction that fails as it is is projected onto the constraints and
+    /// tested again (projected backtracking, for steps whose violation grew). Measured on
+    /// the last stage of effort seed 1 (30 nodes, iteration 134): a step whose ℓ1
+    /// violation grew from 5.4e-4 to 2.6e-2 was rejected and the QP solved again at half,
+    /// a quarter and an eighth of the radius (with a second-order-correction QP after
+    /// each), 7 QPs until the projection of the eighth passed.
+    fn backtrack(&mut self, c: &Candidate, l0: f64, trials: usize, project: bool) -> Option<Accepted> {
         let n = self.n;
         let gd: f64 = self.grad.iter().zip(&c.d).map(|(g, d)| g * d).sum();
         let half_dhd = c.model_obj - gd;
         let mut alpha = 1.0;
         let mut found = None;
-        for _ in 0..self.set.backtracking_trials {
+        for _ in 0..trials {
             alpha *= 0.5;
             let da: Vec<f64> = c.d.iter().map(|v| alpha * v).collect();
             let pred_a =
@@ -1087,26 +1046,40 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             if pred_a <= 0.0 {
                 break;
             }
+            let ratio_of = |phi: f64| (c.phi0 - phi + c.noise) / (pred_a + c.noise);
             let tf = Instant::now();
             let trial_a = eval_point(self.nlp, (0..n).map(|j| self.pt.x[j] + da[j]).collect());
             self.stats.time_functions += tf.elapsed().as_secs_f64();
             let Ok(tp) = trial_a else { continue };
-            let phi_a = tp.f + self.penalty * violation(&tp.c, &self.gl, &self.gu).0;
-            let ratio_a = (c.phi0 - phi_a + c.noise) / (pred_a + c.noise);
+            let ratio_a = ratio_of(tp.f + self.penalty * violation(&tp.c, &self.gl, &self.gu).0);
             if ratio_a >= 1e-8 {
                 found = Some((tp, ratio_a));
                 break;
             }
+            if project {
+                if let Some(pp) = self.project_point(&tp) {
+                    let ratio_p = ratio_of(pp.f + self.penalty * violation(&pp.c, &self.gl, &self.gu).0);
+                    if ratio_p >= 1e-8 {
+                        self.stats.projections += 1;
+                        found = Some((pp, ratio_p));
+                        break;
+                    }
+                }
+            }
         }
-        let (tp, ratio_a) = found?;
+        let (pt, ratio_a) = found?;
         self.null_steps = 0;
-        self.stats.backtracking_steps += 1;
+        if project {
+            self.stats.projected_backtracks += 1;
+        } else {
+            self.stats.backtracking_steps += 1;
+        }
         let step_a = alpha * c.step;
         self.radius = update_radius(step_a, ratio_a, step_a, &self.set);
         let active = self.es.active_set(&c.sol.y, &c.lo, &c.hi, &self.xl, &self.xu, &self.pt.x);
         let lam_qp = self.es.multipliers(&c.sol.y, self.m);
         let lambda: Vec<f64> = self.lambda.iter().zip(&lam_qp).map(|(l, q)| l + alpha * (q - l)).collect();
-        Some(Accepted { pt: tp, lambda, step: step_a, ratio: ratio_a, active })
+        Some(Accepted { pt, lambda, step: step_a, ratio: ratio_a, active })
     }
 
     /// Phase 6: move to the accepted point.
