@@ -105,6 +105,10 @@ struct Run<'a, P: Nlp, Q: QpSolver> {
     last_step: f64,
     last_ratio: f64,
     soc_used: bool,
+    /// Second-order corrections in a row that failed, and candidates since the last one
+    /// tried ([`Run::corrected`]).
+    soc_failures: usize,
+    soc_skipped: usize,
     /// Whether the last QP paid for no violation, so that the next is tried tight.
     tight_hint: bool,
     null_steps: usize,
@@ -310,6 +314,8 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             last_step: 0.0,
             last_ratio: f64::NAN,
             soc_used: false,
+            soc_failures: 0,
+            soc_skipped: 0,
             tight_hint: false,
             null_steps: 0,
             restorations: 0,
@@ -863,7 +869,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         // objective 0.56 to 0.83 at iteration 98 (1.8 instead of 1.1 QPs per iteration).
         let soc_first = self.set.second_order_correction && inf_pr <= self.set.tol_primal && violation_grew;
         let mut corrected = match (&trial, l1_trial) {
-            (Some(tp), Some(l1)) if soc_first => self.second_order_correction(quad, c, tp, l1),
+            (Some(tp), Some(l1)) if soc_first => self.corrected(quad, c, tp, l1),
             _ => None,
         };
         if corrected.is_none() {
@@ -914,7 +920,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             }
             if self.set.second_order_correction && !soc_first {
                 corrected = match (&trial, l1_trial) {
-                    (Some(tp), Some(l1)) => self.second_order_correction(quad, c, tp, l1),
+                    (Some(tp), Some(l1)) => self.corrected(quad, c, tp, l1),
                     _ => None,
                 };
             }
@@ -977,6 +983,22 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
         Some(Point { x, f, c })
     }
 
+    /// The second-order correction, unless the last ones failed: after
+    /// `soc_skip_after_failures` failures in a row only every `soc_retry_every`-th
+    /// candidate is corrected, until one succeeds.
+    fn corrected(&mut self, quad: &Quadratic, c: &Candidate, tp: &Point, l1: f64) -> Option<Accepted> {
+        let streak = self.set.soc_skip_after_failures;
+        if streak > 0 && self.soc_failures >= streak && self.soc_skipped + 1 < self.set.soc_retry_every {
+            self.soc_skipped += 1;
+            self.stats.soc_skipped += 1;
+            return None;
+        }
+        self.soc_skipped = 0;
+        let acc = self.second_order_correction(quad, c, tp, l1);
+        self.soc_failures = if acc.is_some() { 0 } else { self.soc_failures + 1 };
+        acc
+    }
+
     /// Second-order correction (Maratos effect): re-linearise the constraints at the trial
     /// point, keep the model of the objective; repeated from the corrected point (up to
     /// `max_second_order_corrections`) while each correction at least halves the violation.
@@ -1002,6 +1024,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             let l1_2 = violation(&tp2.c, &self.gl, &self.gu).0;
             let r2 = c.ratio_of(tp2.f + self.penalty * l1_2);
             if r2 >= 1e-8 {
+                self.stats.soc_accepted += 1;
                 let step2 = self.scaled_length(&s2d);
                 let active = self.es.active_set(&s2.y, &c.lo, &c.hi, &self.xl, &self.xu, &self.pt.x);
                 return Some(Accepted {

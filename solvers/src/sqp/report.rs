@@ -88,8 +88,13 @@ pub struct SqpStats {
     pub feasibility_lps: usize,
     /// See `feasibility_lps`.
     pub feasibility_lps_skipped: usize,
-    /// Second-order corrections tried.
+    /// Second-order corrections tried (each a QP).
     pub soc_tries: usize,
+    /// Steps accepted after a second-order correction.
+    pub soc_accepted: usize,
+    /// Corrections not tried because the last ones failed (see
+    /// `SqpSettings::soc_skip_after_failures`).
+    pub soc_skipped: usize,
     /// QP steps accepted after backtracking along them (see `backtracking_trials`).
     pub backtracking_steps: usize,
     /// Steps accepted only by the non-monotone test.
@@ -164,6 +169,8 @@ impl SqpStats {
         self.feasibility_lps += other.feasibility_lps;
         self.feasibility_lps_skipped += other.feasibility_lps_skipped;
         self.soc_tries += other.soc_tries;
+        self.soc_accepted += other.soc_accepted;
+        self.soc_skipped += other.soc_skipped;
         self.backtracking_steps += other.backtracking_steps;
         self.projected_backtracks += other.projected_backtracks;
         self.nonmonotone_steps += other.nonmonotone_steps;

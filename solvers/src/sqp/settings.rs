@@ -55,6 +55,17 @@ pub struct SqpSettings {
     /// it acceptable; but over whole solves 2 corrections gave no faster gait stage and
     /// 25–42 % more iterations on the reaching metabolic problems, so the default is 1.
     pub max_second_order_corrections: usize,
+    /// After this many second-order corrections in a row failed, only every
+    /// `soc_retry_every`-th step that would be corrected is (10), until one succeeds
+    /// again; 0 (the default) corrects every time. Each correction is a QP, and on the
+    /// gait stages they mostly fail: over effort seeds 1–8, 186 of 782 succeeded on 10
+    /// nodes, 1 of 143 on 15 and 9 of 181 on 30. With 3, those eight starts took 3 400
+    /// instead of 4 421 QPs and 0.872 of the time (median ratio per seed), but the first
+    /// three metabolic seeds 2 279 instead of 1 600 QPs, and seed 1's effort start (the
+    /// demo's) ended at an implausible minimum (docs/solver.md).
+    pub soc_skip_after_failures: usize,
+    /// See `soc_skip_after_failures`.
+    pub soc_retry_every: usize,
     /// Wall-time limit in seconds (none).
     pub max_time_s: Option<f64>,
     /// Trust-region scale of each variable (default max(1, |x0_j|)).
@@ -204,6 +215,8 @@ impl Default for SqpSettings {
             skip_decided_feasibility_lps: true,
             newton_stall_window: 30,
             max_second_order_corrections: 1,
+            soc_skip_after_failures: 0,
+            soc_retry_every: 10,
             backtracking_trials: 0,
             max_time_s: None,
             variable_scale: None,

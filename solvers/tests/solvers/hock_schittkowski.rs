@@ -589,6 +589,22 @@ fn bank_with_and_without_projected_backtracking() {
     assert!(taken > 0, "no rejected step of the bank was taken by projected backtracking");
 }
 
+/// Second-order corrections left out after three failures in a row and tried every time
+/// (the default) both solve the bank to its optima with the default settings; off, none
+/// is left out, and every accepted correction was tried. (Without Newton steps, k = 3
+/// takes HS116 to another point, relative error 3.6e-5.)
+#[test]
+fn bank_with_and_without_skipping_failing_corrections() {
+    let off = SqpSettings { max_iter: 1000, ..Default::default() };
+    assert_eq!(off.soc_skip_after_failures, 0, "every correction is tried by default");
+    let on = SqpSettings { soc_skip_after_failures: 3, ..off.clone() };
+    let with = solve_bank_to_optimum(&on);
+    let without = solve_bank_to_optimum(&off);
+    assert!(without.iter().all(|s| s.soc_skipped == 0));
+    assert!(with.iter().chain(&without).all(|s| s.soc_accepted <= s.soc_tries));
+    assert!(without.iter().map(|s| s.soc_accepted).sum::<usize>() > 0, "the bank takes corrected steps");
+}
+
 /// The bank converges to its optima with and without the tight QPs, and with them most
 /// QPs are solved without their elastic slacks.
 #[test]

@@ -111,6 +111,17 @@ pub struct StageOutcome {
     /// (`solvers::SqpSettings::projected_backtracking_trials`; none in older records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub projected_backtracks: Option<usize>,
+    /// Second-order corrections tried (each a QP) and the steps they made acceptable
+    /// (none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub soc_tries: Option<usize>,
+    /// See `soc_tries`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub soc_accepted: Option<usize>,
+    /// Corrections left out because the last ones failed
+    /// (`solvers::SqpSettings::soc_skip_after_failures`; none in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub soc_skipped: Option<usize>,
 }
 
 /// The result of one start: its stages and the final point.
@@ -275,6 +286,9 @@ pub fn solve_stages<'o>(
             feasibility_lps_skipped: Some(r.stats.feasibility_lps_skipped),
             newton_stalls: Some(r.stats.newton_stalls),
             projected_backtracks: Some(r.stats.projected_backtracks),
+            soc_tries: Some(r.stats.soc_tries),
+            soc_accepted: Some(r.stats.soc_accepted),
+            soc_skipped: Some(r.stats.soc_skipped),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
