@@ -105,10 +105,10 @@ struct Run<'a, P: Nlp, Q: QpSolver> {
     last_step: f64,
     last_ratio: f64,
     soc_used: bool,
-    /// Second-order corrections in a row that failed, and candidates since the last one
-    /// tried ([`Run::corrected`]).
+    /// Second-order corrections in a row that failed, and corrections left out since the
+    /// last one tried ([`Run::corrected`]).
     soc_failures: usize,
-    soc_skipped: usize,
+    soc_skips_since_try: usize,
     /// Whether the last QP paid for no violation, so that the next is tried tight.
     tight_hint: bool,
     null_steps: usize,
@@ -315,7 +315,7 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             last_ratio: f64::NAN,
             soc_used: false,
             soc_failures: 0,
-            soc_skipped: 0,
+            soc_skips_since_try: 0,
             tight_hint: false,
             null_steps: 0,
             restorations: 0,
@@ -988,12 +988,12 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
     /// candidate is corrected, until one succeeds.
     fn corrected(&mut self, quad: &Quadratic, c: &Candidate, tp: &Point, l1: f64) -> Option<Accepted> {
         let streak = self.set.soc_skip_after_failures;
-        if streak > 0 && self.soc_failures >= streak && self.soc_skipped + 1 < self.set.soc_retry_every {
-            self.soc_skipped += 1;
+        if streak > 0 && self.soc_failures >= streak && self.soc_skips_since_try + 1 < self.set.soc_retry_every {
+            self.soc_skips_since_try += 1;
             self.stats.soc_skipped += 1;
             return None;
         }
-        self.soc_skipped = 0;
+        self.soc_skips_since_try = 0;
         let acc = self.second_order_correction(quad, c, tp, l1);
         self.soc_failures = if acc.is_some() { 0 } else { self.soc_failures + 1 };
         acc

@@ -590,8 +590,9 @@ fn bank_with_and_without_projected_backtracking() {
 }
 
 /// Second-order corrections left out after three failures in a row and tried every time
-/// (the default) both solve the bank to its optima with the default settings; off, none
-/// is left out, and every accepted correction was tried. (Without Newton steps, k = 3
+/// (the default) both solve the bank to its optima with the default settings; with the
+/// rule some correction is left out, without it none, and every accepted correction was
+/// tried. (Without Newton steps, k = 3
 /// takes HS116 to another point, relative error 3.6e-5.)
 #[test]
 fn bank_with_and_without_skipping_failing_corrections() {
@@ -603,6 +604,7 @@ fn bank_with_and_without_skipping_failing_corrections() {
     assert!(without.iter().all(|s| s.soc_skipped == 0));
     assert!(with.iter().chain(&without).all(|s| s.soc_accepted <= s.soc_tries));
     assert!(without.iter().map(|s| s.soc_accepted).sum::<usize>() > 0, "the bank takes corrected steps");
+    assert!(with.iter().map(|s| s.soc_skipped).sum::<usize>() > 0, "with k = 3 no correction of the bank is left out");
 }
 
 /// The bank converges to its optima with and without the tight QPs, and with them most
