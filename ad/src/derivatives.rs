@@ -46,6 +46,12 @@ pub trait Evaluator: Send + Sync {
     fn jacobian(&self, x: &[f64], y: &mut [f64], jac: &mut [f64]);
     /// The dense n×n Hessian of wᵀf(x).
     fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]);
+    /// [`Evaluator::jacobian`] given the function's structural Jacobian pattern: functions
+    /// too wide for one dual pass skip the passes whose columns the pattern proves zero.
+    fn jacobian_with_pattern(&self, x: &[f64], y: &mut [f64], pattern: &crate::Pattern, jac: &mut [f64]) {
+        let _ = pattern;
+        self.jacobian(x, y, jac)
+    }
     /// [`Evaluator::hessian`] given the function's structural Hessian pattern (upper
     /// triangle): functions too wide for one dual pass skip the chunk pairs the pattern
     /// proves zero (e.g. a multibody residual, linear in the accelerations).
@@ -102,6 +108,8 @@ pub fn clip_psd(h: &mut [f64], n: usize, margin: f64) {
 pub const DUAL2_MAX: usize = 16;
 /// Chunk width of the hyper-dual passes used for Hessians of larger functions.
 const HYPER_CHUNK: usize = 8;
+/// Chunk width of the dual passes used for Jacobians of functions of more than 16 inputs.
+const JAC_CHUNK: usize = 16;
 
 impl<F: VectorFn> Evaluator for F {
     fn n_in(&self) -> usize {
@@ -118,6 +126,27 @@ impl<F: VectorFn> Evaluator for F {
     }
     fn hessian(&self, x: &[f64], w: &[f64], hess: &mut [f64]) {
         hessian_dense(self, x, w, hess)
+    }
+    /// Why: a path constraint on an interval's 132 inputs that reaches a few of them (the
+    /// gait problem's vertical ground force: one node's positions and velocities) otherwise
+    /// pays for all nine 16-wide passes.
+    fn jacobian_with_pattern(&self, x: &[f64], y: &mut [f64], pattern: &crate::Pattern, jac: &mut [f64]) {
+        let n = x.len();
+        if n <= JAC_CHUNK {
+            return jacobian_dense(self, x, y, jac);
+        }
+        assert_eq!(jac.len(), y.len() * n, "jacobian: output has {} entries, needs {}", jac.len(), y.len() * n);
+        let mut needed = vec![false; n.div_ceil(JAC_CHUNK)];
+        pattern.entries().for_each(|(_, j)| needed[j / JAC_CHUNK] = true);
+        jac.fill(0.0);
+        let mut evaluated = false;
+        for (c, _) in needed.iter().enumerate().filter(|(_, &k)| k) {
+            jac_pass::<F, JAC_CHUNK>(self, x, c * JAC_CHUNK, y, jac);
+            evaluated = true;
+        }
+        if !evaluated {
+            self.eval(x, y);
+        }
     }
     fn hessian_with_pattern(&self, x: &[f64], w: &[f64], pattern: &crate::Pattern, hess: &mut [f64]) {
         let n = x.len();
@@ -209,8 +238,8 @@ pub fn jacobian_dense<F: VectorFn + ?Sized>(f: &F, x: &[f64], y: &mut [f64], jac
 
 /// The Jacobian in forward passes of 16 columns each (the last one clipped).
 fn jacobian_in_chunks<F: VectorFn + ?Sized>(f: &F, x: &[f64], y: &mut [f64], jac: &mut [f64]) {
-    for c0 in (0..x.len()).step_by(16) {
-        jac_pass::<F, 16>(f, x, c0, y, jac);
+    for c0 in (0..x.len()).step_by(JAC_CHUNK) {
+        jac_pass::<F, JAC_CHUNK>(f, x, c0, y, jac);
     }
 }
 

@@ -14,39 +14,55 @@ use num_dual::{DualSVec64, HyperDualSVec64};
 pub fn jacobian_pattern<F: VectorFn + ?Sized>(f: &F, probes: &[Vec<f64>]) -> Pattern {
     let (n, m) = (f.n_in(), f.n_out());
     let mut entries = Vec::new();
-    let mut y = vec![DualSVec64::<1>::from_re(0.0); m];
     for p in probes {
-        assert_eq!(p.len(), n, "jacobian_pattern: probe has {} entries, the function takes {n}", p.len());
-        for j in 0..n {
-            let x: Vec<DualSVec64<1>> = p
-                .iter()
-                .enumerate()
-                .map(|(k, &v)| {
-                    let d = DualSVec64::<1>::from_re(v);
-                    if k == j {
-                        d.derivative(0)
-                    } else {
-                        d
-                    }
-                })
-                .collect();
-            f.eval(&x, &mut y);
-            entries.extend(y.iter().enumerate().filter(|(_, yi)| yi.eps.0.is_some()).map(|(i, _)| (i, j)));
-        }
+        entries.extend(dependences_at(f, p));
     }
     Pattern::from_entries(m, n, entries)
 }
 
+/// The (output, input) pairs with ∂f_i/∂x_j structurally nonzero at the probe `p`.
+fn dependences_at<F: VectorFn + ?Sized>(f: &F, p: &[f64]) -> Vec<(usize, usize)> {
+    let (n, m) = (f.n_in(), f.n_out());
+    assert_eq!(p.len(), n, "pattern detection: probe has {} entries, the function takes {n}", p.len());
+    let mut entries = Vec::new();
+    let mut y = vec![DualSVec64::<1>::from_re(0.0); m];
+    for j in 0..n {
+        let x: Vec<DualSVec64<1>> = p
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| {
+                let d = DualSVec64::<1>::from_re(v);
+                if k == j {
+                    d.derivative(0)
+                } else {
+                    d
+                }
+            })
+            .collect();
+        f.eval(&x, &mut y);
+        entries.extend(y.iter().enumerate().filter(|(_, yi)| yi.eps.0.is_some()).map(|(i, _)| (i, j)));
+    }
+    entries
+}
+
 /// The upper-triangular n×n pattern of the Hessian of wᵀf for arbitrary w (union over
 /// outputs and probe points).
+///
+/// A second derivative in x_i and x_j can be nonzero only where f depends on both, so at
+/// each probe only the pairs of the inputs f depends on there are evaluated: one pass per
+/// input and one per such pair, instead of one per pair of all n inputs. A path constraint
+/// of the gait problem (132 inputs, of which a handful reach its outputs) was 8 778
+/// hyper-dual evaluations per probe, and its detection a second of every transcription.
 pub fn hessian_pattern<F: VectorFn + ?Sized>(f: &F, probes: &[Vec<f64>]) -> Pattern {
     let (n, m) = (f.n_in(), f.n_out());
     let mut entries = Vec::new();
     let mut y = vec![HyperDualSVec64::<1, 1>::from_re(0.0); m];
     for p in probes {
-        assert_eq!(p.len(), n, "hessian_pattern: probe has {} entries, the function takes {n}", p.len());
-        for i in 0..n {
-            for j in i..n {
+        let mut involved: Vec<usize> = dependences_at(f, p).into_iter().map(|(_, j)| j).collect();
+        involved.sort_unstable();
+        involved.dedup();
+        for (a, &i) in involved.iter().enumerate() {
+            for &j in &involved[a..] {
                 let x: Vec<HyperDualSVec64<1, 1>> = p
                     .iter()
                     .enumerate()
@@ -124,6 +140,74 @@ mod tests {
         for (i, k) in expect_h {
             assert!(h.contains(i, k));
         }
+    }
+
+    /// Every pair of inputs probed, as the detection did before it skipped the inputs f
+    /// does not depend on: the reference the faster detection must equal.
+    fn exhaustive_hessian_pattern<F: VectorFn>(f: &F, probes: &[Vec<f64>]) -> Pattern {
+        let (n, m) = (f.n_in(), f.n_out());
+        let mut entries = Vec::new();
+        let mut y = vec![HyperDualSVec64::<1, 1>::from_re(0.0); m];
+        for p in probes {
+            for i in 0..n {
+                for j in i..n {
+                    let x: Vec<_> = p
+                        .iter()
+                        .enumerate()
+                        .map(|(k, &v)| {
+                            let mut d = HyperDualSVec64::<1, 1>::from_re(v);
+                            if k == i {
+                                d = d.derivative1(0);
+                            }
+                            if k == j {
+                                d = d.derivative2(0);
+                            }
+                            d
+                        })
+                        .collect();
+                    f.eval(&x, &mut y);
+                    if y.iter().any(|yi| yi.eps1eps2.0.is_some()) {
+                        entries.push((i, j));
+                    }
+                }
+            }
+        }
+        Pattern::from_entries(n, n, entries)
+    }
+
+    /// Inputs reached through every kind of operation, some only linearly, one not at
+    /// all, one only on one side of a branch.
+    struct Mixed;
+    impl VectorFn for Mixed {
+        fn n_in(&self) -> usize {
+            10
+        }
+        fn n_out(&self) -> usize {
+            4
+        }
+        fn eval<D: Scalar>(&self, x: &[D], y: &mut [D]) {
+            y[0] = x[0].exp() * x[3].ln() + x[1] * 2.0 - x[9];
+            y[1] = (x[2] * x[2] + 1.0).sqrt() / (x[4].tanh() + 2.0) + x[5].powi(3);
+            y[2] = x[6].sin() * x[7].cos() + x[1].powf(1.5) + x[4].recip();
+            y[3] = if x[2].value() > 0.0 { x[3] * x[6] } else { x[0] * 4.0 };
+        }
+    }
+
+    #[test]
+    fn probing_only_the_inputs_f_depends_on_finds_every_second_derivative() {
+        let probes = probe_points(&[0.1; 10], &[2.0; 10], 3, 5);
+        let mut both = probes.clone();
+        both.push(probes[0].iter().enumerate().map(|(k, &v)| if k == 2 { -v } else { v }).collect());
+        for ps in [&probes, &both] {
+            let (fast, slow) = (hessian_pattern(&Mixed, ps), exhaustive_hessian_pattern(&Mixed, ps));
+            assert_eq!(fast.entries().collect::<Vec<_>>(), slow.entries().collect::<Vec<_>>());
+        }
+        // x8 is never used, x9 only linearly: no Hessian entries for them
+        let h = hessian_pattern(&Mixed, &both);
+        assert!(h.entries().all(|(i, j)| i != 8 && j != 8 && i != 9 && j != 9));
+        assert!(h.contains(0, 3) && h.contains(3, 6) && h.contains(1, 1) && h.contains(6, 7));
+        let sparse = [vec![1.0, 2.0, 3.0, 4.0], vec![-1.0, 2.0, 3.0, 4.0]];
+        assert_eq!(hessian_pattern(&Sparse, &sparse), exhaustive_hessian_pattern(&Sparse, &sparse));
     }
 
     #[test]

@@ -225,3 +225,24 @@ fn hessians_with_a_pattern_equal_the_dense_ones() {
     assert!(rel_err(&exact, &with) > 1e-3);
     assert!((0..40).filter(|i| !(17..=27).contains(i)).all(|i| (0..40).all(|j| with[i * 40 + j] == 0.0)));
 }
+
+/// The Jacobian given the structural pattern equals the dense one (inputs 3 and 17–30 of
+/// 40: chunks 0 and 1 of the three 16-wide passes), values included; a pattern with no
+/// entries still gives the values.
+#[test]
+fn jacobians_with_a_pattern_equal_the_dense_ones() {
+    let f = FewOfMany;
+    let probes = detect::probe_points(&[-1.0; 40], &[1.0; 40], 4, 7);
+    let pattern = detect::jacobian_pattern(&f, &probes);
+    assert!(pattern.entries().all(|(_, j)| j < 32), "the third pass is not needed");
+    let x: Vec<f64> = (0..40).map(|i| 0.1 * i as f64 - 1.3).collect();
+    let (mut y_dense, mut y_with) = ([0.0; 2], [7.0; 2]);
+    let (mut dense, mut with) = (vec![0.0; 80], vec![9.0; 80]);
+    f.jacobian(&x, &mut y_dense, &mut dense);
+    f.jacobian_with_pattern(&x, &mut y_with, &pattern, &mut with);
+    assert_eq!((dense.clone(), y_dense), (with, y_with));
+    let (mut y_none, mut none) = ([7.0; 2], vec![9.0; 80]);
+    f.jacobian_with_pattern(&x, &mut y_none, &Pattern::empty(2, 40), &mut none);
+    assert_eq!(y_none, y_dense);
+    assert!(none.iter().all(|&v| v == 0.0));
+}

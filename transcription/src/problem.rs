@@ -1126,13 +1126,14 @@ impl<M: Model> Nlp for Transcription<M> {
         v.fill(0.0);
         let blocks = self.per_interval(|iv| {
             let z = self.local(&iv.vars, y);
-            let constraints = &self.kind(iv).constraints;
-            constraints
+            let kind = self.kind(iv);
+            kind.constraints
                 .iter()
-                .map(|ev| {
+                .zip(&kind.jac_patterns)
+                .map(|(ev, pattern)| {
                     let mut local = vec![0.0; ev.n_out() * z.len()];
                     let mut res = vec![0.0; ev.n_out()];
-                    ev.jacobian(&z, &mut res, &mut local);
+                    ev.jacobian_with_pattern(&z, &mut res, pattern, &mut local);
                     local
                 })
                 .collect::<Vec<_>>()
