@@ -110,6 +110,9 @@ pub fn report(cfg: &CorrelationConfig) -> Result<CorrelationOutcome, StudyError>
 }
 
 fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<CorrelationOutcome, StudyError> {
+    // the run's wall time, measured here: the references' and the simulations' batches
+    // run at the same time, so the sum of their times would count the overlap twice
+    let started = std::time::Instant::now();
     cfg.validate()?;
     ensure_dir(&cfg.output)?;
     crate::batch::claim_settings(&cfg.output, &cfg.record_settings())?;
@@ -139,7 +142,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     };
     let threads =
         if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
-    let mut batch = crate::batch::BatchReport::default();
+    let mut errors: Vec<(String, String)> = Vec::new();
     let reference_id = |k: GaitKind| format!("reference_{}", k.as_str());
     // The reference's solves are not given up at the checkpoints: every subject starts
     // from them, and the checkpoints were measured on subjects. Measured (this solver,
@@ -264,8 +267,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     });
     for r in [reference_report, simulations_report].into_iter().flatten() {
         let r = r?;
-        batch.errors.extend(r.errors);
-        batch.time_s += r.time_s;
+        errors.extend(r.errors);
     }
     let reference_ids: std::collections::HashSet<&String> = reference_jobs.iter().map(|j| &j.0).collect();
     let references: Vec<RunRecord> = read_records::<GroupRecord>(&dir)
@@ -278,13 +280,11 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         |c: &Condition| nearest_solution(references.iter().filter(|r| r.gait == c.gait), c.speed_m_per_s);
     if let (Some(shard), true) = (shard, cfg.reference_start && cfg.retry_from_data) {
         let r = solve_failed_from_own_speeds(cfg, &jobs, &dir, shard, threads)?;
-        batch.errors.extend(r.errors);
-        batch.time_s += r.time_s;
+        errors.extend(r.errors);
     }
     if let (Some(shard), true) = (shard, cfg.reference_start && cfg.subject_continuation_steps >= 2) {
         let r = solve_failed_by_subject_continuation(cfg, &jobs, &dir, shard, threads, &reference_for)?;
-        batch.errors.extend(r.errors);
-        batch.time_s += r.time_s;
+        errors.extend(r.errors);
     }
     let (groups, unreadable) = read_records::<GroupRecord>(&dir);
     let set_aside = set_aside_records(&dir);
@@ -307,5 +307,5 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     let text = report_markdown(cfg, &records, &table) + &unreadable_markdown(&unreadable, &set_aside);
     write_atomic(&path, text.as_bytes())?;
     files.push(path);
-    Ok(CorrelationOutcome { records, unreadable, set_aside, errors: batch.errors, files, time_s: batch.time_s })
+    Ok(CorrelationOutcome { records, unreadable, set_aside, errors, files, time_s: started.elapsed().as_secs_f64() })
 }
