@@ -139,13 +139,11 @@ impl<F: VectorFn> Evaluator for F {
         let mut needed = vec![false; n.div_ceil(JAC_CHUNK)];
         pattern.entries().for_each(|(_, j)| needed[j / JAC_CHUNK] = true);
         jac.fill(0.0);
-        let mut evaluated = false;
-        for (c, _) in needed.iter().enumerate().filter(|(_, &k)| k) {
-            jac_pass::<F, JAC_CHUNK>(self, x, c * JAC_CHUNK, y, jac);
-            evaluated = true;
+        if !needed.contains(&true) {
+            return self.eval(x, y);
         }
-        if !evaluated {
-            self.eval(x, y);
+        for c in (0..needed.len()).filter(|&c| needed[c]) {
+            jac_pass::<F, JAC_CHUNK>(self, x, c * JAC_CHUNK, y, jac);
         }
     }
     fn hessian_with_pattern(&self, x: &[f64], w: &[f64], pattern: &crate::Pattern, hess: &mut [f64]) {

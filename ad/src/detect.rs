@@ -54,37 +54,39 @@ fn dependences_at<F: VectorFn + ?Sized>(f: &F, p: &[f64]) -> Vec<(usize, usize)>
 /// of the gait problem (132 inputs, of which a handful reach its outputs) was 8 778
 /// hyper-dual evaluations per probe, and its detection a second of every transcription.
 pub fn hessian_pattern<F: VectorFn + ?Sized>(f: &F, probes: &[Vec<f64>]) -> Pattern {
-    let (n, m) = (f.n_in(), f.n_out());
+    let n = f.n_in();
     let mut entries = Vec::new();
-    let mut y = vec![HyperDualSVec64::<1, 1>::from_re(0.0); m];
+    let mut y = vec![HyperDualSVec64::<1, 1>::from_re(0.0); f.n_out()];
     for p in probes {
         let mut involved: Vec<usize> = dependences_at(f, p).into_iter().map(|(_, j)| j).collect();
         involved.sort_unstable();
         involved.dedup();
         for (a, &i) in involved.iter().enumerate() {
-            for &j in &involved[a..] {
-                let x: Vec<HyperDualSVec64<1, 1>> = p
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &v)| {
-                        let mut d = HyperDualSVec64::<1, 1>::from_re(v);
-                        if k == i {
-                            d = d.derivative1(0);
-                        }
-                        if k == j {
-                            d = d.derivative2(0);
-                        }
-                        d
-                    })
-                    .collect();
-                f.eval(&x, &mut y);
-                if y.iter().any(|yi| yi.eps1eps2.0.is_some()) {
-                    entries.push((i, j));
-                }
-            }
+            entries.extend(involved[a..].iter().filter(|&&j| curvature_at(f, p, i, j, &mut y)).map(|&j| (i, j)));
         }
     }
     Pattern::from_entries(n, n, entries)
+}
+
+/// Whether ∂²f_k/∂x_i∂x_j is structurally nonzero at the probe `p` for some output k: one
+/// hyper-dual pass seeding x_i and x_j (`y` is its output buffer).
+fn curvature_at<F: VectorFn + ?Sized>(f: &F, p: &[f64], i: usize, j: usize, y: &mut [HyperDualSVec64<1, 1>]) -> bool {
+    let x: Vec<HyperDualSVec64<1, 1>> = p
+        .iter()
+        .enumerate()
+        .map(|(k, &v)| {
+            let mut d = HyperDualSVec64::<1, 1>::from_re(v);
+            if k == i {
+                d = d.derivative1(0);
+            }
+            if k == j {
+                d = d.derivative2(0);
+            }
+            d
+        })
+        .collect();
+    f.eval(&x, y);
+    y.iter().any(|yi| yi.eps1eps2.0.is_some())
 }
 
 /// Deterministic probe points: `count` points drawn uniformly in the box
@@ -145,31 +147,12 @@ mod tests {
     /// Every pair of inputs probed, as the detection did before it skipped the inputs f
     /// does not depend on: the reference the faster detection must equal.
     fn exhaustive_hessian_pattern<F: VectorFn>(f: &F, probes: &[Vec<f64>]) -> Pattern {
-        let (n, m) = (f.n_in(), f.n_out());
+        let n = f.n_in();
+        let mut y = vec![HyperDualSVec64::<1, 1>::from_re(0.0); f.n_out()];
         let mut entries = Vec::new();
-        let mut y = vec![HyperDualSVec64::<1, 1>::from_re(0.0); m];
         for p in probes {
             for i in 0..n {
-                for j in i..n {
-                    let x: Vec<_> = p
-                        .iter()
-                        .enumerate()
-                        .map(|(k, &v)| {
-                            let mut d = HyperDualSVec64::<1, 1>::from_re(v);
-                            if k == i {
-                                d = d.derivative1(0);
-                            }
-                            if k == j {
-                                d = d.derivative2(0);
-                            }
-                            d
-                        })
-                        .collect();
-                    f.eval(&x, &mut y);
-                    if y.iter().any(|yi| yi.eps1eps2.0.is_some()) {
-                        entries.push((i, j));
-                    }
-                }
+                entries.extend((i..n).filter(|&j| curvature_at(f, p, i, j, &mut y)).map(|j| (i, j)));
             }
         }
         Pattern::from_entries(n, n, entries)
