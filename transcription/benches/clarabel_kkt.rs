@@ -1,17 +1,20 @@
 //! clarabel's KKT matrix of the SQP's QP on the 30-node gait NLP, factorised the way
-//! clarabel's faer backend does it (faer 0.21: clarabel's AMD order, faer's default supernode relaxation and
-//! supernodal threshold, dynamic regularisation by the expected pivot signs) and by the
-//! project's own LDLᵀ (faer 0.24, AMD, relaxed supernodes), per form of the QP: the
-//! elastic QP the SQP solves (two slacks per equality row, each with its sign row, and two
-//! rows per variable for the step box), and the same without the slacks or without the
-//! box rows. Prints the order, the supernodes, nonzeros of L and the median times of one
-//! numeric factorisation and one solve; an interior-point iteration of clarabel costs one
-//! factorisation and three solves (`cargo bench -p transcription --bench clarabel_kkt`).
-//! A plain timing harness: every figure is the median of repeated runs in this process,
-//! and the matrix values are made quasi-definite (they do not change the work).
+//! clarabel's faer backend does it (faer 0.21: clarabel's AMD order, faer's default
+//! supernode relaxation and supernodal threshold, dynamic regularisation by the expected
+//! pivot signs) and by the project's own LDLᵀ (faer 0.24, AMD, relaxed supernodes), per
+//! form of the QP: the elastic QP the SQP solves (two slacks per equality row, each with
+//! its sign row, and two rows per variable for the step box), and the same without the
+//! slacks or without the box rows. Prints the order, the supernodes, nonzeros of L and the
+//! median times of one numeric factorisation and one solve. An interior-point iteration of
+//! clarabel costs one factorisation and three solves; that sum is also given for faer
+//! 0.21's simplicial factorisation, which clarabel's threshold picks only for small factors
+//! (`cargo bench -p transcription --bench clarabel_kkt`). A plain timing harness: every
+//! figure is the median of repeated runs in this process, and the matrix values are
+//! quasi-definite stand-ins (they do not change the work).
 
 use f21::dyn_stack::{MemBuffer, MemStack, StackReq};
 use f21::sparse::linalg::cholesky::{self as chol21, SymbolicCholeskyRaw};
+use f21::sparse::linalg::SupernodalThreshold;
 use faer021 as f21;
 use models::gait2d::{Gait2d, Gait2dParams};
 use solvers::kkt::{KktMatrix, KktOrder, Supernodes};
@@ -135,9 +138,10 @@ fn permuted_upper(
     out
 }
 
-/// faer 0.21 as clarabel's backend calls it: (supernodes or "simplicial", len of L's
-/// values, factorisation ms, solve ms).
-fn faer021(f: &KktForm) -> (String, usize, f64, f64) {
+/// faer 0.21 as clarabel's backend calls it, with the given supernodal threshold
+/// (clarabel's is `AUTO`): (supernodes or "simplicial", stored values of L below the
+/// diagonal, factorisation ms, solve ms).
+fn faer021(f: &KktForm, threshold: SupernodalThreshold) -> (String, usize, f64, f64) {
     let (col_ptr, row_idx, vals) = values(f);
     // clarabel's order: the amd crate with its dense-row threshold raised 1.5×, the matrix
     // permuted before faer sees it (faer then keeps the identity order)
@@ -147,10 +151,7 @@ fn faer021(f: &KktForm) -> (String, usize, f64, f64) {
     let (col_ptr, row_idx, vals) = permuted_upper(&col_ptr, &row_idx, &vals, &iperm);
     let signs: Vec<i8> = perm.iter().map(|&old| if old < f.n_primal { 1 } else { -1 }).collect();
     let pattern = f21::sparse::SymbolicSparseColMatRef::new_checked(f.dim, f.dim, &col_ptr, None, &row_idx);
-    let params = chol21::CholeskySymbolicParams {
-        supernodal_flop_ratio_threshold: f21::sparse::linalg::SupernodalThreshold::AUTO,
-        ..Default::default()
-    };
+    let params = chol21::CholeskySymbolicParams { supernodal_flop_ratio_threshold: threshold, ..Default::default() };
     let symbolic =
         chol21::factorize_symbolic_cholesky(pattern, f21::Side::Upper, chol21::SymmetricOrdering::Identity, params)
             .expect("faer 0.21 symbolic analysis");
@@ -231,7 +232,7 @@ fn main() {
         t.m()
     );
     println!(
-        "{:<34} {:>6} | {:>11} {:>8} {:>7} {:>6} {:>9} | {:>8} {:>6} {:>7} {:>6} {:>9}",
+        "{:<34} {:>6} | {:>11} {:>8} {:>7} {:>6} {:>9} {:>11} | {:>8} {:>6} {:>7} {:>6} {:>9}",
         "form",
         "order",
         "supernodes",
@@ -239,13 +240,14 @@ fn main() {
         "factor",
         "solve",
         "IP iter",
+        "simplicial",
         "nnz(L)",
         "Mflop",
         "factor",
         "solve",
         "IP iter"
     );
-    println!("{:<41} | {:^46} | {:^41}", "", "faer 0.21 (clarabel's backend)", "faer 0.24 (the Newton systems')");
+    println!("{:<41} | {:^58} | {:^41}", "", "faer 0.21 (clarabel's backend)", "faer 0.24 (the Newton systems')");
     for (name, slacks, step_box) in [
         ("elastic, step box (the SQP's QP)", true, true),
         ("elastic, no step box rows", true, false),
@@ -253,10 +255,13 @@ fn main() {
         ("tight, no step box rows", false, false),
     ] {
         let f = form(&t, name, slacks, step_box);
-        let (kind, nnz21, f21_ms, s21_ms) = faer021(&f);
+        let (kind, nnz21, f21_ms, s21_ms) = faer021(&f, SupernodalThreshold::AUTO);
+        // what an interior-point iteration would cost if clarabel let faer factorise
+        // simplicially (its threshold is not a setting)
+        let (_, _, fs_ms, ss_ms) = faer021(&f, SupernodalThreshold::FORCE_SIMPLICIAL);
         let (nnz24, mflop, f24_ms, s24_ms) = faer024(&f);
         println!(
-            "{:<34} {:>6} | {:>11} {:>8} {:>7.2} {:>6.2} {:>9.2} | {:>8} {:>6.1} {:>7.2} {:>6.2} {:>9.2}",
+            "{:<34} {:>6} | {:>11} {:>8} {:>7.2} {:>6.2} {:>9.2} {:>11.2} | {:>8} {:>6.1} {:>7.2} {:>6.2} {:>9.2}",
             f.name,
             f.dim,
             kind,
@@ -264,6 +269,7 @@ fn main() {
             f21_ms,
             s21_ms,
             f21_ms + 3.0 * s21_ms,
+            fs_ms + 3.0 * ss_ms,
             nnz24,
             mflop,
             f24_ms,
