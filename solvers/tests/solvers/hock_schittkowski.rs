@@ -122,8 +122,7 @@ const PROBLEMS: [u32; 31] = [
     113, 116, 118,
 ];
 
-/// Problem `p` as an NLP with its standard starting point (the debugging test below runs
-/// one with its iteration table: `HS=106 cargo test … debug_one -- --ignored --nocapture`).
+/// Problem `p` as an NLP with its standard starting point.
 ///
 /// The problems' derivatives come in one dual width each ([`SingleWidth`]): the 31
 /// problems are one function of 2–15 inputs, and the exact widths compiled it ~35 times.
@@ -381,28 +380,6 @@ impl VectorFn for Hs {
             _ => unreachable!(),
         }
     }
-}
-
-#[test]
-#[ignore]
-fn debug_one() {
-    let p: u32 = std::env::var("HS").ok().and_then(|v| v.parse().ok()).unwrap_or(28);
-    let (nlp, x0) = nlp_for(p);
-    let newton_steps = std::env::var("NEWTON").map_or(true, |v| v != "0");
-    let projected_backtracking_trials = std::env::var("PBT").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
-    let r = Sqp::new(SqpSettings {
-        max_iter: 3000,
-        newton_steps,
-        acceptable_iter: 0,
-        projected_backtracking_trials,
-        ..Default::default()
-    })
-    .solve(&nlp, &x0, &mut solvers::TablePrinter::default());
-    println!("{:?} {:?} lambda {:?}", r.status, r.x, r.lambda);
-    let tight =
-        SqpSettings { max_iter: 3000, tol_dual: 1e-12, tol_compl: 1e-12, tol_primal: 1e-12, ..Default::default() };
-    let r2 = Sqp::new(tight).solve_warm(&nlp, &r.x, Some(&r.lambda), &mut solvers::TablePrinter::default());
-    println!("tight: {:?} {} {:?}", r2.status, r2.objective, r2.x);
 }
 
 #[test]
