@@ -6,7 +6,8 @@
 //! parts a user's own study needs too: [`batch`] (parallel, resumable jobs, split between
 //! any number of worker processes on one folder), [`subjects`] (virtual subjects),
 //! [`stats`] (repeated-measures correlation), [`plot`] and [`render`] (SVG figures and
-//! their PNG renderings), [`output`] (CSV and JSON files) and [`error`] (the one error
+//! their PNG renderings), [`output`] (CSV and JSON files, written whole and durably through
+//! [`durable`]; records keep NaN and ±∞ through [`json_nonfinite`]) and [`error`] (the one error
 //! type, [`StudyError`], with what failed and where).
 //!
 //! # Example
@@ -26,8 +27,10 @@
 pub mod batch;
 pub mod config_file;
 pub mod correlation;
+pub mod durable;
 pub mod error;
 pub mod gait;
+pub mod json_nonfinite;
 pub mod output;
 pub mod plot;
 pub mod reaching;

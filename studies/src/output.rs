@@ -16,7 +16,7 @@ pub fn ensure_dir(dir: &Path) -> Result<PathBuf, StudyError> {
     Ok(dir.to_path_buf())
 }
 
-/// Write a CSV file with a header row and numeric columns of equal length.
+/// Write a CSV file with a header row and numeric columns of equal length (atomically).
 ///
 /// # Errors
 /// Mismatched column lengths or an I/O error, with the file named.
@@ -49,15 +49,15 @@ pub fn write_csv(path: &Path, header: &[&str], columns: &[&[f64]]) -> Result<(),
         }
         s.push('\n');
     }
-    std::fs::write(path, s).map_err(|e| StudyError::io("write", path, e))
+    crate::durable::write_atomic(path, s.as_bytes())
 }
 
-/// Write pretty-printed JSON.
+/// Write pretty-printed JSON (atomically: a reader sees the old file or the new one whole).
 ///
 /// # Errors
 /// An I/O error, with the file named.
 pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), StudyError> {
-    std::fs::write(path, json_text(value) + "\n").map_err(|e| StudyError::io("write", path, e))
+    crate::durable::write_atomic(path, (json_text(value) + "\n").as_bytes())
 }
 
 /// A JSON value as pretty-printed text (a `Value` always serialises).

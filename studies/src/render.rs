@@ -60,15 +60,17 @@ pub fn svg_to_png(svg: &str, png: &Path) -> Result<(), StudyError> {
         .ok_or_else(|| render_error(png, format!("figure too large ({} × {} px)", size.width(), size.height())))?;
     pixmap.fill(tiny_skia::Color::WHITE);
     resvg::render(&tree, tiny_skia::Transform::from_scale(PNG_SCALE, PNG_SCALE), &mut pixmap.as_mut());
-    pixmap.save_png(png).map_err(|e| render_error(png, format!("cannot write: {e}")))
+    let bytes = pixmap.encode_png().map_err(|e| render_error(png, format!("cannot encode: {e}")))?;
+    crate::durable::write_atomic(png, &bytes)
 }
 
-/// Write an SVG document and its PNG rendering beside it; the two files' paths.
+/// Write an SVG document and its PNG rendering beside it, each atomically; the two files'
+/// paths.
 ///
 /// # Errors
 /// An I/O or rendering error, with the file named.
 pub fn write_svg_and_png(path: &Path, svg: &str) -> Result<Vec<PathBuf>, StudyError> {
-    std::fs::write(path, svg).map_err(|e| StudyError::io("write", path, e))?;
+    crate::durable::write_atomic(path, svg.as_bytes())?;
     let png = png_path(path);
     svg_to_png(svg, &png)?;
     Ok(vec![path.to_path_buf(), png])

@@ -62,6 +62,12 @@ impl Trajectory {
     /// # Errors
     /// The I/O error, naming the file.
     pub fn write_csv(&self, path: &Path) -> Result<(), TrajectoryError> {
+        std::fs::write(path, self.csv_text())
+            .map_err(|e| TrajectoryError { path: path.display().to_string(), reason: e.to_string() })
+    }
+    /// The CSV text [`Trajectory::write_csv`] writes (for a caller that writes it its own
+    /// way, e.g. atomically).
+    pub fn csv_text(&self) -> String {
         let mut s = String::from("time");
         for n in &self.names {
             s.push(',');
@@ -75,7 +81,7 @@ impl Trajectory {
             }
             s.push('\n');
         }
-        std::fs::write(path, s).map_err(|e| TrajectoryError { path: path.display().to_string(), reason: e.to_string() })
+        s
     }
     /// Read a CSV written by [`Trajectory::write_csv`] (first column `time`).
     ///

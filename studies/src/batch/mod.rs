@@ -1,21 +1,26 @@
 //! Batches of independent jobs (the starts of the gait study, the simulations of the
 //! correlation study, a user's parameter sweep): run in parallel, with live progress,
-//! every finished job's record written atomically to disk, resumable, and split between
-//! any number of worker processes on one folder.
+//! every finished job's record written atomically and durably to disk, resumable, and
+//! split between any number of worker processes on one folder.
 //!
 //! A job's record is `DIR/<job id>.json` ([`records`]). It is written last, through a
-//! temporary file and a rename, so it exists only when everything the job wrote is
-//! complete: a rerun skips every job whose record exists and can be read, and an
-//! interrupted run loses at most the jobs that were running. A record that cannot be read
-//! is named with the reason, set aside as `*.json.corrupt`, and its job runs again.
+//! temporary file and a rename, with the size and checksum of the files the job wrote
+//! beside it, so it exists only when everything the job wrote is complete and is read only
+//! while those files still match: a rerun skips every job whose record can be read, and an
+//! interrupted run loses at most the jobs that were running. A corrupt record is named
+//! with the reason, set aside as `*.json.corrupt` under the job's claim, and its job runs
+//! again; a record a newer program wrote, or one that cannot be read at all, is left in
+//! place. A job that fails (an error, a panic, workers that die running it) leaves a note
+//! `DIR/<job id>.failed` ([`failures`]) that the summaries list.
 //!
 //! Workers: each job is claimed before it runs ([`claims`]), so processes started on one
 //! folder at any time (no count known in advance) share the jobs, and the jobs of a worker
-//! that dies are taken over once its heartbeat is older than the timeout. `--shard I/N`
-//! still restricts a process to jobs I, I+N, I+2N, … (1-based). The summary is rebuilt
-//! from whatever records are on disk.
+//! that stops are taken over once its heartbeat has stood still for the timeout.
+//! `--shard I/N` still restricts a process to jobs I, I+N, I+2N, … (1-based). The summary
+//! is rebuilt from whatever records are on disk.
 
 pub mod claims;
+pub mod failures;
 pub mod files;
 pub mod progress;
 pub mod records;
@@ -23,11 +28,15 @@ pub mod settings;
 pub mod shard;
 
 pub use claims::{claim_timeout_from_env, ClaimOutcome, Claims, CLAIM_TIMEOUT_ENV, DEFAULT_CLAIM_TIMEOUT};
+pub use failures::{
+    clear_failure, failure_path, failures_json, failures_markdown, read_failure, read_failures, write_failure,
+    FailureKind, JobFailure,
+};
 pub use files::{write_atomic, write_trajectory_atomic};
 pub use progress::JobProgress;
 pub use records::{
-    read_record, read_records, record_path, record_state, record_text, set_aside, set_aside_records, RecordState,
-    Unreadable, RECORD_SCHEMA_VERSION,
+    path_inside, read_record, read_records, record_path, record_state, record_text, set_aside, set_aside_records,
+    Attachment, RecordState, Unreadable, RECORD_SCHEMA_VERSION,
 };
 pub use settings::claim_settings;
 pub use shard::Shard;
@@ -50,8 +59,9 @@ pub struct StudyOutcome<R> {
     pub unreadable: Vec<Unreadable>,
     /// Records set aside (`*.json.corrupt`) by a run that solved their jobs again.
     pub set_aside: Vec<PathBuf>,
-    /// Jobs whose run failed with an error (no record).
-    pub errors: Vec<(String, String)>,
+    /// Jobs of this configuration that failed and have no record (their notes on disk,
+    /// whichever worker wrote them).
+    pub failed: Vec<JobFailure>,
     /// Files written (summary, figures, report).
     pub files: Vec<PathBuf>,
     /// Wall time of this run \[s\].
@@ -63,8 +73,8 @@ impl<R> StudyOutcome<R> {
     /// set-aside records, the time and every file written (`records` describes the per-job
     /// folder).
     pub fn print_files(&self, records: &str) {
-        for (id, e) in &self.errors {
-            println!("error in {id}: {e}");
+        for f in &self.failed {
+            println!("failed: {f}");
         }
         for u in &self.unreadable {
             println!("unreadable record (left out of the summary): {u}");
@@ -77,7 +87,21 @@ impl<R> StudyOutcome<R> {
             println!("  {}", f.display());
         }
     }
+
+    /// The exit status a study binary ends with when its own check passed: 3 if jobs
+    /// failed (a scheduler may requeue the run: a rerun tries them again), else 0.
+    pub fn exit_status(&self) -> i32 {
+        if self.failed.is_empty() {
+            0
+        } else {
+            EXIT_JOBS_FAILED
+        }
+    }
 }
+
+/// The exit status of a study binary whose batch has failed jobs (an error, a panic,
+/// workers that died running it): rerunning it retries them.
+pub const EXIT_JOBS_FAILED: i32 = 3;
 
 /// `summary.json`'s account of the record files that are not in the summary.
 pub fn unreadable_json(unreadable: &[Unreadable], set_aside: &[PathBuf]) -> serde_json::Value {
@@ -123,8 +147,9 @@ pub struct BatchReport {
     pub ran: usize,
     /// Jobs of this shard that other workers on the folder finished while this one ran.
     pub by_others: usize,
-    /// Jobs whose run returned an error (message per job id); their records are absent.
-    pub errors: Vec<(String, String)>,
+    /// Jobs of this run that failed (an error, a panic, workers that died running them);
+    /// their records are absent and their notes on disk.
+    pub errors: Vec<JobFailure>,
     /// Wall time \[s\].
     pub time_s: f64,
 }
@@ -212,25 +237,99 @@ impl Drop for Permit<'_> {
 
 /// When a job of [`run_batch_gated`] may start, beyond its claim: `ready` (none: always)
 /// says whether what it starts from exists yet (a job that is not ready waits, without
-/// its claim, and is looked at again after the others), and `permits` (none: the batch's
-/// own threads) limits the jobs running at once together with other batches.
+/// its claim, and is looked at again after the others), `permits` (none: the batch's
+/// own threads) limits the jobs running at once together with other batches, and
+/// `claim_timeout` (none: [`claim_timeout_from_env`]) is how long another worker's claim
+/// must stand still before this batch takes its job over.
 pub struct Gate<'a, J> {
     /// Whether a job can start now.
     pub ready: Option<&'a (dyn Fn(&J) -> bool + Sync)>,
     /// Permits shared with other batches.
     pub permits: Option<&'a Permits>,
+    /// The claim timeout.
+    pub claim_timeout: Option<Duration>,
 }
 
 impl<J> Default for Gate<'_, J> {
     fn default() -> Self {
-        Self { ready: None, permits: None }
+        Self { ready: None, permits: None, claim_timeout: None }
     }
+}
+
+/// How many workers may die running one job (killed, out of memory, a lost node: their
+/// heartbeat stops and another worker takes the job over) before it is given up as failed
+/// with that reason, instead of killing every worker that takes it.
+pub const MAX_JOB_ATTEMPTS: u32 = 3;
+
+/// What identifies one version of a file on disk (size, modification time and, on Unix,
+/// its inode), compared only for equality: whether a record was rewritten since a worker
+/// began, without comparing a file time with this host's clock.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct FileStamp(u64, Option<std::time::SystemTime>, u64);
+
+fn stamp(path: &Path) -> Option<FileStamp> {
+    let m = std::fs::metadata(path).ok()?;
+    #[cfg(unix)]
+    let inode = std::os::unix::fs::MetadataExt::ino(&m);
+    #[cfg(not(unix))]
+    let inode = 0;
+    Some(FileStamp(m.len(), m.modified().ok(), inode))
+}
+
+/// A job's state as a worker sees it before claiming it.
+enum Look {
+    /// Its record is on disk (and kept), or was written by another worker during this run.
+    Done,
+    /// Another worker gave it up as failed during this run.
+    FailedElsewhere,
+    /// A record this program does not touch (a newer program's, or one it cannot read).
+    Refused(Unreadable),
+    /// To run; with the corrupt record to set aside first, if there is one.
+    Todo(Option<Unreadable>),
+}
+
+/// The message a panic carried.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
+/// Sets a flag when dropped, also while a panic unwinds (the heartbeat's stop).
+struct SetOnDrop<'a>(&'a AtomicBool);
+
+impl Drop for SetOnDrop<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+}
+
+/// Job ids name files: unique within a batch, not empty, no folders, not hidden.
+fn check_job_ids<J>(jobs: &[(String, J)]) -> Result<(), StudyError> {
+    let mut seen = std::collections::HashSet::new();
+    for (id, _) in jobs {
+        if id.is_empty() || id.starts_with('.') || id.contains(['/', '\\']) {
+            return Err(StudyError::run(format!("`{id}` cannot name a job's files (empty, hidden or a path)")));
+        }
+        if !seen.insert(id.as_str()) {
+            return Err(StudyError::run(format!(
+                "two jobs of the batch are both named `{id}`: their records would overwrite each other"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// [`run_batch_redoing`] whose jobs also pass a [`Gate`] before they start.
 ///
+/// A job that returns an error, panics, or whose workers die [`MAX_JOB_ATTEMPTS`] times
+/// ends as a failed job: its note `DIR/<id>.failed` says why ([`failures`]), it is in the
+/// report, its claim is released, and the batch goes on. A rerun tries it again.
+///
 /// # Errors
-/// As [`run_batch`].
+/// As [`run_batch`], and jobs whose ids cannot name files or are not unique.
 #[allow(clippy::too_many_arguments)]
 pub fn run_batch_gated<J, R>(
     jobs: &[(String, J)],
@@ -247,29 +346,54 @@ where
     R: Serialize + DeserializeOwned + Send,
 {
     let start = Instant::now();
+    check_job_ids(jobs)?;
     std::fs::create_dir_all(dir).map_err(|e| StudyError::io("create", dir, e))?;
-    let claims = Claims::new(dir, claim_timeout_from_env()?);
+    let timeout = match gate.claim_timeout {
+        Some(t) => t,
+        None => claim_timeout_from_env()?,
+    };
+    let claims = Claims::new(dir, timeout);
+    let worker = claims.owner().to_string();
     let mine: Vec<&(String, J)> = jobs.iter().enumerate().filter(|(k, _)| shard.contains(*k)).map(|(_, j)| j).collect();
-    // a job is done when its record can be read (and `redo` keeps it); an unreadable
-    // record is set aside, named, and its job runs again
-    let started = std::time::SystemTime::now();
-    // a record written since this run began is done whatever `redo` says: another worker
-    // has just solved the job again (else each worker would redo it once more)
-    let fresh =
-        |id: &str| std::fs::metadata(record_path(dir, id)).and_then(|m| m.modified()).is_ok_and(|t| t >= started);
-    let done = |id: &str| match record_state::<R>(dir, id) {
-        RecordState::Read(r) => !redo(&r) || fresh(id),
-        RecordState::Missing => false,
-        RecordState::Unreadable(u) => {
-            match set_aside(&u.file) {
-                Ok(to) => eprintln!("{u}\n  kept as {}; solving {id} again", to.display()),
-                Err(e) => eprintln!("{u}\n  ({e}); solving {id} again"),
-            }
-            false
+    // what was on disk when this run began: a record or failure note that differs later
+    // was written by another worker during this run (so a job `redo` rejects, or one that
+    // failed, is not run once more by every worker)
+    let records_then: std::collections::HashMap<&str, Option<FileStamp>> =
+        mine.iter().map(|(id, _)| (id.as_str(), stamp(&record_path(dir, id)))).collect();
+    let failures_then: std::collections::HashMap<&str, Option<String>> =
+        mine.iter().map(|(id, _)| (id.as_str(), read_failure(dir, id).map(|f| f.token))).collect();
+    let look = |id: &str| -> Look {
+        let changed = || records_then.get(id).is_some_and(|then| *then != stamp(&record_path(dir, id)));
+        let failed_since = || {
+            let now = read_failure(dir, id).map(|f| f.token);
+            now.is_some() && failures_then.get(id).is_some_and(|then| *then != now)
+        };
+        match record_state::<R>(dir, id) {
+            RecordState::Read(r) if !redo(&r) || changed() => Look::Done,
+            RecordState::Refused(u) => Look::Refused(u),
+            _ if failed_since() => Look::FailedElsewhere,
+            RecordState::Corrupt(u) => Look::Todo(Some(u)),
+            RecordState::Read(_) | RecordState::Missing => Look::Todo(None),
         }
     };
-    let todo: Vec<&(String, J)> = mine.iter().copied().filter(|(id, _)| !done(id)).collect();
-    let resumed = mine.len() - todo.len();
+    let mut refused = 0;
+    let mut todo: Vec<&(String, J)> = Vec::new();
+    for job in &mine {
+        match look(&job.0) {
+            Look::Done | Look::FailedElsewhere => {}
+            Look::Refused(u) => {
+                refused += 1;
+                eprintln!("{u}\n  left in place; {} is not solved again", job.0);
+            }
+            Look::Todo(corrupt) => {
+                if let Some(u) = corrupt {
+                    eprintln!("{u}\n  it is set aside and {} solved again once claimed", job.0);
+                }
+                todo.push(*job);
+            }
+        }
+    }
+    let resumed = mine.len() - todo.len() - refused;
     let mut report = BatchReport { in_shard: mine.len(), resumed, ..Default::default() };
     if resumed > 0 {
         eprintln!("{resumed} of {} jobs already done in {} (resuming)", mine.len(), dir.display());
@@ -294,9 +418,21 @@ where
         .build()
         .map_err(|e| StudyError::run(format!("cannot start {threads} worker threads: {e}")))?;
     let say = |line: &str| if tty { overall.println(line) } else { eprintln!("{line}") };
+    // a job that ends without a record: its note for every worker and the summary
+    let fail = |id: &str, kind: FailureKind, message: String, attempts: u32| {
+        let failure = JobFailure::new(id, kind, message, &worker, attempts);
+        if claims.holds(id) {
+            if let Err(e) = write_failure(dir, &failure) {
+                say(&format!("{id}: {e}"));
+            }
+        }
+        errors.lock().unwrap_or_else(|e| e.into_inner()).push(failure);
+    };
     let stop = AtomicBool::new(false);
     std::thread::scope(|beat| {
         beat.spawn(|| claims.heartbeat(&stop));
+        // the heartbeat stops however this scope ends, a panic included
+        let _stop_heartbeat = SetOnDrop(&stop);
         let mut pending = todo;
         loop {
             // jobs another live worker holds, and jobs not ready: looked at again after this round
@@ -308,10 +444,9 @@ where
             pool.scope_fifo(|s| {
                 for job in &pending {
                     let (id, work) = (&job.0, &job.1);
-                    let (multi, overall, successes, finished, errors) =
-                        (&multi, &overall, &successes, &finished, &errors);
-                    let (run, success, claims, held, say, done) = (&run, &success, &claims, &held, &say, &done);
-                    let (ran, by_others, waiting, gate) = (&ran, &by_others, &waiting, &gate);
+                    let (multi, overall, successes, finished) = (&multi, &overall, &successes, &finished);
+                    let (run, success, claims, held, say, look) = (&run, &success, &claims, &held, &say, &look);
+                    let (ran, by_others, waiting, gate, fail) = (&ran, &by_others, &waiting, &gate, &fail);
                     s.spawn_fifo(move |_| {
                         let finished_elsewhere = || {
                             by_others.fetch_add(1, Ordering::SeqCst);
@@ -319,47 +454,86 @@ where
                             overall.inc(1);
                         };
                         // another worker may have finished it since the list was made
-                        if done(id) {
+                        if !matches!(look(id), Look::Todo(_)) {
                             return finished_elsewhere();
                         }
                         if gate.ready.is_some_and(|ready| !ready(work)) {
                             waiting.lock().unwrap_or_else(|e| e.into_inner()).push(*job);
                             return;
                         }
-                        match claims.try_claim(id) {
+                        let attempt = match claims.try_claim(id) {
                             Ok(ClaimOutcome::HeldBy(owner)) => {
                                 held.lock().unwrap_or_else(|e| e.into_inner()).push((*job, owner));
                                 return;
                             }
-                            Ok(ClaimOutcome::Claimed { took_over: Some(from) }) => {
-                                say(&format!("{id}: taking over from {from}"));
+                            Ok(ClaimOutcome::Claimed { took_over, attempt }) => {
+                                if let Some(from) = &took_over {
+                                    say(&format!("{id}: taking over from {from} (attempt {attempt})"));
+                                }
+                                if attempt > MAX_JOB_ATTEMPTS {
+                                    let why = format!(
+                                        "{} workers stopped while running it (the last: {}); given up",
+                                        attempt - 1,
+                                        took_over.unwrap_or_default()
+                                    );
+                                    say(&format!("{id}: failed: {why}"));
+                                    fail(id, FailureKind::WorkerDied, why, attempt - 1);
+                                    claims.release(id);
+                                    finished.fetch_add(1, Ordering::SeqCst);
+                                    overall.inc(1);
+                                    return;
+                                }
+                                attempt
                             }
-                            Ok(ClaimOutcome::Claimed { took_over: None }) => {}
                             Err(e) => {
-                                errors.lock().unwrap_or_else(|e| e.into_inner()).push((id.clone(), e.to_string()));
                                 say(&format!("{id}: error: {e}"));
+                                fail(id, FailureKind::Error, e.to_string(), 0);
                                 return;
                             }
-                        }
-                        // finished by a worker that released its claim after the look above
-                        if done(id) {
-                            claims.release(id);
-                            return finished_elsewhere();
+                        };
+                        // finished by a worker that released its claim after the look above;
+                        // a corrupt record is set aside now, under the claim
+                        match look(id) {
+                            Look::Todo(None) => {}
+                            Look::Todo(Some(u)) => match set_aside(&u.file) {
+                                Ok(to) => say(&format!("{id}: its record was set aside as {}", to.display())),
+                                Err(e) => say(&format!("{id}: {e}")),
+                            },
+                            _ => {
+                                claims.release(id);
+                                return finished_elsewhere();
+                            }
                         }
                         let bar = tty.then(|| {
                             let b = multi.add(ProgressBar::new_spinner());
                             b.enable_steady_tick(Duration::from_millis(500));
                             b
                         });
-                        let progress = JobProgress { bar, label: id.clone(), last_print: Mutex::new(Instant::now()) };
+                        let progress = JobProgress::new(bar, id, claims.lost_flag(id));
                         let permit = gate.permits.map(Permits::acquire);
                         let t = Instant::now();
-                        let outcome = run(work, &progress).and_then(|r| {
-                            let path = record_path(dir, id);
-                            write_atomic(&path, record_text(&r, &path)?.as_bytes())?;
-                            Ok(r)
-                        });
+                        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(work, &progress)));
                         drop(permit);
+                        let outcome = match outcome {
+                            Ok(Ok(r)) => Ok(r),
+                            Ok(Err(e)) => Err((FailureKind::Error, e.to_string())),
+                            Err(payload) => {
+                                Err((FailureKind::Panic, format!("panicked: {}", panic_message(&*payload))))
+                            }
+                        };
+                        let outcome = match outcome {
+                            // taken over meanwhile: the new owner's record is not overwritten
+                            Ok(_) if !claims.holds(id) => None,
+                            Ok(r) => Some(
+                                write_record(dir, id, &r, &progress)
+                                    .map(|()| r)
+                                    .map_err(|e| (FailureKind::Error, e.to_string())),
+                            ),
+                            Err(e) => Some(Err(e)),
+                        };
+                        if let Some(Err((kind, message))) = &outcome {
+                            fail(id, *kind, message.clone(), attempt);
+                        }
                         claims.release(id);
                         ran.fetch_add(1, Ordering::SeqCst);
                         if let Some(b) = &progress.bar {
@@ -368,7 +542,7 @@ where
                         }
                         let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
                         let line = match &outcome {
-                            Ok(r) => {
+                            Some(Ok(r)) => {
                                 let ok = success(r);
                                 if ok {
                                     successes.fetch_add(1, Ordering::SeqCst);
@@ -379,10 +553,11 @@ where
                                     t.elapsed().as_secs_f64()
                                 )
                             }
-                            Err(e) => {
-                                errors.lock().unwrap_or_else(|e| e.into_inner()).push((id.clone(), e.to_string()));
-                                format!("[{done}/{total}] {id}: error: {e}")
-                            }
+                            Some(Err((kind, e))) => format!("[{done}/{total}] {id}: {}: {e}", kind.as_str()),
+                            None => format!(
+                                "[{done}/{total}] {id}: taken over by another worker while it ran; its result is not \
+                                 written"
+                            ),
                         };
                         say(&line);
                         overall.inc(1);
@@ -417,7 +592,6 @@ where
             next.sort_by_key(|j| jobs.iter().position(|k| std::ptr::eq(k, *j)));
             pending = next;
         }
-        stop.store(true, Ordering::SeqCst);
     });
     overall.finish_and_clear();
     report.ran = ran.into_inner();
@@ -427,124 +601,16 @@ where
     Ok(report)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_folder_refuses_jobs_solved_with_other_settings() {
-        let dir = std::env::temp_dir().join(format!("claim_settings_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let a =
-            serde_json::json!({ "problem": { "nodes": 30, "stages": [{ "epsilon": 0.01 }, { "epsilon": 0.001 }] } });
-        claim_settings(&dir, &a).unwrap();
-        claim_settings(&dir, &a).unwrap();
-        let mut b = a.clone();
-        b["problem"]["stages"][1]["epsilon"] = serde_json::json!(0.002);
-        let e = claim_settings(&dir, &b).unwrap_err().to_string();
-        assert!(e.contains("problem.stages[1].epsilon differs"), "{e}");
-        let mut c = a.clone();
-        c["problem"]["max_iter"] = serde_json::json!(5);
-        assert!(claim_settings(&dir, &c).unwrap_err().to_string().contains("problem.max_iter differs"));
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn jobs_start_in_the_order_given() {
-        let dir = std::env::temp_dir().join(format!("batch_order_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let jobs: Vec<(String, u32)> = (0..6).map(|k| (format!("job_{k:02}"), k)).collect();
-        let started = Mutex::new(Vec::new());
-        let note = |j: &u32, _: &JobProgress| {
-            started.lock().unwrap().push(*j);
-            Ok(*j)
-        };
-        run_batch(&jobs, &dir, Shard::default(), 1, note, |_| true).unwrap();
-        assert_eq!(*started.lock().unwrap(), vec![0, 1, 2, 3, 4, 5]);
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    /// Jobs that are not ready wait without blocking the others, start once ready, and two
-    /// batches side by side never run more jobs at once than their shared permits.
-    #[test]
-    fn gated_jobs_wait_for_what_they_start_from_and_share_permits() {
-        let dir = std::env::temp_dir().join(format!("batch_gate_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let permits = Permits::new(1);
-        let (running, most) = (AtomicUsize::new(0), AtomicUsize::new(0));
-        let work = |v: u32| {
-            let now = running.fetch_add(1, Ordering::SeqCst) + 1;
-            most.fetch_max(now, Ordering::SeqCst);
-            std::thread::sleep(Duration::from_millis(20));
-            running.fetch_sub(1, Ordering::SeqCst);
-            Ok::<u32, StudyError>(v)
-        };
-        let first: Vec<(String, u32)> = vec![("first".into(), 100)];
-        let later: Vec<(String, u32)> = (0..4).map(|k| (format!("later_{k}"), k)).collect();
-        let first_done = || record_path(&dir, "first").exists();
-        // job 3 does not need the first batch: it may run before it
-        let ready = |k: &u32| *k == 3 || first_done();
-        let started_early = Mutex::new(Vec::new());
-        std::thread::scope(|s| {
-            let a = s.spawn(|| {
-                let gate = Gate { ready: None, permits: Some(&permits) };
-                run_batch_gated(&first, &dir, Shard::default(), 2, |v, _| work(*v), |_| true, |_| false, gate)
-            });
-            let gate = Gate { ready: Some(&ready), permits: Some(&permits) };
-            let run = |k: &u32, _: &JobProgress| {
-                if !first_done() {
-                    started_early.lock().unwrap().push(*k);
-                }
-                work(*k)
-            };
-            let b = run_batch_gated(&later, &dir, Shard::default(), 2, run, |_| true, |_| false, gate).unwrap();
-            assert_eq!((b.ran, b.errors.len()), (4, 0));
-            assert_eq!(a.join().unwrap().unwrap().ran, 1);
-        });
-        let early = started_early.into_inner().unwrap();
-        assert!(early.iter().all(|&k| k == 3), "{early:?}");
-        assert_eq!(most.load(Ordering::SeqCst), 1, "one permit: one job at a time");
-        let values: Vec<u32> = read_records::<u32>(&dir).0.iter().map(|(_, v)| *v).collect();
-        assert_eq!(values, vec![100, 0, 1, 2, 3]);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn shard_parses_and_partitions() {
-        assert_eq!("2/4".parse::<Shard>().unwrap(), Shard { index: 2, count: 4 });
-        for bad in ["0/4", "5/4", "1/0", "x", "1/2/3", ""] {
-            assert!(bad.parse::<Shard>().is_err(), "{bad}");
-        }
-        let s: Vec<Shard> = (1..=3).map(|i| Shard { index: i, count: 3 }).collect();
-        for k in 0..10 {
-            assert_eq!(s.iter().filter(|s| s.contains(k)).count(), 1);
-        }
-    }
-
-    #[test]
-    fn batch_resumes_and_shards_into_one_folder() {
-        let dir = std::env::temp_dir().join(format!("batch_test_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let jobs: Vec<(String, u32)> = (0..7).map(|k| (format!("job_{k:02}"), k)).collect();
-        let square = |j: &u32, _: &JobProgress| if *j == 5 { Err(StudyError::run("five fails")) } else { Ok(j * j) };
-        let r1 = run_batch(&jobs, &dir, "1/2".parse().unwrap(), 2, square, |_| true).unwrap();
-        assert_eq!((r1.in_shard, r1.ran, r1.resumed), (4, 4, 0));
-        let r2 = run_batch(&jobs, &dir, "2/2".parse().unwrap(), 2, square, |_| true).unwrap();
-        assert_eq!((r2.in_shard, r2.ran), (3, 3));
-        assert_eq!(r2.errors, vec![("job_05".to_string(), "five fails".to_string())]);
-        // a full rerun only does the failed job again
-        let r3 = run_batch(&jobs, &dir, Shard::default(), 1, square, |_| true).unwrap();
-        assert_eq!((r3.resumed, r3.ran), (6, 1));
-        let (records, bad) = read_records::<u32>(&dir);
-        assert!(bad.is_empty());
-        let values: Vec<u32> = records.iter().map(|(_, v)| *v).collect();
-        assert_eq!(values, vec![0, 1, 4, 9, 16, 36]);
-        // records the caller rejects are run again, the others kept
-        let plus_one = |j: &u32, _: &JobProgress| Ok(j * j + 1);
-        let r4 = run_batch_redoing(&jobs, &dir, Shard::default(), 2, plus_one, |_| true, |v: &u32| *v >= 16).unwrap();
-        assert_eq!((r4.resumed, r4.ran), (4, 3));
-        let values: Vec<u32> = read_records::<u32>(&dir).0.iter().map(|(_, v)| *v).collect();
-        assert_eq!(values, vec![0, 1, 4, 9, 17, 26, 37]);
-        let _ = std::fs::remove_dir_all(&dir);
-    }
+/// Write job `id`'s record `r` with the files the job attached, and remove an earlier
+/// failure note of it.
+fn write_record<R: Serialize>(dir: &Path, id: &str, r: &R, progress: &JobProgress) -> Result<(), StudyError> {
+    let path = record_path(dir, id);
+    let attached = progress.attached.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    let files = attached.iter().map(|f| Attachment::of(dir, f)).collect::<Result<Vec<_>, _>>()?;
+    write_atomic(&path, record_text(r, &path, &files)?.as_bytes())?;
+    clear_failure(dir, id);
+    Ok(())
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,7 +1,14 @@
 //! Job records on disk: `DIR/<job id>.json`, each with the schema version it was written
-//! in. A record that cannot be read is never dropped silently: the reader names it with
-//! the reason, and a run that solves its job again first sets the file aside as
-//! `<job id>.json.corrupt` (the evidence of what went wrong stays).
+//! in and the size and checksum of the files written with it (its trajectory), so that a
+//! record and its files are one unit. Non-finite numbers are kept ([`crate::json_nonfinite`]).
+//!
+//! A record that cannot be read is never dropped silently: the reader names it with the
+//! reason. Only a record that was read and is not a record (truncated, malformed, or a
+//! file of it missing or changed) is *corrupt*: a run that holds the job's claim sets it
+//! aside as `<job id>.json.corrupt` (the evidence stays) and solves the job again. A
+//! record that could not be read at all (permissions, a stale NFS handle, too many open
+//! files) or that a newer program wrote is *refused*: left in place, untouched, and its job
+//! not solved again.
 
 use crate::error::StudyError;
 use serde::de::DeserializeOwned;
@@ -16,6 +23,42 @@ pub const RECORD_SCHEMA_VERSION: u64 = 2;
 
 /// The key that holds a record's schema version.
 const SCHEMA_KEY: &str = "schema_version";
+
+/// The key that holds the files written with a record, by name relative to its folder.
+const FILES_KEY: &str = "attached_files";
+
+/// A file written with a record (a trajectory), as the record names it: its size and
+/// checksum when the record was written.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct Attachment {
+    /// The file's name relative to the record's folder.
+    #[serde(skip)]
+    pub name: String,
+    /// Its size in bytes.
+    pub bytes: u64,
+    /// [`crate::durable::checksum`] of its bytes.
+    pub checksum: String,
+}
+
+impl Attachment {
+    /// The attachment of `file`, which must lie in the record folder `dir`.
+    ///
+    /// # Errors
+    /// A file outside `dir`, or one that cannot be read.
+    pub fn of(dir: &Path, file: &Path) -> Result<Self, StudyError> {
+        let name = file
+            .strip_prefix(dir)
+            .ok()
+            .and_then(|p| p.to_str())
+            .filter(|n| !n.is_empty())
+            .ok_or_else(|| {
+                StudyError::run(format!("{} is not in the record folder {}", file.display(), dir.display()))
+            })?
+            .to_string();
+        let bytes = std::fs::read(file).map_err(|e| StudyError::io("read", file, e))?;
+        Ok(Self { name, bytes: bytes.len() as u64, checksum: crate::durable::checksum(&bytes) })
+    }
+}
 
 /// The suffix a record that could not be read is renamed with before its job runs again.
 pub const SET_ASIDE_SUFFIX: &str = ".corrupt";
@@ -41,10 +84,28 @@ impl std::fmt::Display for Unreadable {
 pub enum RecordState<R> {
     /// No record: the job has not finished.
     Missing,
-    /// A record that cannot be read.
-    Unreadable(Unreadable),
+    /// A record that was read and is not one (truncated, malformed, a file of it missing
+    /// or changed): set aside and solved again under the job's claim.
+    Corrupt(Unreadable),
+    /// A record that could not be read (an I/O error other than a missing file) or that a
+    /// newer program wrote: left in place, and its job not solved again.
+    Refused(Unreadable),
     /// The record.
     Read(R),
+}
+
+/// `relative` (a path a record names, e.g. its trajectory) inside the folder `dir`.
+///
+/// # Errors
+/// A path that is absolute or climbs out of the folder (`..`): a record names files of its
+/// own folder only, and one that names another file is not read as if it were its own.
+pub fn path_inside(dir: &Path, relative: &str) -> Result<PathBuf, String> {
+    use std::path::Component;
+    let p = Path::new(relative);
+    if relative.is_empty() || !p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir)) {
+        return Err(format!("`{relative}` is not a file inside the output folder {}", dir.display()));
+    }
+    Ok(dir.join(p))
 }
 
 /// The path of job `id`'s record in `dir`.
@@ -52,16 +113,23 @@ pub fn record_path(dir: &Path, id: &str) -> PathBuf {
     dir.join(format!("{id}.json"))
 }
 
-/// A record as the JSON text written to disk, with [`RECORD_SCHEMA_VERSION`] (for a record
-/// that is a JSON object).
+/// A record as the JSON text written to disk, with [`RECORD_SCHEMA_VERSION`] and the files
+/// written with it (for a record that is a JSON object); NaN and ±∞ are kept.
 ///
 /// # Errors
 /// A record that does not serialise (a map with non-string keys).
-pub fn record_text<R: Serialize>(record: &R, path: &Path) -> Result<String, StudyError> {
-    let mut value = serde_json::to_value(record)
+pub fn record_text<R: Serialize>(record: &R, path: &Path, files: &[Attachment]) -> Result<String, StudyError> {
+    let mut value = crate::json_nonfinite::to_value(record)
         .map_err(|e| StudyError::run(format!("cannot serialise {}: {e}", path.display())))?;
     if let serde_json::Value::Object(map) = &mut value {
         map.insert(SCHEMA_KEY.into(), RECORD_SCHEMA_VERSION.into());
+        if !files.is_empty() {
+            let named: serde_json::Map<String, serde_json::Value> = files
+                .iter()
+                .map(|a| (a.name.clone(), serde_json::json!({ "bytes": a.bytes, "checksum": a.checksum })))
+                .collect();
+            map.insert(FILES_KEY.into(), named.into());
+        }
     }
     Ok(crate::output::json_text(&value))
 }
@@ -77,10 +145,49 @@ enum RecordProblem {
     BadSchema(serde_json::Value),
     #[error("not a record of this study ({0})")]
     NotARecord(serde_json::Error),
+    #[error("`{FILES_KEY}` is not a table of files with their sizes and checksums ({0})")]
+    BadFiles(serde_json::Error),
+    #[error("its file {name} is missing")]
+    FileMissing { name: String },
+    #[error("its file {name} does not match it ({now}; the record was written with {then})")]
+    FileChanged { name: String, now: String, then: String },
 }
 
-/// Parse a record's text (any schema version up to [`RECORD_SCHEMA_VERSION`]).
-fn parse_record<R: DeserializeOwned>(text: &str) -> Result<R, RecordProblem> {
+impl RecordProblem {
+    /// Whether the record is left in place untouched (not set aside).
+    fn refused(&self) -> bool {
+        matches!(self, Self::NewerSchema(_))
+    }
+}
+
+/// Check the files a record was written with against the files beside it in `dir`.
+fn check_files(files: serde_json::Value, dir: &Path) -> Result<(), RecordProblem> {
+    let files: std::collections::BTreeMap<String, Attachment> =
+        serde_json::from_value(files).map_err(RecordProblem::BadFiles)?;
+    for (name, then) in files {
+        let path = dir.join(&name);
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(RecordProblem::FileMissing { name }),
+            Err(e) => {
+                return Err(RecordProblem::FileChanged { name, now: format!("cannot read: {e}"), then: String::new() })
+            }
+        };
+        let checksum = crate::durable::checksum(&bytes);
+        if bytes.len() as u64 != then.bytes || checksum != then.checksum {
+            return Err(RecordProblem::FileChanged {
+                name,
+                now: format!("{} bytes, checksum {checksum}", bytes.len()),
+                then: format!("{} bytes, checksum {}", then.bytes, then.checksum),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Parse a record's text (any schema version up to [`RECORD_SCHEMA_VERSION`]), checking the
+/// files it was written with in its folder `dir`.
+fn parse_record<R: DeserializeOwned>(text: &str, dir: &Path) -> Result<R, RecordProblem> {
     let mut value: serde_json::Value = serde_json::from_str(text).map_err(RecordProblem::NotJson)?;
     if let serde_json::Value::Object(map) = &mut value {
         match map.remove(SCHEMA_KEY) {
@@ -91,8 +198,11 @@ fn parse_record<R: DeserializeOwned>(text: &str) -> Result<R, RecordProblem> {
                 None => return Err(RecordProblem::BadSchema(v)),
             },
         }
+        if let Some(files) = map.remove(FILES_KEY) {
+            check_files(files, dir)?;
+        }
     }
-    serde_json::from_value(value).map_err(RecordProblem::NotARecord)
+    crate::json_nonfinite::from_value(value).map_err(RecordProblem::NotARecord)
 }
 
 /// What is on disk for job `id` in `dir`.
@@ -100,10 +210,13 @@ pub fn record_state<R: DeserializeOwned>(dir: &Path, id: &str) -> RecordState<R>
     let path = record_path(dir, id);
     match std::fs::read_to_string(&path) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => RecordState::Missing,
-        Err(e) => RecordState::Unreadable(Unreadable { file: path, reason: format!("cannot read: {e}") }),
-        Ok(text) => match parse_record(&text) {
+        Err(e) => RecordState::Refused(Unreadable { file: path, reason: format!("cannot read: {e}") }),
+        Ok(text) => match parse_record(&text, dir) {
             Ok(r) => RecordState::Read(r),
-            Err(problem) => RecordState::Unreadable(Unreadable { file: path, reason: problem.to_string() }),
+            Err(problem) if problem.refused() => {
+                RecordState::Refused(Unreadable { file: path, reason: problem.to_string() })
+            }
+            Err(problem) => RecordState::Corrupt(Unreadable { file: path, reason: problem.to_string() }),
         },
     }
 }
@@ -112,7 +225,7 @@ pub fn record_state<R: DeserializeOwned>(dir: &Path, id: &str) -> RecordState<R>
 pub fn read_record<R: DeserializeOwned>(dir: &Path, id: &str) -> Option<R> {
     match record_state(dir, id) {
         RecordState::Read(r) => Some(r),
-        RecordState::Missing | RecordState::Unreadable(_) => None,
+        RecordState::Missing | RecordState::Corrupt(_) | RecordState::Refused(_) => None,
     }
 }
 
@@ -125,7 +238,7 @@ pub fn read_records<R: DeserializeOwned>(dir: &Path) -> (Vec<(String, R)>, Vec<U
         let id = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
         match record_state(dir, &id) {
             RecordState::Read(r) => ok.push((id, r)),
-            RecordState::Unreadable(u) => bad.push(u),
+            RecordState::Corrupt(u) | RecordState::Refused(u) => bad.push(u),
             RecordState::Missing => {} // removed since the folder was listed
         }
     }
@@ -185,7 +298,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let write = |id: &str, text: &str| std::fs::write(record_path(&dir, id), text).unwrap();
-        let text = record_text(&Rec { value: 1.5 }, Path::new("a.json")).unwrap();
+        let text = record_text(&Rec { value: 1.5 }, Path::new("a.json"), &[]).unwrap();
         assert!(text.contains("\"schema_version\": 2"), "{text}");
         write("a", &text);
         write("b", r#"{"value": 2.5}"#); // version 1: no key

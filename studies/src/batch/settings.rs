@@ -1,6 +1,6 @@
 //! An output folder tied to the settings its records were solved with.
 
-use super::files::write_atomic;
+use crate::durable::create_new_atomic;
 use crate::error::StudyError;
 use std::path::Path;
 
@@ -14,6 +14,12 @@ use std::path::Path;
 /// unreadable settings file, or one that cannot be written.
 pub fn claim_settings(dir: &Path, settings: &serde_json::Value) -> Result<(), StudyError> {
     let path = dir.join("settings.json");
+    // the first worker's settings become the folder's in one step: of two workers with
+    // different settings starting on a fresh folder, one creates the file and the other
+    // finds it and is refused
+    if create_new_atomic(&path, crate::output::json_text(settings).as_bytes())? {
+        return Ok(());
+    }
     match std::fs::read_to_string(&path) {
         Ok(text) => {
             let on_disk: serde_json::Value = serde_json::from_str(&text).map_err(|e| json_error(&path, &e))?;
@@ -28,9 +34,6 @@ pub fn claim_settings(dir: &Path, settings: &serde_json::Value) -> Result<(), St
                     ),
                 }),
             }
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            write_atomic(&path, crate::output::json_text(settings).as_bytes())
         }
         Err(e) => Err(StudyError::io("read", &path, e)),
     }

@@ -10,11 +10,13 @@ use studies::StudyError;
 
 const EXIT_STATUS: &str = "Exit status: 0 when the repeated-measures correlation of the two models' costs of \
 transport could be computed from the simulations on disk; 1 when it could not (too few converged simulations) or \
-a run failed; 2 for bad input (a config, a setting, an output folder of other settings).
+the run could not be completed; 2 for bad input (a config, a setting, an output folder of other settings); 3 when \
+jobs failed (an error, a panic, workers that died running them: listed in summary.json and report.md), which a \
+rerun tries again.
 
 Workers: any number of correlation processes may run on one --output folder at once: each simulation is claimed \
-before it is solved, and a dead worker's claims are taken over once their heartbeat is older than \
-STUDIES_CLAIM_TIMEOUT_S seconds (default 60).";
+before it is solved, and a stopped worker's claims are taken over once another worker has watched their heartbeat \
+stand still for STUDIES_CLAIM_TIMEOUT_S seconds (default 60).";
 
 /// Tracking simulations of virtual subjects; the cost of transport under the continuous
 /// and the original Umberger model compared by a repeated-measures correlation. Every
@@ -122,6 +124,13 @@ fn main() {
         "{}/runs/ (a JSON record per job, the reference subject's included, and a CSV trajectory per simulation)",
         cfg.output.display()
     ));
+    if !out.failed.is_empty() {
+        eprintln!(
+            "correlation: {} job(s) failed without a record (see summary.json's failed_jobs); run again to retry them",
+            out.failed.len()
+        );
+        std::process::exit(out.exit_status());
+    }
     if let Err(e) = correlation {
         eprintln!("correlation: no correlation of the two models: {e}");
         std::process::exit(1);

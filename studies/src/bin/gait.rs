@@ -9,12 +9,15 @@ use studies::gait::{objectives_without_success, report, run, GaitStudyConfig, Gu
 use studies::StudyError;
 
 const EXIT_STATUS: &str = "Exit status: 0 when at least one start of every objective converged \
-(among the starts on disk, this run's and earlier ones); 1 when an objective has none, or a run failed; 2 for bad \
-input (a config, a setting, an output folder of other settings).
+(among the starts on disk, this run's and earlier ones) and no start failed; 1 when an objective has none, or the \
+run could not be completed; 2 for bad input (a config, a setting, an output folder of other settings); 3 when starts \
+failed (an error, a panic, workers that died running them: listed in summary.json and report.md), which a rerun \
+tries again.
 
 Workers: any number of gait processes may run on one --output folder at once (one machine or a cluster on a shared \
 file system): each start is claimed before it is solved, so none is solved twice, and a worker that dies leaves its \
-start to the others once its heartbeat is older than STUDIES_CLAIM_TIMEOUT_S seconds (default 60).";
+start to the others once another worker has watched its heartbeat stand still for STUDIES_CLAIM_TIMEOUT_S seconds \
+(default 60).";
 
 /// Predictive gait with gait2d (Koelewijn et al. 2018): minimum effort and minimum metabolic
 /// rate from seeded random initial guesses. The defaults are the paper's study as solved
@@ -131,6 +134,13 @@ fn main() {
     };
     println!("\n{}", studies::gait::table(&cfg, &out.records));
     out.print_files(&format!("{}/starts/ (one JSON record and CSV trajectory per start)", cfg.output.display()));
+    if !out.failed.is_empty() {
+        eprintln!(
+            "gait: {} start(s) failed without a record (see summary.json's failed_jobs); run again to retry them",
+            out.failed.len()
+        );
+        std::process::exit(out.exit_status());
+    }
     let failed = objectives_without_success(&cfg, &out.records);
     if !failed.is_empty() {
         let names: Vec<&str> = failed.iter().map(|o| o.as_str()).collect();

@@ -237,6 +237,19 @@ impl CorrelationConfig {
         }
         for (k, c) in self.conditions.iter().enumerate() {
             self.problem_from_data(c).validate().map_err(|e| e.within(format!("conditions[{k}] ({})", c.label())))?;
+            // a condition's label names its files: two that print alike would share them
+            if let Some(j) = self.conditions[..k].iter().position(|d| d.label() == c.label()) {
+                return Err(StudyError::setting(
+                    format!("conditions[{k}]"),
+                    format!(
+                        "({} m/s) names the same files as conditions[{j}] ({} m/s): `{}` (speeds are told apart \
+                         to 0.01 m/s)",
+                        c.speed_m_per_s,
+                        self.conditions[j].speed_m_per_s,
+                        c.label()
+                    ),
+                ));
+            }
         }
         let t = &self.tracking;
         if !(t.effort_weight.is_finite() && t.effort_weight >= 0.0) {

@@ -26,6 +26,10 @@ pub(super) struct RunProgress<'a> {
 
 impl Observer for RunProgress<'_> {
     fn on_iter(&mut self, i: &solvers::IterInfo) -> std::ops::ControlFlow<()> {
+        // taken over by another worker: this result would not be written
+        if self.progress.claim_lost() {
+            return std::ops::ControlFlow::Break(());
+        }
         self.progress.set(&format!(
             "{}, iteration {}, objective {:.4e}, infeasibility {:.1e}, {:.0} s",
             self.label, i.iter, i.objective, i.primal_inf, i.time
@@ -252,7 +256,9 @@ pub fn run_simulation(
     let m = evaluate(&sol.transcription, &sol.y, &problem, eps, &cfg.limits_for(condition))?;
     let id = run_id(subject.id, condition);
     let csv = format!("{id}.csv");
-    crate::batch::write_trajectory_atomic(&cfg.output.join("runs"), &csv, &m.trajectory)?;
+    let runs = cfg.output.join("runs");
+    crate::batch::write_trajectory_atomic(&runs, &csv, &m.trajectory)?;
+    progress.attach(&runs.join(&csv));
     let record = RunRecord {
         subject: subject.id,
         gait: condition.gait,

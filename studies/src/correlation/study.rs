@@ -11,8 +11,8 @@ use super::retries::{solve_failed_by_subject_continuation, solve_failed_from_own
 use super::simulation::{run_simulation, Solved, Start};
 use super::tracking::build_tracking;
 use crate::batch::{
-    read_record, read_records, run_batch_gated, set_aside_records, unreadable_json, unreadable_markdown, write_atomic,
-    Gate, JobProgress, Permits, Shard,
+    failures_json, failures_markdown, read_failures, read_record, read_records, run_batch_gated, set_aside_records,
+    unreadable_json, unreadable_markdown, write_atomic, Gate, JobProgress, Permits, Shard,
 };
 use crate::error::StudyError;
 use crate::gait::GaitStage;
@@ -142,7 +142,6 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     };
     let threads =
         if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
-    let mut errors: Vec<(String, String)> = Vec::new();
     let reference_id = |k: GaitKind| format!("reference_{}", k.as_str());
     // The reference's solves are not given up at the checkpoints: every subject starts
     // from them, and the checkpoints were measured on subjects. Measured (this solver,
@@ -192,7 +191,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
                 let run = |(s, cs): &(&Subject, Vec<&Condition>), p: &JobProgress| {
                     run_group(&reference_cfg, s, cs, true, earlier(cs).as_ref(), p)
                 };
-                let gate = Gate { ready: None, permits: Some(&permits) };
+                let gate = Gate { ready: None, permits: Some(&permits), claim_timeout: None };
                 let r = run_batch_gated(
                     &reference_jobs,
                     &dir,
@@ -243,7 +242,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
                     run_group(cfg, s, cs, false, None, p)
                 }
             };
-            let gate = Gate { ready: Some(&ready), permits: Some(&permits) };
+            let gate = Gate { ready: Some(&ready), permits: Some(&permits), claim_timeout: None };
             run_batch_gated(
                 &jobs,
                 &dir,
@@ -266,8 +265,7 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
         (references, simulations)
     });
     for r in [reference_report, simulations_report].into_iter().flatten() {
-        let r = r?;
-        errors.extend(r.errors);
+        r?;
     }
     let reference_ids: std::collections::HashSet<&String> = reference_jobs.iter().map(|j| &j.0).collect();
     let references: Vec<RunRecord> = read_records::<GroupRecord>(&dir)
@@ -279,12 +277,10 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     let reference_for =
         |c: &Condition| nearest_solution(references.iter().filter(|r| r.gait == c.gait), c.speed_m_per_s);
     if let (Some(shard), true) = (shard, cfg.reference_start && cfg.retry_from_data) {
-        let r = solve_failed_from_own_speeds(cfg, &jobs, &dir, shard, threads)?;
-        errors.extend(r.errors);
+        solve_failed_from_own_speeds(cfg, &jobs, &dir, shard, threads)?;
     }
     if let (Some(shard), true) = (shard, cfg.reference_start && cfg.subject_continuation_steps >= 2) {
-        let r = solve_failed_by_subject_continuation(cfg, &jobs, &dir, shard, threads, &reference_for)?;
-        errors.extend(r.errors);
+        solve_failed_by_subject_continuation(cfg, &jobs, &dir, shard, threads, &reference_for)?;
     }
     let (groups, unreadable) = read_records::<GroupRecord>(&dir);
     let set_aside = set_aside_records(&dir);
@@ -296,16 +292,20 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
     let position = |r: &RunRecord| cfg.conditions.iter().position(|c| Some(c) == condition_of(cfg, r));
     records.sort_by_key(|r| (r.subject, position(r)));
     let path = cfg.output.join("summary.json");
+    let failed = read_failures(&dir, reference_jobs.iter().chain(&jobs).map(|j| &j.0));
     let mut summary = summary_json(cfg, &records);
     summary["unreadable_records"] = unreadable_json(&unreadable, &set_aside);
+    summary["failed_jobs"] = failures_json(&failed);
     write_json(&path, &summary)?;
     files.push(path);
     let path = cfg.output.join("cot_continuous_vs_original.svg");
     files.extend(scatter(cfg, &records).save(&path)?);
     let table = table(cfg, &records);
     let path = cfg.output.join("report.md");
-    let text = report_markdown(cfg, &records, &table) + &unreadable_markdown(&unreadable, &set_aside);
+    let text = report_markdown(cfg, &records, &table)
+        + &unreadable_markdown(&unreadable, &set_aside)
+        + &failures_markdown(&failed);
     write_atomic(&path, text.as_bytes())?;
     files.push(path);
-    Ok(CorrelationOutcome { records, unreadable, set_aside, errors, files, time_s: started.elapsed().as_secs_f64() })
+    Ok(CorrelationOutcome { records, unreadable, set_aside, failed, files, time_s: started.elapsed().as_secs_f64() })
 }

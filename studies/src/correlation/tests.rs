@@ -405,9 +405,7 @@ fn a_simulation_that_failed_twice_starts_from_the_subjects_own_solution() {
     let jobs = vec![(run_id(s.id, slow), (s, vec![slow])), (run_id(s.id, fast), (s, vec![fast]))];
     let report = solve_failed_from_own_speeds(&cfg, &jobs, &runs, Shard::default(), 1).unwrap();
     assert_eq!((report.ran, report.errors.len()), (1, 0));
-    let g: GroupRecord =
-        serde_json::from_str(&std::fs::read_to_string(runs.join(format!("{}.json", run_id(s.id, slow)))).unwrap())
-            .unwrap();
+    let g: GroupRecord = crate::batch::read_record(&runs, &run_id(s.id, slow)).expect("its record");
     let again = &g.runs[0];
     assert_eq!(again.initial_guess, "1.80 m/s solution of this subject");
     assert_eq!(again.earlier_attempts.len(), 2);

@@ -31,8 +31,16 @@ fn cycle_period(t: &transcription::Trajectory) -> f64 {
     t.time.last().copied().unwrap_or(1.0) * n as f64 / (n.max(2) - 1) as f64
 }
 
+/// A start's trajectory, read from the output folder (a record whose `trajectory_csv` is
+/// not a path inside the folder is named and its trajectory left out).
 pub(super) fn read_trajectory(cfg: &GaitStudyConfig, r: &StartRecord) -> Option<transcription::Trajectory> {
-    transcription::Trajectory::read_csv(&cfg.output.join(&r.trajectory_csv)).ok()
+    match crate::batch::path_inside(&cfg.output, &r.trajectory_csv) {
+        Ok(path) => transcription::Trajectory::read_csv(&path).ok(),
+        Err(e) => {
+            eprintln!("gait: the record of {} seed {}: {e}", r.objective.as_str(), r.seed);
+            None
+        }
+    }
 }
 
 /// Stance phases of the right foot (cyclic runs above the threshold) in percent of the cycle.

@@ -9,7 +9,8 @@ use super::report::{lowest_minima, report_markdown, summary_json, table};
 use super::solve::{solve_start, InitialGuess};
 use super::study_config::GaitStudyConfig;
 use crate::batch::{
-    read_records, run_batch, set_aside_records, unreadable_json, unreadable_markdown, write_atomic, JobProgress, Shard,
+    failures_json, failures_markdown, read_failures, read_records, run_batch, set_aside_records, unreadable_json,
+    unreadable_markdown, write_atomic, JobProgress, Shard,
 };
 use crate::error::StudyError;
 use crate::output::{ensure_dir, write_json};
@@ -26,6 +27,10 @@ struct StartProgress<'a> {
 
 impl Observer for StartProgress<'_> {
     fn on_iter(&mut self, i: &IterInfo) -> ControlFlow<()> {
+        // taken over by another worker: this start's result would not be written
+        if self.progress.claim_lost() {
+            return ControlFlow::Break(());
+        }
         self.progress.set(&format!(
             "stage {}/{}, iteration {}, objective {:.4e}, infeasibility {:.1e}, {:.0} s",
             self.stage + 1,
@@ -66,6 +71,7 @@ pub fn run_start(
     let dir = cfg.output.join("starts");
     let csv = format!("{}.csv", job_id(objective, seed));
     crate::batch::write_trajectory_atomic(&dir, &csv, &m.trajectory)?;
+    progress.attach(&dir.join(&csv));
     Ok(StartRecord {
         objective,
         seed,
@@ -132,7 +138,7 @@ fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOut
         .collect();
     let threads =
         if cfg.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { cfg.threads };
-    let (errors, time_s) = match shard {
+    let time_s = match shard {
         Some(shard) => {
             eprintln!(
                 "gait: {} starts ({} per objective × {}), shard {}/{}, {threads} at a time; records in {}",
@@ -151,9 +157,9 @@ fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOut
                 |&(o, s), p| run_start(cfg, &params, o, s, p),
                 |r: &StartRecord| r.converged(),
             )?;
-            (report.errors, report.time_s)
+            report.time_s
         }
-        None => (Vec::new(), 0.0),
+        None => 0.0,
     };
     let starts = cfg.output.join("starts");
     let (records, unreadable) = read_records::<StartRecord>(&starts);
@@ -163,8 +169,10 @@ fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOut
     let records: Vec<StartRecord> = records.into_iter().filter(|(id, _)| wanted.contains(id)).map(|(_, r)| r).collect();
     let mut files = Vec::new();
     let minima = lowest_minima(cfg, &params, &records);
+    let failed = read_failures(&starts, jobs.iter().map(|j| &j.0));
     let mut summary = summary_json(cfg, &records);
     summary["unreadable_records"] = unreadable_json(&unreadable, &set_aside);
+    summary["failed_jobs"] = failures_json(&failed);
     for (o, m) in &minima {
         summary["objectives"][o.as_str()]["lowest_minima"] = serde_json::json!(m);
     }
@@ -174,8 +182,10 @@ fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOut
     files.extend(figures(cfg, &params, &records)?);
     let table = table(cfg, &records);
     let path = cfg.output.join("report.md");
-    let text = report_markdown(cfg, &records, &table, &minima, &files) + &unreadable_markdown(&unreadable, &set_aside);
+    let text = report_markdown(cfg, &records, &table, &minima, &files)
+        + &unreadable_markdown(&unreadable, &set_aside)
+        + &failures_markdown(&failed);
     write_atomic(&path, text.as_bytes())?;
     files.push(path);
-    Ok(StudyOutcome { records, unreadable, set_aside, errors, files, time_s })
+    Ok(StudyOutcome { records, unreadable, set_aside, failed, files, time_s })
 }

@@ -148,6 +148,24 @@ impl GaitStudyConfig {
         if self.objectives.is_empty() {
             return Err(StudyError::setting("objectives", "needs at least one of effort, metabolic"));
         }
+        if let Some((k, o)) = self.objectives.iter().enumerate().find(|(k, o)| self.objectives[..*k].contains(o)) {
+            return Err(StudyError::setting(
+                format!("objectives[{k}]"),
+                format!("lists {} twice (each objective's starts run once)", o.as_str()),
+            ));
+        }
+        if !self.winter_guess() && self.first_seed.checked_add(self.starts as u64 - 1).is_none() {
+            return Err(StudyError::setting(
+                "first_seed",
+                format!(
+                    "({}) plus {} starts runs past the largest seed, {} (seeds would wrap to 0, the Winter-data \
+                     start)",
+                    self.first_seed,
+                    self.starts,
+                    u64::MAX
+                ),
+            ));
+        }
         self.plausibility.validate()?;
         self.problem.validate()
     }

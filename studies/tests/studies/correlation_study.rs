@@ -23,7 +23,7 @@ fn reduced_study_completes_writes_its_outputs_and_resumes() {
     cfg.threads = 2;
     cfg.output = dir.clone();
     let out = run(&cfg, Shard::default()).unwrap();
-    assert!(out.errors.is_empty(), "{:?}", out.errors);
+    assert!(out.failed.is_empty(), "{:?}", out.failed);
     // the reference subject was solved first, its solutions kept to start the subjects
     let refs: Vec<studies::correlation::GroupRecord> = ["walking", "running"]
         .iter()
@@ -102,4 +102,10 @@ fn bad_settings_are_errors_naming_them() {
     assert!(cfg.validate().unwrap_err().to_string().contains("original_model"));
     let cfg = CorrelationConfig { duration_range: [1.2, 1.4], ..Default::default() };
     assert!(cfg.validate().unwrap_err().to_string().contains("duration_range"));
+    // two speeds that print alike would share one job's files
+    let mut cfg = CorrelationConfig::default();
+    cfg.conditions[1] = cfg.conditions[0].clone();
+    cfg.conditions[1].speed_m_per_s += 0.001;
+    let e = cfg.validate().unwrap_err().to_string();
+    assert!(e.starts_with("conditions[1] (") && e.contains("names the same files as conditions[0]"), "{e}");
 }

@@ -40,7 +40,7 @@ fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
     let whole = reduced("whole");
     let out = run(&whole, Shard::default()).unwrap();
     assert_eq!(out.records.len(), 4);
-    assert!(out.errors.is_empty(), "{:?}", out.errors);
+    assert!(out.failed.is_empty(), "{:?}", out.failed);
     for f in ["summary.json", "report.md", "gait_kinematics_kinetics.svg", "gait_muscles.svg", "stick_effort.svg"] {
         assert!(whole.output.join(f).is_file(), "{f} missing");
     }
@@ -103,7 +103,7 @@ fn a_single_start_begins_from_the_winter_data() {
     cfg.initial_guess = GuessKind::Auto;
     cfg.objectives = vec![GaitObjective::Effort];
     let out = run(&cfg, Shard::default()).unwrap();
-    assert!(out.errors.is_empty(), "{:?}", out.errors);
+    assert!(out.failed.is_empty(), "{:?}", out.failed);
     assert_eq!(out.records.len(), 1);
     let r = &out.records[0];
     assert_eq!((r.seed, r.trajectory_csv.as_str()), (0, "starts/effort_winter.csv"));
@@ -160,6 +160,15 @@ fn bad_configuration_is_a_clear_error() {
     cfg.initial_guess = GuessKind::Random;
     cfg.first_seed = 0;
     assert!(cfg.validate().unwrap_err().to_string().contains("first_seed"));
+    // seeds past the largest would wrap to 0, the Winter start
+    (cfg.first_seed, cfg.starts) = (u64::MAX, 2);
+    let e = cfg.validate().unwrap_err().to_string();
+    assert!(e.starts_with("first_seed (18446744073709551615) plus 2 starts runs past the largest seed"), "{e}");
+    (cfg.first_seed, cfg.starts) = (u64::MAX, 1);
+    assert!(cfg.validate().is_ok());
+    cfg.objectives = vec![GaitObjective::Effort, GaitObjective::Metabolic, GaitObjective::Effort];
+    let e = cfg.validate().unwrap_err().to_string();
+    assert_eq!(e, "objectives[2] lists effort twice (each objective's starts run once)");
     assert!(GaitStudyConfig::from_toml("initial_guess = \"data\"", "c.toml")
         .unwrap_err()
         .to_string()

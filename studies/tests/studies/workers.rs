@@ -145,3 +145,82 @@ fn a_batch_without_a_converged_start_exits_with_status_1() {
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(out.parent().unwrap());
 }
+
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// A start that fails with an error is counted and named in `summary.json` and
+/// `report.md`, the exit status is 3 (a scheduler can requeue), also for `--report-only`,
+/// and a rerun solves it once the cause is gone.
+#[test]
+fn a_failed_start_is_counted_named_and_in_the_exit_status() {
+    let (config, out) = study("fails", 2);
+    // start 2's trajectory cannot be written: a folder stands where its file goes
+    let obstacle = out.join("starts/effort_seed002.csv");
+    std::fs::create_dir_all(obstacle.join("x")).unwrap();
+    let o = worker(&config, 60.0).wait_with_output().unwrap();
+    let log = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(3), "{log}");
+    assert!(log.contains("1 start(s) failed without a record"), "{log}");
+    let failed = &summary(&out)["failed_jobs"];
+    assert_eq!(failed["count"], 1, "{failed}");
+    assert_eq!(failed["jobs"][0]["job"], "effort_seed002");
+    assert_eq!(failed["jobs"][0]["kind"], "error");
+    assert!(failed["jobs"][0]["message"].as_str().unwrap().contains("effort_seed002.csv"), "{failed}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## Failed jobs") && report.contains("`effort_seed002` (error"), "{report}");
+    let again = Command::new(env!("CARGO_BIN_EXE_gait")).arg("--config").arg(&config).arg("--report-only").output();
+    assert_eq!(again.unwrap().status.code(), Some(3), "--report-only sees the failure on disk");
+    std::fs::remove_dir_all(&obstacle).unwrap();
+    let o = worker(&config, 60.0).wait_with_output().unwrap();
+    // no failed start now; with two SQP iterations a stage, no start converges either
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(solved_by(&o), ["effort_seed002"], "only the failed start runs again");
+    assert_eq!(summary(&out)["failed_jobs"]["count"], 0);
+    let _ = std::fs::remove_dir_all(out.parent().unwrap());
+}
+
+/// Settings a user can get wrong are refused with exit status 2 and a message, never a
+/// panic or a silently different study.
+#[test]
+fn out_of_range_settings_are_refused_by_name() {
+    let (_, out) = study("bad_settings", 1);
+    let gait = || {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_gait"));
+        c.args(["--objectives", "effort", "--nodes", "6", "--max-iter", "1", "--output"]).arg(&out);
+        c
+    };
+    let o = gait().env("STUDIES_CLAIM_TIMEOUT_S", "1e20").output().unwrap();
+    let log = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{log}");
+    assert!(log.contains("STUDIES_CLAIM_TIMEOUT_S must be a positive number of seconds up to 604800"), "{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    let o = gait().args(["--first-seed", "18446744073709551615", "--starts", "2"]).output().unwrap();
+    let log = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{log}");
+    assert!(log.contains("runs past the largest seed"), "{log}");
+    let o = gait().args(["--objectives", "effort,effort"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("lists effort twice"));
+    let _ = std::fs::remove_dir_all(out.parent().unwrap());
+}
+
+/// The Slurm recipe in docs/studies.md is `scripts/gait_array.sbatch`, the file the Slurm
+/// check runs (its directives and commands, line for line; the docs leave out its comments).
+#[test]
+fn the_docs_slurm_recipe_is_the_script_the_slurm_check_runs() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let script = std::fs::read_to_string(root.join("scripts/gait_array.sbatch")).unwrap();
+    let docs = std::fs::read_to_string(root.join("docs/studies.md")).unwrap();
+    let lines: Vec<&str> =
+        script.lines().filter(|l| !l.is_empty() && (!l.starts_with('#') || l.starts_with("#SBATCH"))).collect();
+    assert!(lines.len() >= 6, "{lines:?}");
+    assert!(
+        docs.contains(&format!("```bash\n{}\n```", lines.join("\n"))),
+        "docs/studies.md lacks:\n{}",
+        lines.join("\n")
+    );
+    let check = std::fs::read_to_string(root.join("scripts/slurm_check.sh")).unwrap();
+    assert!(check.contains("scripts/gait_array.sbatch"));
+}
