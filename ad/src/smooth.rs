@@ -51,6 +51,13 @@ pub fn soft_plus<D: Scalar>(x: D, eps: f64) -> D {
     }
 }
 
+/// ½(1 + x/√(x² + ε²)): the smooth unit step of the square-root family (the slope of
+/// [`smooth_max0`] in x), ½ at x = 0, within ε²/(4x²) of the step away from it. C∞.
+#[inline]
+pub fn sqrt_step<D: Scalar>(x: D, eps: f64) -> D {
+    (x / (x * x + eps * eps).sqrt() + 1.0) * 0.5
+}
+
 /// ½(1 + tanh(x/ε)): a smooth unit step, 0 for x ≪ −ε and 1 for x ≫ ε.
 #[inline]
 pub fn smooth_step<D: Scalar>(x: D, eps: f64) -> D {
@@ -75,6 +82,15 @@ mod tests {
         assert!((smooth_max(3.0f64, 1.0, 1e-6) - 3.0).abs() < 1e-6);
         assert!((smooth_min(3.0f64, 1.0, 1e-6) - 1.0).abs() < 1e-6);
         assert!((smooth_step(0.0f64, 0.1) - 0.5).abs() < 1e-15);
+        assert_eq!(sqrt_step(0.0f64, 0.1), 0.5);
+        for &x in &[-0.5f64, -0.05, 0.05, 0.5] {
+            let step = if x > 0.0 { 1.0 } else { 0.0 };
+            assert!((sqrt_step(x, eps) - step).abs() <= eps * eps / (4.0 * x * x));
+            // the slope of smooth_max0
+            let h = 1e-6;
+            let slope = (smooth_max0(x + h, eps) - smooth_max0(x - h, eps)) / (2.0 * h);
+            assert!((sqrt_step(x, eps) - slope).abs() < 1e-8);
+        }
         assert!(soft_plus(1e6f64, 1e-3).is_finite());
         assert!(soft_plus(-1e6f64, 1e-3) >= 0.0);
     }

@@ -8,7 +8,7 @@
 //! | type | model | preset names |
 //! |---|---|---|
 //! | [`Umberger`] | Umberger et al. 2003, Umberger 2010, Uchida et al. 2016, Koelewijn's discontinuous code | `UMB10`, `UMB03`, `UCH16`, `KDB18` |
-//! | [`Continuous2018`] | Koelewijn, Dorschky & van den Bogert 2018 (C¹; with the authors' threshold recruitment, not C¹) | `CONT18`, `CONT18TR` |
+//! | [`Continuous2018`] | Koelewijn, Dorschky & van den Bogert 2018 (C¹; with the authors' threshold recruitment, not C¹; with that threshold smoothed, C¹) | `CONT18`, `CONT18TR`, `CONT18TRC` |
 //! | [`Bhargava2004`] | Bhargava, Pandy & Anderson 2004 | `BHA04`, smoothed `BHA04S` |
 //! | [`Houdijk2006`] | Houdijk, Bobbert & de Haan 2006 | `HOU06`, `HOU06S` |
 //! | [`LichtwarkWilson2005`] | Lichtwark & Wilson 2005 | `LIC05`, `LIC05S` |
@@ -27,7 +27,10 @@ mod umberger;
 mod whole_body;
 
 pub use bhargava::Bhargava2004;
-pub use continuous::{activation_factor as continuous_activation_factor, Continuous2018, WorkForm};
+pub use continuous::{
+    activation_factor as continuous_activation_factor, Continuous2018, ContinuousRecruitment, WorkForm,
+    DEFAULT_RECRUITMENT_WIDTH,
+};
 pub use houdijk::Houdijk2006;
 pub use lichtwark::LichtwarkWilson2005;
 pub use margaria::Margaria1968;
@@ -275,9 +278,22 @@ pub enum AnyEnergyModel {
 }
 
 /// Every preset name [`AnyEnergyModel::from_name`] accepts.
-pub const PRESET_NAMES: [&str; 14] = [
-    "UMB10", "UMB03", "UCH16", "KDB18", "CONT18", "CONT18TR", "BHA04", "BHA04S", "HOU06", "HOU06S", "LIC05", "LIC05S",
-    "MAR68", "MAR68S",
+pub const PRESET_NAMES: [&str; 15] = [
+    "UMB10",
+    "UMB03",
+    "UCH16",
+    "KDB18",
+    "CONT18",
+    "CONT18TR",
+    "CONT18TRC",
+    "BHA04",
+    "BHA04S",
+    "HOU06",
+    "HOU06S",
+    "LIC05",
+    "LIC05S",
+    "MAR68",
+    "MAR68S",
 ];
 
 /// Default smoothing ε of the smoothed variants of the other models.
@@ -285,13 +301,36 @@ pub const DEFAULT_OTHER_EPS: f64 = 1e-2;
 
 impl AnyEnergyModel {
     /// A model by preset name (case-insensitive); `eps` is the smoothing of `CONT18` and of
-    /// the smoothed (`…S`) variants.
+    /// the smoothed (`…S`) variants. `CONT18TRC` takes the width of its recruitment switch
+    /// after a colon (`CONT18TRC:0.01`; [`DEFAULT_RECRUITMENT_WIDTH`] without one).
     ///
     /// # Errors
     /// [`ModelError::UnknownName`] listing the accepted names, or [`ModelError::Parameter`]
-    /// for a non-positive ε.
+    /// for a non-positive ε or width.
     pub fn from_name(name: &str, eps: f64) -> Result<Self, ModelError> {
         let up = name.trim().to_ascii_uppercase();
+        if let Some(width) = up.strip_prefix("CONT18TRC") {
+            let width = match width.strip_prefix(':') {
+                None if width.is_empty() => DEFAULT_RECRUITMENT_WIDTH,
+                Some(w) => w.trim().parse::<f64>().map_err(|_| ModelError::Parameter {
+                    owner: name.into(),
+                    field: "recruitment width".into(),
+                    reason: format!("`{w}` is not a number"),
+                })?,
+                None => {
+                    return Err(ModelError::UnknownName {
+                        kind: "energy model preset".into(),
+                        name: name.into(),
+                        known: format!("{}, MIN97 (CONT18TRC:<width>)", PRESET_NAMES.join(", ")),
+                    })
+                }
+            };
+            let width = crate::require_positive(name, "recruitment width", width)?;
+            return Ok(Self::Continuous(Continuous2018 {
+                recruitment: ContinuousRecruitment::Smooth { width },
+                ..Continuous2018::new(crate::require_positive(name, "eps", eps)?)
+            }));
+        }
         let smooth =
             if up.ends_with('S') && up.len() == 6 { Some(crate::require_positive(name, "eps", eps)?) } else { None };
         Ok(match up.as_str() {
@@ -301,7 +340,7 @@ impl AnyEnergyModel {
             "KDB18" => Self::Umberger(Umberger::kdb18()),
             "CONT18" => Self::Continuous(Continuous2018::new(crate::require_positive(name, "eps", eps)?)),
             "CONT18TR" => Self::Continuous(Continuous2018 {
-                threshold_recruitment: true,
+                recruitment: ContinuousRecruitment::Threshold,
                 ..Continuous2018::new(crate::require_positive(name, "eps", eps)?)
             }),
             "BHA04" | "BHA04S" => Self::Bhargava(Bhargava2004 { smoothing: smooth, ..Default::default() }),

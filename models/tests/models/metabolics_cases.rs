@@ -35,7 +35,11 @@ fn model_for(r: &HashMap<String, String>) -> AnyEnergyModel {
     match r["model"].as_str() {
         "CONT18" => AnyEnergyModel::Continuous(Continuous2018 {
             eps: num(r, "eps"),
-            threshold_recruitment: r["threshold_recruitment"] == "1",
+            recruitment: if r["threshold_recruitment"] == "1" {
+                ContinuousRecruitment::Threshold
+            } else {
+                ContinuousRecruitment::Constant
+            },
             work_form: match r["work_form"].as_str() {
                 "PowerMax" => WorkForm::PowerMax,
                 "ShorteningVelocity" => WorkForm::ShorteningVelocity,

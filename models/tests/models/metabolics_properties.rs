@@ -152,6 +152,66 @@ proptest! {
         prop_assert!(rep.max_abs <= 1e-5 * scale, "{name}: {rep}");
     }
 
+    /// CONT18TRC's gradient and Hessian equal central differences across its recruitment
+    /// switch a = 1 − f_FT (within a few widths of it), for each width and ε, in
+    /// coordinates scaled as for CONT18, the activation also by √(x² + ε_r²).
+    #[test]
+    fn cont18trc_derivatives_match_finite_differences_across_the_switch(
+        u in 0.0f64..1.0, dx in -4.0f64..4.0, l in 0.3f64..1.8, v in -12.0f64..12.0,
+        f in 0.0f64..1.5, width in 0.4f64..1.5, ft in 0.1f64..0.9, ei in 0usize..3, wi in 0usize..3,
+    ) {
+        let (eps, er) = (EPS[ei], [3e-2, 1e-2, 1e-3][wi]);
+        let a = (1.0 - ft + dx * er).clamp(0.0, 1.0);
+        let x = a - (1.0 - ft);
+        let fiso = (-((l - 1.0) / width).powi(2)).exp();
+        let m = Continuous2018 { recruitment: ContinuousRecruitment::Smooth { width: er }, ..Continuous2018::new(eps) };
+        let p = params(ft);
+        let x0 = [u, a, l, v, f, fiso];
+        let s_ua = (((a - u) / 2.0).powi(2) + eps * eps).sqrt().min(1.0);
+        let s_a = s_ua.min((x * x + er * er).sqrt());
+        let scale = [s_ua, s_a, 1.0, (v * v + eps * eps).sqrt().min(1.0), 1.0, 1.0];
+        let fun = SingleWidth(Scaled { inner: AsFn(m, p), x0, scale, width });
+        let v_s = 0.5 * (v - (v * v + eps * eps).sqrt());
+        let cap = -v_s * 100.0 / 4.8 * (1.0 - ft);
+        prop_assume!((l - 1.0).abs() > 1e-3 && (cap - 100.0).abs() > 1.0);
+        let z = [0.0; 6];
+        let o = FdOptions::default();
+        let mut y = [0.0; 4];
+        let mut jac = [0.0; 24];
+        fun.jacobian(&z, &mut y, &mut jac);
+        assert_close_scaled(&check::check_jacobian(&fun, &z, &o), &jac, 1e-6)?;
+        let w = [1.0, 0.7, 1.0, 0.0];
+        let mut h = [0.0; 36];
+        fun.hessian(&z, &w, &mut h);
+        assert_close_scaled(&check::check_hessian(&fun, &z, &w, &o), &h, 1e-4)?;
+    }
+
+    /// As its width ε_r → 0, CONT18TRC tends to CONT18TR away from the switch: the
+    /// fast-twitch weight is within ε_r²/(4x²) of the threshold's at x = a − (1 − f_FT).
+    #[test]
+    fn cont18trc_tends_to_the_threshold_away_from_the_switch(
+        u in 0.05f64..1.0, a in 0.05f64..1.0, l in 0.3f64..1.8, v in -12.0f64..12.0,
+        f in 0.0f64..1.5, fiso in 0.05f64..1.0, ft in 0.05f64..0.95,
+    ) {
+        let x = a - (1.0 - ft);
+        prop_assume!(x.abs() > 0.02);
+        let p = params(ft);
+        let s = MuscleState { excitation: u, activation: a, lce_norm: l, vce_norm: v, fce_norm: f, fiso };
+        let eps = 1e-3;
+        let tr = Continuous2018 { recruitment: ContinuousRecruitment::Threshold, ..Continuous2018::new(eps) };
+        let threshold = tr.rate(&p, &s).total;
+        // the fast-twitch terms' size: 128·f_FT·S (maintenance) and α_FT·f_FT·|ṽ|·S (shortening)
+        let ft_terms = 1.5 * ft * (128.0 + 153.0 / 12.0 * v.abs());
+        let mut last = f64::INFINITY;
+        for width in [1e-2, 1e-3, 1e-4] {
+            let trc = Continuous2018 { recruitment: ContinuousRecruitment::Smooth { width }, ..Continuous2018::new(eps) };
+            let e = (trc.rate(&p, &s).total - threshold).abs();
+            prop_assert!(e <= ft_terms * width * width / (4.0 * x * x) + 1e-12, "width {width}: off by {e}");
+            prop_assert!(e <= last, "width {width}: {e} after {last}");
+            last = e;
+        }
+    }
+
     /// As ε → 0, CONT18 tends to the original model with A² lengthening heat (constant
     /// fibre fractions, no floor) with an error of order ε.
     #[test]
@@ -213,6 +273,30 @@ fn continuous_model_is_c1_and_the_original_is_not() {
         (20.8333333333 * (1.0 - ft) + 12.75 * ft) * big_a * big_a * s + 6.25 * big_a * s + 0.6 * params(ft).k_w();
     let jump = gradient_jump(&umb, at_v0, 3, 1e-10);
     assert!((jump - expected).abs() < 1e-3 * expected, "jump {jump} vs analytic {expected}");
+}
+
+/// The smoothed threshold recruitment is C¹ across its switch a = 1 − f_FT; the authors'
+/// threshold is not (the test sees its jump).
+#[test]
+fn smoothed_threshold_recruitment_is_c1_and_the_threshold_is_not() {
+    // f_FT = 0.45 (gradient_jump's muscle): the switch is at a = 0.55
+    let at_switch = [0.7, 0.55, 0.95, -1.0, 0.6, 0.9];
+    for width in [3e-2, 1e-2, 1e-3] {
+        let m = Continuous2018 { recruitment: ContinuousRecruitment::Smooth { width }, ..Continuous2018::new(1e-2) };
+        assert!(is_c1_across(&m, at_switch, 1), "CONT18TRC (width {width}) has a derivative jump in a");
+    }
+    let tr = Continuous2018 { recruitment: ContinuousRecruitment::Threshold, ..Continuous2018::new(1e-2) };
+    assert!(!is_c1_across(&tr, at_switch, 1), "the test failed to see CONT18TR's jump at a = 1 − f_FT");
+    // the preset and its width
+    let named = AnyEnergyModel::from_name("cont18trc:0.01", 1e-3).unwrap();
+    assert_eq!(named.name(), "CONT18TRC");
+    let AnyEnergyModel::Continuous(c) = named else { panic!("not the continuous model") };
+    assert_eq!(c.recruitment, ContinuousRecruitment::Smooth { width: 0.01 });
+    let AnyEnergyModel::Continuous(c) = AnyEnergyModel::from_name("CONT18TRC", 1e-3).unwrap() else { panic!() };
+    assert_eq!(c.recruitment, ContinuousRecruitment::Smooth { width: DEFAULT_RECRUITMENT_WIDTH });
+    for bad in ["CONT18TRC:0", "CONT18TRC:wide", "CONT18TRCX"] {
+        assert!(AnyEnergyModel::from_name(bad, 1e-3).is_err(), "{bad}");
+    }
 }
 
 #[test]

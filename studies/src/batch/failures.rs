@@ -109,9 +109,13 @@ pub fn clear_failure(dir: &Path, id: &str) {
     let _ = std::fs::remove_file(failure_path(dir, id));
 }
 
-/// The notes of the jobs `ids` in `dir`, in the order given.
+/// The notes of the jobs `ids` in `dir` that have no record (a record written by a later
+/// attempt supersedes a note it did not remove), in the order given.
 pub fn read_failures<'a>(dir: &Path, ids: impl IntoIterator<Item = &'a String>) -> Vec<JobFailure> {
-    ids.into_iter().filter_map(|id| read_failure(dir, id)).collect()
+    ids.into_iter()
+        .filter(|id| !super::records::record_path(dir, id).exists())
+        .filter_map(|id| read_failure(dir, id))
+        .collect()
 }
 
 /// `summary.json`'s account of the failed jobs.

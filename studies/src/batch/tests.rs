@@ -338,3 +338,31 @@ fn a_path_a_record_names_must_lie_inside_its_folder() {
         assert!(e.contains("is not a file inside the output folder /data/out"), "{bad}: {e}");
     }
 }
+
+/// A worker whose claim another worker took over while the job ran (it was paused, say)
+/// sees that during the job, and writes nothing: the new owner's record is not overwritten.
+#[test]
+fn a_worker_that_lost_its_claim_writes_nothing() {
+    let dir = fresh_dir("lost");
+    let jobs = vec![("start".to_string(), ())];
+    let saw_loss = AtomicBool::new(false);
+    let run = |_: &(), p: &JobProgress| {
+        // another worker takes the claim over (as after a pause longer than the timeout)
+        let other = serde_json::json!({ "owner": "node2:77", "nonce": "theirs", "attempt": 2 });
+        write_atomic(&dir.join("start.claim"), other.to_string().as_bytes())?;
+        let t = Instant::now();
+        while !p.claim_lost() && t.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        saw_loss.store(p.claim_lost(), Ordering::SeqCst);
+        Ok(1u32)
+    };
+    let gate = Gate { claim_timeout: Some(Duration::from_millis(200)), ..Gate::default() };
+    let r = run_batch_gated(&jobs, &dir, Shard::default(), 1, run, |_| true, |_| false, gate).unwrap();
+    assert!(saw_loss.load(Ordering::SeqCst), "the heartbeat tells the job its claim is lost");
+    assert_eq!((r.ran, r.errors.len()), (1, 0));
+    assert!(!record_path(&dir, "start").exists(), "no record written over the new owner's");
+    let claim = std::fs::read_to_string(dir.join("start.claim")).unwrap();
+    assert!(claim.contains("node2:77"), "the new owner's claim is left alone: {claim}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -148,7 +148,7 @@ fn main() {
         }
     };
     println!(
-        "\n{:<22} {:>5} {:<16} {:>6} {:>9} {:>12} {:>9} {:>9} {:>9} {:>9} {:>13} {:>11}",
+        "\n{:<22} {:>5} {:<16} {:>6} {:>9} {:>12} {:>9} {:>9} {:>9} {:>9} {:>9} {:>13} {:>11}",
         "solution",
         "nodes",
         "status",
@@ -159,13 +159,14 @@ fn main() {
         "UMB10",
         "KDB18",
         "CONT18TR",
+        "CONT18TRC",
         "peak a (f/e)",
         "peak acc"
     );
     for s in &sols {
         let rate = |k: &str| s.metabolic_rate.iter().find(|(n, _)| n == k).map_or(f64::NAN, |r| r.1);
         println!(
-            "{:<22} {:>5} {:<16} {:>6} {:>9.2} {:>12.5e} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>6.3}/{:<6.3} {:>11.2}",
+            "{:<22} {:>5} {:<16} {:>6} {:>9.2} {:>12.5e} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>6.3}/{:<6.3} {:>11.2}",
             s.name,
             s.nodes,
             s.status.as_str(),
@@ -176,13 +177,15 @@ fn main() {
             rate("UMB10"),
             rate("KDB18"),
             rate("CONT18TR"),
+            rate("CONT18TRC"),
             s.peak_activation[0],
             s.peak_activation[1],
             s.peak_angular_acceleration
         );
     }
     println!(
-        "(metabolic rates in W/kg arm mass, {} kg; CONT18TR: CONT18 with threshold recruitment; peak angular acceleration in rad/s²)",
+        "(metabolic rates in W/kg arm mass, {} kg (summary.json also has them in W); CONT18TR: CONT18 with threshold \
+         recruitment, CONT18TRC: with it smoothed; peak angular acceleration in rad/s²)",
         models::arm::TwoMuscleArm::paper().mass
     );
     if sols.iter().any(|s| s.stages.iter().any(|st| st.reused)) {

@@ -114,7 +114,7 @@ pub fn table(cfg: &CorrelationConfig, records: &[RunRecord]) -> String {
         "condition", "runs", "converged", "plausible", "median [s]", "T [s]"
     );
     for m in REPORTED_MODELS {
-        let _ = write!(s, " {m:>7}");
+        let _ = write!(s, " {m:>9}");
     }
     s.push('\n');
     for c in &cfg.conditions {
@@ -133,7 +133,7 @@ pub fn table(cfg: &CorrelationConfig, records: &[RunRecord]) -> String {
         );
         for m in REPORTED_MODELS {
             let v = mean(inc.iter().filter_map(|r| r.cost_of_transport_j_per_kg_m.get(m).copied()).collect());
-            let _ = write!(s, " {v:>7.3}");
+            let _ = write!(s, " {v:>9.3}");
         }
         s.push('\n');
     }

@@ -14,7 +14,7 @@ use transcription::Transcription;
 const ACTIVATION_ROUNDOFF: f64 = 1e-3;
 
 /// Energy models evaluated on every solution (the optimised one first).
-pub const REPORTED_MODELS: [&str; 6] = ["CONT18", "UMB10", "UMB03", "KDB18", "BHA04", "MIN97"];
+pub const REPORTED_MODELS: [&str; 8] = ["CONT18", "UMB10", "UMB03", "KDB18", "CONT18TR", "CONT18TRC", "BHA04", "MIN97"];
 
 /// The full gait cycle of a half-cycle solution: the nodes, then the same nodes mirrored
 /// (left and right swapped, hip moved by v·T/2), with collocation-point derivatives.

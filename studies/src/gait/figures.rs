@@ -75,7 +75,7 @@ fn stance_spans(t: &transcription::Trajectory, limits: &PlausibilityLimits, bw: 
 /// solutions with right heel strike at 57 % and 66 % of their cycles), so unaligned curves
 /// cannot be compared with the data or with each other. Only for plotting periodic
 /// quantities: the forward position `trunk_x` is not made continuous across the seam.
-pub(super) fn aligned_to_heel_strike(
+pub fn aligned_to_heel_strike(
     t: &transcription::Trajectory,
     limits: &PlausibilityLimits,
     bw: f64,

@@ -63,7 +63,8 @@ pub fn evaluate(t: &Transcription<TwoMuscleArm>, y: &[f64], eps: f64) -> Result<
     let params = arm.energy_params().to_vec();
     let q = Quadrature::uniform_periodic(n, t.step() * n as f64);
     let mut rates = Vec::new();
-    for name in ["CONT18", "UMB10", "KDB18", "CONT18TR"] {
+    // every preset (the table shows the paper's and the recruitment variants)
+    for name in models::metabolics::PRESET_NAMES.iter().copied().chain(["MIN97"]) {
         let m = AnyEnergyModel::from_name(name, eps).map_err(|e| StudyError::model(name, e))?;
         let r = whole_body_rate(&m, &params, &states, &q, arm.mass).map_err(|e| StudyError::model(name, e))?;
         if name == "CONT18" {

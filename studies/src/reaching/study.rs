@@ -27,6 +27,8 @@ pub fn summary_json(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> serde_js
             "status": s.status.as_str(), "iterations": s.iterations, "qp_solves": s.qp_solves,
             "solve_time_s": s.solve_time_s, "objective_value": s.objective_value,
             "metabolic_rate_W_per_kg": s.metabolic_rate.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
+            // the same rates per 1 kg, i.e. the two muscles' power in W
+            "metabolic_rate_W": s.metabolic_rate.iter().map(|(k, v)| (k.clone(), serde_json::json!(v * models::arm::TwoMuscleArm::paper().mass))).collect::<serde_json::Map<_, _>>(),
             "peak_activation": s.peak_activation,
             "peak_angular_acceleration_rad_per_s2": s.peak_angular_acceleration,
             "final_infeasibility": { "primal": s.infeasibility.0, "dual": s.infeasibility.1 },

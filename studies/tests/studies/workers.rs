@@ -224,3 +224,30 @@ fn the_docs_slurm_recipe_is_the_script_the_slurm_check_runs() {
     let check = std::fs::read_to_string(root.join("scripts/slurm_check.sh")).unwrap();
     assert!(check.contains("scripts/gait_array.sbatch"));
 }
+
+/// Every archived record still reads (the measured runs the docs quote), with the reader
+/// that batches use.
+#[test]
+fn every_archived_record_still_reads() {
+    let archive = Path::new(env!("CARGO_MANIFEST_DIR")).join("../archive");
+    let mut read = 0;
+    for batch in std::fs::read_dir(&archive).unwrap().map(|e| e.unwrap().path()) {
+        for (folder, gait) in [("starts", true), ("runs", false)] {
+            let dir = batch.join(folder);
+            if !dir.is_dir() {
+                continue;
+            }
+            let unreadable = if gait {
+                let (ok, bad) = studies::batch::read_records::<studies::gait::StartRecord>(&dir);
+                read += ok.len();
+                bad
+            } else {
+                let (ok, bad) = studies::batch::read_records::<studies::correlation::GroupRecord>(&dir);
+                read += ok.len();
+                bad
+            };
+            assert!(unreadable.is_empty(), "{}: {unreadable:?}", dir.display());
+        }
+    }
+    assert!(read >= 400, "{read} archived records read");
+}
