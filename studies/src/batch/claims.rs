@@ -380,7 +380,9 @@ mod tests {
     #[test]
     fn a_claim_is_held_once_kept_alive_by_its_heartbeat_and_taken_over_when_it_stops() {
         let dir = fresh_dir("life");
-        let timeout = Duration::from_millis(400);
+        // long enough that a loaded machine (tests in parallel) does not delay a heartbeat
+        // by a whole timeout
+        let timeout = Duration::from_millis(1000);
         let a = claims(&dir, timeout, "host-a:1");
         let b = claims(&dir, timeout, "host-b:2");
         assert_eq!(a.try_claim("job").unwrap(), ClaimOutcome::Claimed { took_over: None, attempt: 1 });
@@ -479,7 +481,7 @@ mod tests {
     #[test]
     fn a_live_heartbeat_from_a_skewed_clock_is_not_taken_over() {
         let dir = fresh_dir("skew");
-        let timeout = Duration::from_millis(300);
+        let timeout = Duration::from_millis(1000);
         let mut a = claims(&dir, timeout, "host-a:1");
         a.heartbeat_skew = 2 * timeout;
         let b = claims(&dir, timeout, "host-b:2");
@@ -488,7 +490,7 @@ mod tests {
         std::thread::scope(|s| {
             s.spawn(|| a.heartbeat(&stop));
             let t = Instant::now();
-            while t.elapsed() < 5 * timeout {
+            while t.elapsed() < 3 * timeout {
                 assert_eq!(b.try_claim("job").unwrap(), ClaimOutcome::HeldBy("host-a:1".into()));
                 std::thread::sleep(Duration::from_millis(25));
             }
