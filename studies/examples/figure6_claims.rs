@@ -292,7 +292,7 @@ fn rows(e: &Cycle, m: &Cycle, n: &Normal, effort_rates: &[(u64, f64, f64)]) -> V
     let quiet_both = |c: &Cycle| 0.5 * (quiet(c, "moment_hip_r_Nm") + quiet(c, "moment_knee_r_Nm"));
     out.push(Row {
         claim: "5. min. energy hip and knee moments: bursts separated by no moment; min. effort: non-zero throughout",
-        quantity: "cycle with |hip|, |knee moment| < 5 N·m, mean of the two [%]".into(),
+        quantity: "cycle with hip and knee moments below 5 N·m in size, mean of the two [%]".into(),
         effort: f0(quiet_both(e)),
         metabolic: f0(quiet_both(m)),
         normal: "—".into(),
