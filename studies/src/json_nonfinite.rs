@@ -203,49 +203,49 @@ impl<S: Serializer> Serializer for Tagging<S> {
     }
 }
 
-impl<S: ser::SerializeSeq> ser::SerializeSeq for Tagging<S> {
-    type Ok = S::Ok;
-    type Error = S::Error;
-    fn serialize_element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), S::Error> {
-        self.0.serialize_element(&Tagged(v))
-    }
-    fn end(self) -> Result<S::Ok, S::Error> {
-        self.0.end()
-    }
+/// The compound parts of [`Tagging`] whose items are values (sequences, tuples) or
+/// unnamed fields: each item is passed on tagged.
+macro_rules! tag_items {
+    ($part:ident, $item:ident) => {
+        impl<S: ser::$part> ser::$part for Tagging<S> {
+            type Ok = S::Ok;
+            type Error = S::Error;
+            fn $item<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), S::Error> {
+                self.0.$item(&Tagged(v))
+            }
+            fn end(self) -> Result<S::Ok, S::Error> {
+                self.0.end()
+            }
+        }
+    };
 }
 
-impl<S: ser::SerializeTuple> ser::SerializeTuple for Tagging<S> {
-    type Ok = S::Ok;
-    type Error = S::Error;
-    fn serialize_element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), S::Error> {
-        self.0.serialize_element(&Tagged(v))
-    }
-    fn end(self) -> Result<S::Ok, S::Error> {
-        self.0.end()
-    }
+/// The compound parts of [`Tagging`] with named fields: each field's value is passed on
+/// tagged.
+macro_rules! tag_named_fields {
+    ($part:ident) => {
+        impl<S: ser::$part> ser::$part for Tagging<S> {
+            type Ok = S::Ok;
+            type Error = S::Error;
+            fn serialize_field<T: Serialize + ?Sized>(&mut self, key: &'static str, v: &T) -> Result<(), S::Error> {
+                self.0.serialize_field(key, &Tagged(v))
+            }
+            fn skip_field(&mut self, key: &'static str) -> Result<(), S::Error> {
+                self.0.skip_field(key)
+            }
+            fn end(self) -> Result<S::Ok, S::Error> {
+                self.0.end()
+            }
+        }
+    };
 }
 
-impl<S: ser::SerializeTupleStruct> ser::SerializeTupleStruct for Tagging<S> {
-    type Ok = S::Ok;
-    type Error = S::Error;
-    fn serialize_field<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), S::Error> {
-        self.0.serialize_field(&Tagged(v))
-    }
-    fn end(self) -> Result<S::Ok, S::Error> {
-        self.0.end()
-    }
-}
-
-impl<S: ser::SerializeTupleVariant> ser::SerializeTupleVariant for Tagging<S> {
-    type Ok = S::Ok;
-    type Error = S::Error;
-    fn serialize_field<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), S::Error> {
-        self.0.serialize_field(&Tagged(v))
-    }
-    fn end(self) -> Result<S::Ok, S::Error> {
-        self.0.end()
-    }
-}
+tag_items!(SerializeSeq, serialize_element);
+tag_items!(SerializeTuple, serialize_element);
+tag_items!(SerializeTupleStruct, serialize_field);
+tag_items!(SerializeTupleVariant, serialize_field);
+tag_named_fields!(SerializeStruct);
+tag_named_fields!(SerializeStructVariant);
 
 impl<S: ser::SerializeMap> ser::SerializeMap for Tagging<S> {
     type Ok = S::Ok;
@@ -255,34 +255,6 @@ impl<S: ser::SerializeMap> ser::SerializeMap for Tagging<S> {
     }
     fn serialize_value<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), S::Error> {
         self.0.serialize_value(&Tagged(v))
-    }
-    fn end(self) -> Result<S::Ok, S::Error> {
-        self.0.end()
-    }
-}
-
-impl<S: ser::SerializeStruct> ser::SerializeStruct for Tagging<S> {
-    type Ok = S::Ok;
-    type Error = S::Error;
-    fn serialize_field<T: Serialize + ?Sized>(&mut self, key: &'static str, v: &T) -> Result<(), S::Error> {
-        self.0.serialize_field(key, &Tagged(v))
-    }
-    fn skip_field(&mut self, key: &'static str) -> Result<(), S::Error> {
-        self.0.skip_field(key)
-    }
-    fn end(self) -> Result<S::Ok, S::Error> {
-        self.0.end()
-    }
-}
-
-impl<S: ser::SerializeStructVariant> ser::SerializeStructVariant for Tagging<S> {
-    type Ok = S::Ok;
-    type Error = S::Error;
-    fn serialize_field<T: Serialize + ?Sized>(&mut self, key: &'static str, v: &T) -> Result<(), S::Error> {
-        self.0.serialize_field(key, &Tagged(v))
-    }
-    fn skip_field(&mut self, key: &'static str) -> Result<(), S::Error> {
-        self.0.skip_field(key)
     }
     fn end(self) -> Result<S::Ok, S::Error> {
         self.0.end()

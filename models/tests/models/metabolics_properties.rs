@@ -79,6 +79,20 @@ fn assert_close_scaled(rep: &check::CheckReport, matrix: &[f64], tol: f64) -> Re
     Ok(())
 }
 
+/// The Jacobian (to 1e-6) and the Hessian of the outputs weighted by `w` (to 1e-4) of
+/// `fun` at its origin equal central differences, relative to the matrices' scale.
+fn derivatives_match_differences<F: VectorFn>(fun: &SingleWidth<F>, w: [f64; 4]) -> Result<(), TestCaseError> {
+    let z = [0.0; 6];
+    let o = FdOptions::default();
+    let mut y = [0.0; 4];
+    let mut jac = [0.0; 24];
+    fun.jacobian(&z, &mut y, &mut jac);
+    assert_close_scaled(&check::check_jacobian(fun, &z, &o), &jac, 1e-6)?;
+    let mut h = [0.0; 36];
+    fun.hessian(&z, &w, &mut h);
+    assert_close_scaled(&check::check_hessian(fun, &z, &w, &o), &h, 1e-4)
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -113,19 +127,10 @@ proptest! {
         let v_s = 0.5 * (v - (v * v + eps * eps).sqrt());
         let cap = -v_s * 100.0 / 4.8 * (1.0 - ft);
         prop_assume!((l - 1.0).abs() > 1e-3 && (cap - 100.0).abs() > 1.0);
-        let z = [0.0; 6];
-        let o = FdOptions::default();
-        let mut y = [0.0; 4];
-        let mut jac = [0.0; 24];
-        fun.jacobian(&z, &mut y, &mut jac);
-        assert_close_scaled(&check::check_jacobian(&fun, &z, &o), &jac, 1e-6)?;
         // The Hessian of the heat terms only when the work is a smooth max of the power:
         // its curvature, k_w²/ε in the unscaled variables, is beyond what second differences
         // resolve in double precision.
-        let w = [1.0, 0.7, if pm { 0.0 } else { 1.0 }, 0.0];
-        let mut h = [0.0; 36];
-        fun.hessian(&z, &w, &mut h);
-        assert_close_scaled(&check::check_hessian(&fun, &z, &w, &o), &h, 1e-4)?;
+        derivatives_match_differences(&fun, [1.0, 0.7, if pm { 0.0 } else { 1.0 }, 0.0])?;
     }
 
     /// Every other model's AD Jacobian equals central differences (away from the measure-
@@ -174,16 +179,7 @@ proptest! {
         let v_s = 0.5 * (v - (v * v + eps * eps).sqrt());
         let cap = -v_s * 100.0 / 4.8 * (1.0 - ft);
         prop_assume!((l - 1.0).abs() > 1e-3 && (cap - 100.0).abs() > 1.0);
-        let z = [0.0; 6];
-        let o = FdOptions::default();
-        let mut y = [0.0; 4];
-        let mut jac = [0.0; 24];
-        fun.jacobian(&z, &mut y, &mut jac);
-        assert_close_scaled(&check::check_jacobian(&fun, &z, &o), &jac, 1e-6)?;
-        let w = [1.0, 0.7, 1.0, 0.0];
-        let mut h = [0.0; 36];
-        fun.hessian(&z, &w, &mut h);
-        assert_close_scaled(&check::check_hessian(&fun, &z, &w, &o), &h, 1e-4)?;
+        derivatives_match_differences(&fun, [1.0, 0.7, 1.0, 0.0])?;
     }
 
     /// As its width ε_r → 0, CONT18TRC tends to CONT18TR away from the switch: the
