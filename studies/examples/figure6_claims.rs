@@ -21,7 +21,7 @@
 
 use std::path::{Path, PathBuf};
 use studies::batch::read_records;
-use studies::gait::{aligned_to_heel_strike, DataTable, GaitObjective, PlausibilityLimits, StartRecord};
+use studies::gait::{aligned_to_heel_strike, paper_sign, DataTable, GaitObjective, PlausibilityLimits, StartRecord};
 
 const WINTER: &str = include_str!("../../data/winter_normal_walking.csv");
 const DORSCHKY: &str = include_str!("../../data/dorschky2019_P01_walking.csv");
@@ -52,15 +52,6 @@ fn max(v: &[f64]) -> f64 {
 }
 fn min(v: &[f64]) -> f64 {
     v.iter().copied().fold(f64::INFINITY, f64::min)
-}
-
-/// The paper's sign of each column: flexion, dorsiflexion, extension and plantarflexion
-/// moments positive.
-fn paper_sign(name: &str) -> f64 {
-    match name {
-        "knee_r" | "moment_hip_r_Nm" | "moment_ankle_r_Nm" => -1.0,
-        _ => 1.0,
-    }
 }
 
 fn best(dir: &Path, objective: GaitObjective) -> Result<StartRecord, String> {

@@ -131,7 +131,7 @@ pub struct SqpSettings {
     /// Try a Newton step with the exact Hessian, one sparse LDLᵀ factorisation
     /// (`crate::newton`), before the trust-region QP, at points with a violation at most
     /// `newton_max_violation`; after a failed attempt the next one waits 1, 2, 4, … 64
-    /// iterations (true). Measured (Hock–Schittkowski bank, 2026-12-17): HS106 24 instead
+    /// iterations (true). Measured on the Hock–Schittkowski bank: HS106 24 instead
     /// of 286 iterations, HS78 4 instead of 6, HS116 40 either way.
     pub newton_steps: bool,
     /// Newton steps are tried only at points with a constraint violation (max norm, scaled

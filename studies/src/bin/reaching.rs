@@ -2,8 +2,7 @@
 //! (`studies.md` §2). `cargo run --release -p studies --bin reaching -- --help`
 
 use std::path::PathBuf;
-use studies::plot::{Figure, Panel, Series};
-use studies::reaching::{run, ReachingConfig, ReachingSolution};
+use studies::reaching::{figures, run, ReachingConfig};
 use studies::StudyError;
 
 use clap::Parser;
@@ -93,37 +92,6 @@ fn config(a: &Args) -> Result<ReachingConfig, StudyError> {
     Ok(cfg)
 }
 
-fn figures(cfg: &ReachingConfig, sols: &[ReachingSolution]) -> Result<Vec<PathBuf>, StudyError> {
-    let main: Vec<&ReachingSolution> = sols.iter().filter(|s| s.nodes == cfg.nodes).collect();
-    let mut fig = Figure::new("Reaching: minimum effort vs minimum metabolic rate", 2);
-    let panels = [
-        ("angle", "theta", "angle [rad]"),
-        ("angular velocity", "omega", "angular velocity [rad/s]"),
-        ("flexor stimulation (dashed) and activation", "a_flexor", "[-]"),
-        ("extensor stimulation (dashed) and activation", "a_extensor", "[-]"),
-        ("flexor force", "F_flexor_N", "force [N]"),
-        ("extensor force", "F_extensor_N", "force [N]"),
-        ("metabolic rate (CONT18)", "Edot_total_CONT18_W_per_kg", "rate [W/kg]"),
-    ];
-    for (title, col, unit) in panels {
-        let mut p = Panel::new(title, "time [s]", unit);
-        for (k, s) in main.iter().enumerate() {
-            let t = &s.trajectory;
-            let missing = |c: &str| StudyError::data(&s.name, None, Some(c), "missing column");
-            let c = t.column(col).ok_or_else(|| missing(col))?;
-            p = p.line(Series::new(&s.name, t.time.clone(), t.column_values(c), k));
-            if col.starts_with("a_") {
-                let u_col = col.replacen("a_", "u_", 1);
-                let u = t.column(&u_col).ok_or_else(|| missing(&u_col))?;
-                p = p.line(Series::new(format!("{} (u)", s.name), t.time.clone(), t.column_values(u), k).dashed());
-            }
-        }
-        fig = fig.panel(p);
-    }
-    let path = cfg.output.join("reaching.svg");
-    fig.save(&path)
-}
-
 fn main() {
     let args = Args::parse();
     let cfg = match config(&args) {
@@ -191,7 +159,7 @@ fn main() {
     if sols.iter().any(|s| s.stages.iter().any(|st| st.reused)) {
         println!("(iter and time count the stages each solve ran: the later metabolic solves start from the first one's coarse-mesh stages)");
     }
-    match figures(&cfg, &sols) {
+    match figures(&cfg.output, cfg.nodes, &sols) {
         Ok(f) => {
             println!("\nwrote {}/summary.json, one CSV per solution, and", cfg.output.display());
             for p in f {

@@ -80,7 +80,7 @@ pub struct CorrelationConfig {
     /// `max_iter_per_stage` for them (0: that one). Not part of the settings a folder is
     /// tied to: it decides how long the one reference is tried, and a reference solution
     /// that converged is a solution of the same problem whatever the limit. Measured
-    /// (2026-12-20, from the data, no give-up): the reference's running at 3.6 m/s
+    /// (from the data, no give-up): the reference's running at 3.6 m/s
     /// converged in 1103 iterations (at 1000 it had a violation of ~1e-2 and a falling
     /// objective), 4.3 m/s from it in 303; walking 1.3 m/s in 824.
     pub reference_max_iter: usize,

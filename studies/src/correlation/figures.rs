@@ -29,14 +29,20 @@ fn subject_color(k: usize, n: usize) -> String {
 pub fn scatter(cfg: &CorrelationConfig, records: &[RunRecord]) -> Figure {
     let original = cfg.original_model.as_str();
     let shown = records.iter().filter(|r| r.included()).count();
-    let title = match cot_rm_corr(records, original, "CONT18") {
-        Ok((r, _)) => format!(
-            "Cost of transport, {shown} simulations (r_rm = {:.3} over {} of {} subjects)",
-            r.r, r.subjects, cfg.subjects.subjects
-        ),
-        Err(_) => format!("Cost of transport, {shown} simulations"),
+    let stats = cot_rm_corr(records, original, "CONT18").ok();
+    let title = match &stats {
+        Some((r, _)) => {
+            format!("Cost of transport, {shown} simulations of {} of {} subjects", r.subjects, cfg.subjects.subjects)
+        }
+        None => format!("Cost of transport, {shown} simulations"),
     };
     let mut p = Panel::new(title, format!("{original} [J/kg/m]"), "CONT18 [J/kg/m]");
+    if let Some((r, rms)) = &stats {
+        p.notes = vec![
+            format!("repeated-measures r = {:.3} (95 % CI {:.3} to {:.3})", r.r, r.ci95[0], r.ci95[1]),
+            format!("common slope {:.3}, RMS difference {:.3} J/kg/m", r.slope, rms),
+        ];
+    }
     let n = cfg.subjects.subjects;
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (ci, c) in cfg.conditions.iter().enumerate() {

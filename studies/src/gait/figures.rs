@@ -8,7 +8,7 @@ use super::report::shown;
 use super::study_config::GaitStudyConfig;
 use crate::batch::write_atomic;
 use crate::error::StudyError;
-use crate::plot::{Band, Figure, Panel, Series};
+use crate::plot::{Band, Bar, Figure, LegendEntry, Panel, Series};
 use models::gait2d::{Gait2d, Gait2dParams};
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -89,96 +89,225 @@ pub fn aligned_to_heel_strike(
     transcription::Trajectory { time: t.time.clone(), names: t.names.clone(), values }
 }
 
+/// The sign that turns a gait2d column of the right leg into the paper's convention
+/// (flexion and dorsiflexion angles, extension and plantarflexion moments positive): gait2d
+/// measures the knee angle positive in extension and every moment positive in the direction
+/// of its angle, so the knee angle and the hip and ankle moments change sign. The measured
+/// data files use gait2d's signs (`data/README_gait2d.md`), so the same sign applies to them.
+pub fn paper_sign(column: &str) -> f64 {
+    match column {
+        "knee_r" | "moment_hip_r_Nm" | "moment_ankle_r_Nm" => -1.0,
+        _ => 1.0,
+    }
+}
+
+/// A muscle's name as a reader writes it: "tibialis_anterior_r" → "tibialis anterior".
+fn readable_muscle(name: &str) -> String {
+    name.trim_end_matches("_r").trim_end_matches("_l").replace('_', " ")
+}
+
+/// One panel of the kinematics and kinetics figure: title, simulated column, data file and
+/// column, the factor to the plotted unit (`None`: to body weights), the y-axis label.
+struct Quantity {
+    title: &'static str,
+    column: &'static str,
+    data: &'static str,
+    data_column: &'static str,
+    to_unit: Option<f64>,
+    axis: &'static str,
+}
+
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+
+/// The paper's Figure 6 in its layout by rows: angles and the horizontal force, then moments
+/// and the vertical force.
+const FIGURE_6: [Quantity; 8] = [
+    Quantity {
+        title: "hip angle",
+        column: "hip_r",
+        data: WINTER_WALKING_CSV,
+        data_column: "hip_flexion_r_angle_mean_rad",
+        to_unit: Some(DEG),
+        axis: "flexion (+) [deg]",
+    },
+    Quantity {
+        title: "knee angle",
+        column: "knee_r",
+        data: WINTER_WALKING_CSV,
+        data_column: "knee_angle_r_angle_mean_rad",
+        to_unit: Some(DEG),
+        axis: "flexion (+) [deg]",
+    },
+    Quantity {
+        title: "ankle angle",
+        column: "ankle_r",
+        data: WINTER_WALKING_CSV,
+        data_column: "ankle_angle_r_angle_mean_rad",
+        to_unit: Some(DEG),
+        axis: "dorsiflexion (+) [deg]",
+    },
+    Quantity {
+        title: "horizontal ground reaction force",
+        column: "grf_x_r_N",
+        data: WINTER_WALKING_CSV,
+        data_column: "GRF_x_r_GRF_mean_BW",
+        to_unit: None,
+        axis: "forward (+) [body weights]",
+    },
+    Quantity {
+        title: "hip moment",
+        column: "moment_hip_r_Nm",
+        data: DORSCHKY_WALKING_CSV,
+        data_column: "hip_flexion_r_moment_mean_Nm",
+        to_unit: Some(1.0),
+        axis: "extension (+) [N m]",
+    },
+    Quantity {
+        title: "knee moment",
+        column: "moment_knee_r_Nm",
+        data: DORSCHKY_WALKING_CSV,
+        data_column: "knee_angle_r_moment_mean_Nm",
+        to_unit: Some(1.0),
+        axis: "extension (+) [N m]",
+    },
+    Quantity {
+        title: "ankle moment",
+        column: "moment_ankle_r_Nm",
+        data: DORSCHKY_WALKING_CSV,
+        data_column: "ankle_angle_r_moment_mean_Nm",
+        to_unit: Some(1.0),
+        axis: "plantarflexion (+) [N m]",
+    },
+    Quantity {
+        title: "vertical ground reaction force",
+        column: "grf_y_r_N",
+        data: WINTER_WALKING_CSV,
+        data_column: "GRF_y_r_GRF_mean_BW",
+        to_unit: None,
+        axis: "upward (+) [body weights]",
+    },
+];
+
+/// A shown solution: its label, colour and cycle from the right heel strike.
+struct Shown {
+    label: String,
+    color: &'static str,
+    cycle: transcription::Trajectory,
+    stance: Vec<(f64, f64)>,
+}
+
+impl Shown {
+    fn percent(&self) -> Vec<f64> {
+        let period = cycle_period(&self.cycle);
+        self.cycle.time.iter().map(|x| 100.0 * x / period).collect()
+    }
+    fn column(&self, name: &str) -> Option<Vec<f64>> {
+        self.cycle.column(name).map(|c| self.cycle.column_values(c))
+    }
+    /// Its stance phases as bars in lane `lane`.
+    fn bars(&self, lane: usize) -> Vec<Bar> {
+        self.stance.iter().map(|&(from, to)| Bar { from, to, color: self.color.into(), lane }).collect()
+    }
+    /// "stance, effort: 0–57 %".
+    fn stance_label(&self) -> String {
+        let spans: Vec<String> = self.stance.iter().map(|(a, b)| format!("{a:.0}–{b:.0} %")).collect();
+        let name = self.label.split(' ').next().unwrap_or("");
+        format!("right stance, {name}: {}", if spans.is_empty() { "none".into() } else { spans.join(", ") })
+    }
+}
+
+/// The legend both gait figures share: each solution, its stance phase.
+fn solutions_legend(shown: &[Shown]) -> Vec<LegendEntry> {
+    shown
+        .iter()
+        .map(|s| LegendEntry::line(s.label.clone(), s.color, false))
+        .chain(shown.iter().map(|s| LegendEntry::bar(s.stance_label(), s.color)))
+        .collect()
+}
+
 /// The paper's Figure 6 for the shown start of each objective (each cycle from its right
-/// heel strike, [`aligned_to_heel_strike`]), and a stick-figure animation of each.
+/// heel strike, [`aligned_to_heel_strike`]), the muscles' forces and activations, and stick
+/// figures of each.
 pub(super) fn figures(
     cfg: &GaitStudyConfig,
     params: &Gait2dParams,
     records: &[StartRecord],
 ) -> Result<Vec<PathBuf>, StudyError> {
     let mut files = Vec::new();
-    let shown: Vec<(GaitObjective, &StartRecord, bool, transcription::Trajectory)> = cfg
+    let bw = params.body.1 * params.gravity;
+    let picked: Vec<(GaitObjective, &StartRecord, bool, transcription::Trajectory)> = cfg
         .objectives
         .iter()
         .filter_map(|&o| shown(records, o).and_then(|(r, ok)| read_trajectory(cfg, r).map(|t| (o, r, ok, t))))
         .collect();
-    if shown.is_empty() {
+    if picked.is_empty() {
         return Ok(files);
     }
-    let bw = params.body.1 * params.gravity;
-    let aligned: Vec<transcription::Trajectory> =
-        shown.iter().map(|(_, _, _, t)| aligned_to_heel_strike(t, &cfg.plausibility, bw)).collect();
     let label = |o: GaitObjective, r: &StartRecord, ok: bool| {
         format!("{} ({}{})", o.as_str(), start_label(r.seed), if ok { "" } else { ", NOT converged" })
     };
-    let pct = |t: &transcription::Trajectory| {
-        let period = cycle_period(t);
-        t.time.iter().map(|x| 100.0 * x / period).collect::<Vec<f64>>()
-    };
-    let col = |t: &transcription::Trajectory, name: &str| t.column(name).map(|c| t.column_values(c));
-    let spans = stance_spans(&aligned[0], &cfg.plausibility, bw);
-    let mut fig = Figure::new("Predicted gait (right leg) against measured data (mean ± SD)", 3);
-    let deg = 180.0 / std::f64::consts::PI;
-    let kinematics = [
-        ("hip angle", "hip_r", "hip_flexion_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
-        ("knee angle", "knee_r", "knee_angle_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
-        ("ankle angle", "ankle_r", "ankle_angle_r_angle_mean_rad", WINTER_WALKING_CSV, deg, "angle [deg]"),
-        ("hip moment", "moment_hip_r_Nm", "hip_flexion_r_moment_mean_Nm", DORSCHKY_WALKING_CSV, 1.0, "moment [N m]"),
-        ("knee moment", "moment_knee_r_Nm", "knee_angle_r_moment_mean_Nm", DORSCHKY_WALKING_CSV, 1.0, "moment [N m]"),
-        (
-            "ankle moment",
-            "moment_ankle_r_Nm",
-            "ankle_angle_r_moment_mean_Nm",
-            DORSCHKY_WALKING_CSV,
-            1.0,
-            "moment [N m]",
-        ),
-        ("horizontal GRF", "grf_x_r_N", "GRF_x_r_GRF_mean_BW", WINTER_WALKING_CSV, 1.0, "force [BW]"),
-        ("vertical GRF", "grf_y_r_N", "GRF_y_r_GRF_mean_BW", WINTER_WALKING_CSV, 1.0, "force [BW]"),
-    ];
-    for (title, sim_col, data_col, data, scale, unit) in kinematics {
-        let mut p = Panel::new(title, "gait cycle [%]", unit);
-        p.spans = spans.clone();
-        if let Some((x, lo, hi)) = data_band(data, data_col, scale) {
-            p = p.band(Band { label: "measured".into(), x, lower: lo, upper: hi });
+    let shown: Vec<Shown> = picked
+        .iter()
+        .enumerate()
+        .map(|(k, (o, r, ok, t))| {
+            let cycle = aligned_to_heel_strike(t, &cfg.plausibility, bw);
+            let stance = stance_spans(&cycle, &cfg.plausibility, bw);
+            Shown { label: label(*o, r, *ok), color: crate::plot::PALETTE[k % 2], cycle, stance }
+        })
+        .collect();
+    let mut fig = Figure::new("Predicted gait of the right leg against measured walking", 4);
+    for q in &FIGURE_6 {
+        let sign = paper_sign(q.column);
+        let mut p = Panel::new(q.title, "gait cycle from right heel strike [%]", q.axis);
+        // the data files hold angles in rad and forces in body weights
+        let data_factor = sign * q.to_unit.unwrap_or(1.0);
+        if let Some((x, lo, hi)) = data_band(q.data, q.data_column, data_factor) {
+            // a negative sign swaps the band's edges, which the drawing does not mind
+            p = p.band(Band { label: MEASURED.into(), x, lower: lo, upper: hi });
         }
-        let sim_scale = if sim_col.starts_with("grf") {
-            1.0 / bw
-        } else if unit.starts_with("angle") {
-            deg
-        } else {
-            1.0
-        };
-        for (k, ((o, r, ok, _), t)) in shown.iter().zip(&aligned).enumerate() {
-            if let Some(v) = col(t, sim_col) {
-                p = p.line(Series::new(label(*o, r, *ok), pct(t), v.iter().map(|x| x * sim_scale).collect(), k));
+        for (k, s) in shown.iter().enumerate() {
+            if let Some(v) = s.column(q.column) {
+                let factor = sign * q.to_unit.unwrap_or(1.0 / bw);
+                p = p
+                    .line(Series::new(&s.label, s.percent(), v.iter().map(|x| x * factor).collect(), k).color(s.color));
             }
+            p.bars.extend(s.bars(shown.len() - 1 - k));
         }
         fig = fig.panel(p);
     }
+    let mut legend = vec![LegendEntry::band(MEASURED)];
+    legend.extend(solutions_legend(&shown));
+    let fig = fig.shared_legend(legend).caption(
+        "Measured: angles and ground reaction forces Winter's normal walking, moments Dorschky et al. (2019), participant P01. \
+         Signs as in the paper: flexion and dorsiflexion angles, extension and plantarflexion moments positive.",
+    );
     files.extend(fig.save(&cfg.output.join("gait_kinematics_kinetics.svg"))?);
-    // muscle forces and activations of the 8 right-leg muscles
+    // forces and activations of the 8 right-leg muscles, a muscle's two panels side by side
     let mut fig = Figure::new("Right-leg muscle forces and activations", 4);
     for m in params.muscles.iter().take(8) {
-        for (what, prefix, unit) in [("force", "force_", "force [N]"), ("activation", "a_", "[-]")] {
-            let name = if prefix == "a_" { format!("a_{}", m.hill.name) } else { format!("force_{}_N", m.hill.name) };
-            let mut p = Panel::new(format!("{} {what}", m.hill.name.trim_end_matches("_r")), "gait cycle [%]", unit);
-            p.spans = spans.clone();
-            for (k, ((o, r, ok, _), t)) in shown.iter().zip(&aligned).enumerate() {
-                if let Some(v) = col(t, &name) {
-                    p = p.line(Series::new(label(*o, r, *ok), pct(t), v, k));
+        let muscle = readable_muscle(&m.hill.name);
+        for (column, title, axis) in [
+            (format!("force_{}_N", m.hill.name), format!("{muscle}: force"), "force [N]"),
+            (format!("a_{}", m.hill.name), format!("{muscle}: activation"), "activation [0–1]"),
+        ] {
+            let mut p = Panel::new(title, "gait cycle from right heel strike [%]", axis);
+            for (k, s) in shown.iter().enumerate() {
+                if let Some(v) = s.column(&column) {
+                    p = p.line(Series::new(&s.label, s.percent(), v, k).color(s.color));
                 }
+                p.bars.extend(s.bars(shown.len() - 1 - k));
             }
             fig = fig.panel(p);
         }
     }
+    let fig = fig.shared_legend(solutions_legend(&shown));
     files.extend(fig.save(&cfg.output.join("gait_muscles.svg"))?);
     let model = Gait2d::new(params.clone());
-    for ((o, r, ok, t), cycle) in shown.iter().zip(&aligned) {
+    for ((o, _, _, t), s) in picked.iter().zip(&shown) {
         let path = cfg.output.join(format!("stick_{}.svg", o.as_str()));
-        write_atomic(&path, stick_animation(&model, t, &label(*o, r, *ok)).as_bytes())?;
+        write_atomic(&path, stick_animation(&model, t, &s.label).as_bytes())?;
         files.push(path);
-        let strip = stick_strip(&model, cycle, &label(*o, r, *ok));
+        let strip = stick_strip(&model, &s.cycle, &s.label);
         files.extend(crate::render::write_svg_and_png(
             &cfg.output.join(format!("stick_strip_{}.svg", o.as_str())),
             &strip,
@@ -186,6 +315,9 @@ pub(super) fn figures(
     }
     Ok(files)
 }
+
+/// The measured data's legend label.
+const MEASURED: &str = "measured, mean ± SD";
 
 /// Poses of a stick figure in points of [`Gait2d::stick_points`] at every row of `t`.
 fn stick_frames(model: &Gait2d, t: &transcription::Trajectory) -> Vec<Vec<[f64; 2]>> {
@@ -203,11 +335,17 @@ fn stick_frames(model: &Gait2d, t: &transcription::Trajectory) -> Vec<Vec<[f64; 
         .collect()
 }
 
-/// The stick figure's segments: trunk, right leg (red), left leg (blue), as chains of
+/// The stick figure's segments: trunk, right leg (green), left leg (orange; colours apart
+/// from the objectives' blue and red in the other figures), as chains of
 /// [`Gait2d::stick_points`] indices (0 trunk COM, 1 hip, 2 knee r, 3 ankle r, 4 heel r, 5
 /// toe r, 6 knee l, 7 ankle l, 8 heel l, 9 toe l, 10 shoulder).
 const STICK_CHAINS: [(&[usize], &str); 3] =
-    [(&[10, 1], "#333"), (&[1, 2, 3, 4, 5, 3], "#d62728"), (&[1, 6, 7, 8, 9, 7], "#1f77b4")];
+    [(&[10, 1], "#333"), (&[1, 2, 3, 4, 5, 3], RIGHT_LEG), (&[1, 6, 7, 8, 9, 7], LEFT_LEG)];
+
+/// Colour of the right leg in stick figures.
+const RIGHT_LEG: &str = "#009e73";
+/// Colour of the left leg in stick figures.
+const LEFT_LEG: &str = "#e69f00";
 
 /// One pose as SVG polylines, `map` taking model coordinates \[m\] to the page.
 fn stick_polylines(out: &mut String, pose: &[[f64; 2]], map: &dyn Fn(&[f64; 2]) -> (f64, f64)) {
@@ -229,11 +367,15 @@ pub fn stick_strip(model: &Gait2d, t: &transcription::Trajectory, title: &str) -
     let frames = stick_frames(model, t);
     let n = frames.len();
     let period = cycle_period(t);
-    // 150 px per metre; poses 0.9 m apart (a leg reaches ~0.45 m either side of the hip)
-    let (s, spacing, h) = (150.0, 0.9, 360.0);
+    // 150 px per metre; poses 0.9 m apart (a leg reaches ~0.45 m either side of the hip);
+    // the height from the highest point of any pose, 30 px of ground and labels below it
+    // and 44 px of title above
+    let (s, spacing) = (150.0, 0.9);
+    let top = frames.iter().flatten().map(|p| p[1]).fold(1.0_f64, f64::max);
+    let h = (top * s + 30.0 + 44.0).ceil();
     let w = POSES as f64 * spacing * s + 40.0;
     let mut out = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w:.0}\" height=\"{h}\" viewBox=\"0 0 {w:.0} {h}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-family=\"sans-serif\" font-size=\"16\">{title}: one gait cycle ({period:.2} s) from the right heel strike, every {:.0} % (right leg red, left leg blue)</text>\n<line x1=\"0\" y1=\"{}\" x2=\"{w:.0}\" y2=\"{}\" stroke=\"#555\" stroke-width=\"2\"/>\n",
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w:.0}\" height=\"{h}\" viewBox=\"0 0 {w:.0} {h}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-family=\"sans-serif\" font-size=\"16\">{title}: one gait cycle ({period:.2} s) from the right heel strike, every {:.0} % (right leg green, left leg orange)</text>\n<line x1=\"0\" y1=\"{}\" x2=\"{w:.0}\" y2=\"{}\" stroke=\"#555\" stroke-width=\"2\"/>\n",
         100.0 / POSES as f64,
         h - 30.0,
         h - 30.0
@@ -271,7 +413,7 @@ pub fn stick_animation(model: &Gait2d, t: &transcription::Trajectory, title: &st
     let ox = 40.0 - xmin * s;
     let map = |p: &[f64; 2]| (ox + p[0] * s, h - 40.0 - p[1] * s);
     let mut out = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{h}\" viewBox=\"0 0 {} {h}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-family=\"sans-serif\" font-size=\"16\">{title}: one gait cycle, {period:.2} s, looping (right leg red, left leg blue)</text>\n<line x1=\"0\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#555\" stroke-width=\"2\"/>\n",
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{h}\" viewBox=\"0 0 {} {h}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"20\" y=\"24\" font-family=\"sans-serif\" font-size=\"16\">{title}: one gait cycle, {period:.2} s, looping (right leg green, left leg orange)</text>\n<line x1=\"0\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#555\" stroke-width=\"2\"/>\n",
         w.max(ox + xmax * s + 40.0),
         w.max(ox + xmax * s + 40.0),
         h - 40.0,

@@ -83,8 +83,8 @@ pub struct GaitBounds {
     /// of 0 is active wherever a muscle is off and makes those bounds degenerate (their
     /// gradients and the activation rows are dependent): measured from the Winter guess,
     /// effort stage 1 then never settles its active set for Newton steps and stops at the
-    /// acceptable level (213 iterations, dual infeasibility 2.4e-5). It was −0.5 until
-    /// 2026-12-19, which the metabolic problem exploits from random guesses: an activation
+    /// acceptable level (213 iterations, dual infeasibility 2.4e-5). At −0.5 the
+    /// metabolic problem exploits it from random guesses: an activation
     /// jumps from −0.03 to −0.22 in one interval with the excitation at 0 (the muscle then
     /// pushes, and its negative heat rate lowers the objective while it decays back), one
     /// activation-dynamics row pays for it in the ℓ1 merit, and the start stalls at a
@@ -200,7 +200,7 @@ pub struct GaitProblemConfig {
     /// Stages run before `stages` when a start begins from a random guess (none from a
     /// data guess): a contact continuation, the ground's reach widened and then narrowed
     /// ([`GaitStage::contact_y0_m`]). Not in the paper, whose IPOPT found the ground
-    /// without it. Measured (2026-12-19, effort, seeds 1–4, 150 iterations at y₀ = 5 cm
+    /// without it. Measured (effort, seeds 1–4, 150 iterations at y₀ = 5 cm
     /// then 150 at 1 cm then 150 at the model's 2 mm): without it no seed got below a
     /// violation of ~100 (a ballistic hop, every foot in the air at the end); with it
     /// seeds 1 and 3 reached violations of 1e-4 and 1e-3 with one stance phase per foot;

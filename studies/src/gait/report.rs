@@ -21,7 +21,7 @@ pub(crate) fn median(mut v: Vec<f64>) -> Option<f64> {
 }
 
 /// Where the starts' time went, summed over every start whose record has all the timings
-/// (records written before 2026-12-20 lack the Newton-system and trial-point times).
+/// (older records may lack the Newton-system and trial-point times).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct TimeProfile {
     /// Starts counted.

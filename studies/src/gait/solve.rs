@@ -53,7 +53,7 @@ pub struct StageOutcome {
     /// Time inside clarabel \[s\].
     pub time_qp_solve_s: f64,
     /// Time building, factorising (faer) and solving Newton systems and projections \[s\]
-    /// (none in records written before 2026-12-20, which lacked it).
+    /// (none in older records, which lack it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_newton_systems_s: Option<f64>,
     /// Time evaluating trial points (objective and constraints) \[s\] (none in older records).

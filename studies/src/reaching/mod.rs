@@ -2,9 +2,10 @@
 //! (`studies.md` §2). The binary `reaching` is a thin command line over [`run`].
 //!
 //! The parts: [`goals`], [`config`], [`problem`], [`solve`](mod@solve) (one solve, and the coarse-to-fine
-//! sequence), [`solution`] and [`study`]. Every item is re-exported here.
+//! sequence), [`solution`], [`study`] and [`figures`](mod@figures). Every item is re-exported here.
 
 pub mod config;
+pub mod figures;
 pub mod goals;
 pub mod problem;
 pub mod solution;
@@ -12,6 +13,7 @@ pub mod solve;
 pub mod study;
 
 pub use config::*;
+pub use figures::figures;
 pub use goals::*;
 pub use problem::*;
 pub use solution::*;

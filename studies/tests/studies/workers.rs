@@ -225,18 +225,27 @@ fn the_docs_slurm_recipe_is_the_script_the_slurm_check_runs() {
     assert!(check.contains("scripts/gait_array.sbatch"));
 }
 
-/// Every archived record still reads (the measured runs the docs quote), with the reader
+/// Every archived record still reads (the reference runs the docs quote, the other
+/// archived studies, and records older programs wrote, kept as fixtures), with the reader
 /// that batches use.
 #[test]
 fn every_archived_record_still_reads() {
-    let archive = Path::new(env!("CARGO_MANIFEST_DIR")).join("../archive");
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut batches: Vec<std::path::PathBuf> =
+        std::fs::read_dir(here.join("../archive")).unwrap().map(|e| e.unwrap().path()).collect();
+    batches.push(here.join("tests/fixtures/older_records"));
     let mut read = 0;
-    for batch in std::fs::read_dir(&archive).unwrap().map(|e| e.unwrap().path()) {
+    let mut files = 0;
+    for batch in batches {
         for (folder, gait) in [("starts", true), ("runs", false)] {
             let dir = batch.join(folder);
             if !dir.is_dir() {
                 continue;
             }
+            files += std::fs::read_dir(&dir)
+                .unwrap()
+                .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "json"))
+                .count();
             let unreadable = if gait {
                 let (ok, bad) = studies::batch::read_records::<studies::gait::StartRecord>(&dir);
                 read += ok.len();
@@ -249,5 +258,5 @@ fn every_archived_record_still_reads() {
             assert!(unreadable.is_empty(), "{}: {unreadable:?}", dir.display());
         }
     }
-    assert!(read >= 400, "{read} archived records read");
+    assert!(read >= 150 && read == files, "{read} archived records read of {files}");
 }
