@@ -178,9 +178,13 @@ fn every_archive_the_pages_name_exists() {
 }
 
 /// Whether `word` looks like an abbreviated commit hash: 7–40 hex digits with a letter and
-/// a digit.
+/// a digit, and not a number's mantissa and exponent (`84237e0` of `2.84237e0`).
 fn hash_like(word: &str) -> bool {
-    (7..=40).contains(&word.len())
+    let exponent_form = word
+        .split_once('e')
+        .is_some_and(|(m, e)| !m.is_empty() && !e.is_empty() && m.chars().chain(e.chars()).all(|c| c.is_ascii_digit()));
+    !exponent_form
+        && (7..=40).contains(&word.len())
         && word.chars().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase())
         && word.chars().any(|c| c.is_ascii_digit())
         && word.chars().any(|c| c.is_ascii_alphabetic())
@@ -291,7 +295,7 @@ fn the_doc_comments_hold_no_history() {
 
 #[test]
 fn the_checks_see_what_they_look_for() {
-    assert!(hash_like("9443c38") && !hash_like("1000000") && !hash_like("deadbeefcafe".get(..6).unwrap()));
+    assert!(hash_like("9443c38") && !hash_like("1000000") && !hash_like("deadbe") && !hash_like("84237e0"));
     assert_eq!(dates("on 2026-12-25, 12026-12-25 x"), ["2026-12-25"]);
     assert_eq!(written_like(0.1581187, "0.158119"), "0.158119");
     assert_eq!(written_like(1166.0, &plain("1 166")), "1166");
