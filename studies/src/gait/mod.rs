@@ -10,8 +10,10 @@
 //! The study ([`study`]): starts × objectives through [`crate::batch`], one record per start
 //! on disk ([`records`]), then the summary, the table and the report ([`report`](mod@report), with the
 //! lowest [`minima`]) and the [`figures`], rebuilt from whatever records are on disk (so
-//! shards and resumed runs give one summary). Every item is re-exported here.
+//! shards and resumed runs give one summary); both read a solution's [`cycle`]. Every item
+//! is re-exported here.
 
+pub mod cycle;
 pub mod data;
 pub mod evaluate;
 pub mod figures;
@@ -27,6 +29,7 @@ pub mod solve;
 pub mod study;
 pub mod study_config;
 
+pub use cycle::{aligned_to_heel_strike, paper_sign};
 pub use data::*;
 pub use evaluate::*;
 pub use figures::*;

@@ -1,6 +1,6 @@
 //! The study's summary (`summary.json`), table and `report.md`, rebuilt from the records on disk.
 
-use super::figures::{aligned_to_heel_strike, read_trajectory};
+use super::cycle::{aligned_to_heel_strike, read_trajectory};
 use super::objective::GaitObjective;
 use super::records::{start_label, StartRecord};
 use super::study_config::GaitStudyConfig;
