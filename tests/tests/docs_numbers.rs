@@ -70,12 +70,6 @@ fn every_quoted_number_is_its_archived_value() {
     let quotes = table["quote"].as_array().expect("[[quote]] rows");
     let mut failures = Vec::new();
     let mut cache: std::collections::HashMap<String, serde_json::Value> = Default::default();
-    let mut load = |file: &str| -> serde_json::Value {
-        cache
-            .entry(file.to_string())
-            .or_insert_with(|| serde_json::from_str(&read(file)).unwrap_or_else(|e| panic!("{file} is not JSON: {e}")))
-            .clone()
-    };
     for q in quotes {
         let field = |k: &str| q.get(k).and_then(|v| v.as_str()).unwrap_or_else(|| panic!("a quote lacks {k}: {q}"));
         let optional = |k: &str| q.get(k).and_then(|v| v.as_str());
@@ -89,9 +83,11 @@ fn every_quoted_number_is_its_archived_value() {
         let files = sources(source);
         let mut values = Vec::new();
         for file in &files {
-            let doc = load(file);
-            let v = number(&doc, path).and_then(|v| match optional("over") {
-                Some(over) => number(&doc, over).map(|d| v / d),
+            let doc = cache.entry(file.clone()).or_insert_with(|| {
+                serde_json::from_str(&read(file)).unwrap_or_else(|e| panic!("{file} is not JSON: {e}"))
+            });
+            let v = number(doc, path).and_then(|v| match optional("over") {
+                Some(over) => number(doc, over).map(|d| v / d),
                 None => Ok(v),
             });
             match v {

@@ -13,9 +13,9 @@ use models::gait2d::{Gait2d, Gait2dParams};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-/// Mean ± SD of a data column over the cycle in percent (none if the file lacks it).
-fn data_band(text: &str, mean_col: &str, scale: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-    let table = DataTable::parse(text, "data").ok()?;
+/// Mean ± SD of a data column over the cycle in percent, times `scale` (none if the table
+/// lacks it).
+fn data_band(table: &DataTable, mean_col: &str, scale: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     let f = table.column("fraction").ok()?;
     let m = table.column(mean_col).ok()?;
     let sd = table.column(&mean_col.replace("_mean_", "_sd_")).ok()?;
@@ -30,18 +30,45 @@ fn readable_muscle(name: &str) -> String {
     name.trim_end_matches("_r").trim_end_matches("_l").replace('_', " ")
 }
 
-/// One panel of the kinematics and kinetics figure: title, simulated column, data file and
-/// column, the factor to the plotted unit (`None`: to body weights), the y-axis label.
+/// The unit a quantity of the kinematics and kinetics figure is plotted in.
+#[derive(Clone, Copy)]
+enum Unit {
+    /// Solutions and data in rad.
+    Degrees,
+    /// Solutions and data in N m.
+    NewtonMetres,
+    /// Solutions in N, data in body weights.
+    BodyWeights,
+}
+
+impl Unit {
+    /// The factor from a solution's column to the unit, for a body weight `bw` [N].
+    fn of_solution(self, bw: f64) -> f64 {
+        match self {
+            Self::Degrees => 180.0 / std::f64::consts::PI,
+            Self::NewtonMetres => 1.0,
+            Self::BodyWeights => 1.0 / bw,
+        }
+    }
+    /// The factor from a data file's column to the unit.
+    fn of_data(self) -> f64 {
+        match self {
+            Self::BodyWeights => 1.0,
+            other => other.of_solution(1.0),
+        }
+    }
+}
+
+/// One panel of the kinematics and kinetics figure: title, simulated column, data table
+/// (Winter's or Dorschky's) and column, the plotted unit, the y-axis label.
 struct Quantity {
     title: &'static str,
     column: &'static str,
-    data: &'static str,
+    dorschky: bool,
     data_column: &'static str,
-    to_unit: Option<f64>,
+    unit: Unit,
     axis: &'static str,
 }
-
-const DEG: f64 = 180.0 / std::f64::consts::PI;
 
 /// The paper's Figure 6 in its layout by rows: angles and the horizontal force, then moments
 /// and the vertical force.
@@ -49,71 +76,72 @@ const FIGURE_6: [Quantity; 8] = [
     Quantity {
         title: "hip angle",
         column: "hip_r",
-        data: WINTER_WALKING_CSV,
+        dorschky: false,
         data_column: "hip_flexion_r_angle_mean_rad",
-        to_unit: Some(DEG),
+        unit: Unit::Degrees,
         axis: "flexion (+) [deg]",
     },
     Quantity {
         title: "knee angle",
         column: "knee_r",
-        data: WINTER_WALKING_CSV,
+        dorschky: false,
         data_column: "knee_angle_r_angle_mean_rad",
-        to_unit: Some(DEG),
+        unit: Unit::Degrees,
         axis: "flexion (+) [deg]",
     },
     Quantity {
         title: "ankle angle",
         column: "ankle_r",
-        data: WINTER_WALKING_CSV,
+        dorschky: false,
         data_column: "ankle_angle_r_angle_mean_rad",
-        to_unit: Some(DEG),
+        unit: Unit::Degrees,
         axis: "dorsiflexion (+) [deg]",
     },
     Quantity {
         title: "horizontal ground reaction force",
         column: "grf_x_r_N",
-        data: WINTER_WALKING_CSV,
+        dorschky: false,
         data_column: "GRF_x_r_GRF_mean_BW",
-        to_unit: None,
+        unit: Unit::BodyWeights,
         axis: "forward (+) [body weights]",
     },
     Quantity {
         title: "hip moment",
         column: "moment_hip_r_Nm",
-        data: DORSCHKY_WALKING_CSV,
+        dorschky: true,
         data_column: "hip_flexion_r_moment_mean_Nm",
-        to_unit: Some(1.0),
+        unit: Unit::NewtonMetres,
         axis: "extension (+) [N m]",
     },
     Quantity {
         title: "knee moment",
         column: "moment_knee_r_Nm",
-        data: DORSCHKY_WALKING_CSV,
+        dorschky: true,
         data_column: "knee_angle_r_moment_mean_Nm",
-        to_unit: Some(1.0),
+        unit: Unit::NewtonMetres,
         axis: "extension (+) [N m]",
     },
     Quantity {
         title: "ankle moment",
         column: "moment_ankle_r_Nm",
-        data: DORSCHKY_WALKING_CSV,
+        dorschky: true,
         data_column: "ankle_angle_r_moment_mean_Nm",
-        to_unit: Some(1.0),
+        unit: Unit::NewtonMetres,
         axis: "plantarflexion (+) [N m]",
     },
     Quantity {
         title: "vertical ground reaction force",
         column: "grf_y_r_N",
-        data: WINTER_WALKING_CSV,
+        dorschky: false,
         data_column: "GRF_y_r_GRF_mean_BW",
-        to_unit: None,
+        unit: Unit::BodyWeights,
         axis: "upward (+) [body weights]",
     },
 ];
 
 /// A shown solution: its label, colour and cycle from the right heel strike.
 struct Shown {
+    objective: GaitObjective,
     label: String,
     color: &'static str,
     cycle: transcription::Trajectory,
@@ -135,8 +163,11 @@ impl Shown {
     /// "stance, effort: 0–57 %".
     fn stance_label(&self) -> String {
         let spans: Vec<String> = self.stance.iter().map(|(a, b)| format!("{a:.0}–{b:.0} %")).collect();
-        let name = self.label.split(' ').next().unwrap_or("");
-        format!("right stance, {name}: {}", if spans.is_empty() { "none".into() } else { spans.join(", ") })
+        format!(
+            "right stance, {}: {}",
+            self.objective.as_str(),
+            if spans.is_empty() { "none".into() } else { spans.join(", ") }
+        )
     }
 }
 
@@ -176,22 +207,23 @@ pub(super) fn figures(
         .map(|(k, (o, r, ok, t))| {
             let cycle = aligned_to_heel_strike(t, &cfg.plausibility, bw);
             let stance = stance_spans(&cycle, &cfg.plausibility, bw);
-            Shown { label: label(*o, r, *ok), color: crate::plot::PALETTE[k % 2], cycle, stance }
+            Shown { objective: *o, label: label(*o, r, *ok), color: crate::plot::PALETTE[k % 2], cycle, stance }
         })
         .collect();
+    let winter = DataTable::parse(WINTER_WALKING_CSV, "winter_normal_walking.csv").ok();
+    let dorschky = DataTable::parse(DORSCHKY_WALKING_CSV, "dorschky2019_P01_walking.csv").ok();
     let mut fig = Figure::new("Predicted gait of the right leg against measured walking", 4);
     for q in &FIGURE_6 {
         let sign = paper_sign(q.column);
         let mut p = Panel::new(q.title, "gait cycle from right heel strike [%]", q.axis);
-        // the data files hold angles in rad and forces in body weights
-        let data_factor = sign * q.to_unit.unwrap_or(1.0);
-        if let Some((x, lo, hi)) = data_band(q.data, q.data_column, data_factor) {
+        let table = if q.dorschky { &dorschky } else { &winter };
+        if let Some((x, lo, hi)) = table.as_ref().and_then(|t| data_band(t, q.data_column, sign * q.unit.of_data())) {
             // a negative sign swaps the band's edges, which the drawing does not mind
             p = p.band(Band { label: MEASURED.into(), x, lower: lo, upper: hi });
         }
+        let factor = sign * q.unit.of_solution(bw);
         for (k, s) in shown.iter().enumerate() {
             if let Some(v) = s.column(q.column) {
-                let factor = sign * q.to_unit.unwrap_or(1.0 / bw);
                 p = p
                     .line(Series::new(&s.label, s.percent(), v.iter().map(|x| x * factor).collect(), k).color(s.color));
             }
