@@ -116,9 +116,53 @@ pub struct KktMatrix {
     order: KktOrder,
 }
 
-/// Why the matrix could not be set up or factorised.
-#[derive(Debug, Clone, PartialEq)]
-pub struct KktError(pub String);
+/// Why the matrix could not be set up, factorised or solved with.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KktError {
+    /// More primal rows than the matrix has.
+    #[error("{n_primal} primal rows in a {dim}×{dim} matrix")]
+    PrimalRows {
+        /// Primal rows asked for.
+        n_primal: usize,
+        /// The matrix's order.
+        dim: usize,
+    },
+    /// An entry outside the upper triangle or the matrix.
+    #[error("entry ({row}, {col}) is not in the upper triangle of a {dim}×{dim} matrix")]
+    NotUpperTriangle {
+        /// Its row.
+        row: usize,
+        /// Its column.
+        col: usize,
+        /// The matrix's order.
+        dim: usize,
+    },
+    /// faer could not allocate a workspace or order or analyse the matrix.
+    #[error("{stage}: {detail}")]
+    Faer {
+        /// What was being done (`"AMD ordering"`, `"symbolic factorisation"`, …).
+        stage: &'static str,
+        /// faer's error.
+        detail: String,
+    },
+    /// A solve before a factorisation with the right inertia.
+    #[error("solve without a factorisation of the right inertia")]
+    NotFactorised,
+    /// A right-hand side of the wrong length.
+    #[error("right-hand side of length {len} for order {dim}")]
+    RightHandSide {
+        /// Its length.
+        len: usize,
+        /// The matrix's order.
+        dim: usize,
+    },
+    /// No inertia shift of the Hessian block up to 1e20 gave the inertia of a minimum.
+    #[error("no Hessian shift up to 1e20 gives the inertia of a minimum ({wrong_pivots} wrong pivots)")]
+    NoInertiaShift {
+        /// Pivots of the wrong sign at the largest shift.
+        wrong_pivots: usize,
+    },
+}
 
 impl KktMatrix {
     /// The structure from the upper-triangle entries `(row, col)`, `row ≤ col`, of the
@@ -148,10 +192,10 @@ impl KktMatrix {
         supernodes: Supernodes,
     ) -> Result<(Self, Vec<usize>), KktError> {
         if n_primal > dim {
-            return Err(KktError(format!("{n_primal} primal rows in a {dim}×{dim} matrix")));
+            return Err(KktError::PrimalRows { n_primal, dim });
         }
         if let Some(&(r, c)) = entries.iter().find(|&&(r, c)| r > c || c >= dim) {
-            return Err(KktError(format!("entry ({r}, {c}) is not in the upper triangle of a {dim}×{dim} matrix")));
+            return Err(KktError::NotUpperTriangle { row: r, col: c, dim });
         }
         // column lists of the unpermuted upper triangle, diagonal included
         let mut cols: Vec<Vec<usize>> = (0..dim).map(|j| vec![j]).collect();
@@ -174,10 +218,10 @@ impl KktMatrix {
         // (the rows-before-variables order runs its own AMD, on the primal Schur pattern)
         if matches!(order, KktOrder::Amd | KktOrder::AmdCurvedFirst | KktOrder::DualFirst) {
             let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(dim, nnz))
-                .map_err(|e| KktError(format!("AMD workspace: {e:?}")))?;
+                .map_err(|e| KktError::Faer { stage: "AMD workspace", detail: format!("{e:?}") })?;
             let a = SymbolicSparseColMatRef::new_checked(dim, dim, &up_ptr, None, &up_idx);
             amd::order(&mut perm, &mut perm_inv, a, amd::Control::default(), MemStack::new(&mut mem))
-                .map_err(|e| KktError(format!("AMD ordering: {e:?}")))?;
+                .map_err(|e| KktError::Faer { stage: "AMD ordering", detail: format!("{e:?}") })?;
         }
         // Dual rows first, each group in AMD order. Eliminating the constraint rows first
         // leaves W + Jᵀ δ_c⁻¹ J as the primal Schur complement, which is positive definite
@@ -247,7 +291,7 @@ impl KktMatrix {
                 simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(dim, nnz),
                 supernodal::factorize_supernodal_symbolic_cholesky_scratch::<usize>(dim),
             ]))
-            .map_err(|e| KktError(format!("symbolic workspace: {e:?}")))?;
+            .map_err(|e| KktError::Faer { stage: "symbolic workspace", detail: format!("{e:?}") })?;
             let stack = MemStack::new(&mut mem);
             let a = SymbolicSparseColMatRef::new_checked(dim, dim, &col_ptr, None, &row_idx);
             let mut etree = vec![0isize; dim];
@@ -266,7 +310,7 @@ impl KktMatrix {
                 // HS106 (Newton steps refused: 207 instead of 21 iterations)
                 SymbolicSupernodalParams { relax: supernodes.relax() },
             )
-            .map_err(|e| KktError(format!("symbolic factorisation: {e:?}")))?
+            .map_err(|e| KktError::Faer { stage: "symbolic factorisation", detail: format!("{e:?}") })?
         };
         let l_values = vec![0.0; symbolic.len_val()];
         let mem = MemBuffer::try_new(StackReq::all_of(&[
@@ -277,7 +321,7 @@ impl KktMatrix {
             ),
             symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
         ]))
-        .map_err(|e| KktError(format!("numeric workspace: {e:?}")))?;
+        .map_err(|e| KktError::Faer { stage: "numeric workspace", detail: format!("{e:?}") })?;
         // the lower triangle: column c of the lower part is row c of the upper part
         let mut lo_counts = vec![0usize; dim];
         for &r in &row_idx {
@@ -440,10 +484,10 @@ impl KktMatrix {
     /// [`KktMatrix::factorise`].
     pub fn solve(&mut self, b: &mut [f64]) -> Result<(), KktError> {
         if !self.factorised {
-            return Err(KktError("solve without a factorisation of the right inertia".into()));
+            return Err(KktError::NotFactorised);
         }
         if b.len() != self.dim {
-            return Err(KktError(format!("right-hand side of length {} for order {}", b.len(), self.dim)));
+            return Err(KktError::RightHandSide { len: b.len(), dim: self.dim });
         }
         let mut x: Vec<f64> = (0..self.dim).map(|new| b[self.perm[new]]).collect();
         let ldlt = supernodal::SupernodalLdltRef::<'_, usize, f64>::new(&self.symbolic, &self.l_values);
@@ -534,7 +578,7 @@ fn permuted_upper(cols: &[Vec<usize>], perm_inv: &[usize]) -> (Vec<usize>, Vec<u
 /// The elimination tree of the upper triangle (`parent[j]`, `None` for a root).
 fn elimination_tree(dim: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Vec<Option<usize>>, KktError> {
     let mut mem = MemBuffer::try_new(simplicial::prefactorize_symbolic_cholesky_scratch::<usize>(dim, row_idx.len()))
-        .map_err(|e| KktError(format!("elimination tree workspace: {e:?}")))?;
+        .map_err(|e| KktError::Faer { stage: "elimination tree workspace", detail: format!("{e:?}") })?;
     let a = SymbolicSparseColMatRef::new_checked(dim, dim, col_ptr, None, row_idx);
     let mut etree = vec![0isize; dim];
     let mut col_counts = vec![0usize; dim];
@@ -623,10 +667,10 @@ fn rows_before_variables(cols: &[Vec<usize>], n_primal: usize) -> Result<Vec<usi
     }
     let (mut primal_order, mut primal_inv) = (vec![0usize; n_primal], vec![0usize; n_primal]);
     let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(n_primal, s_idx.len()))
-        .map_err(|e| KktError(format!("AMD workspace: {e:?}")))?;
+        .map_err(|e| KktError::Faer { stage: "AMD workspace", detail: format!("{e:?}") })?;
     let a = SymbolicSparseColMatRef::new_checked(n_primal, n_primal, &s_ptr, None, &s_idx);
     amd::order(&mut primal_order, &mut primal_inv, a, amd::Control::default(), MemStack::new(&mut mem))
-        .map_err(|e| KktError(format!("AMD ordering: {e:?}")))?;
+        .map_err(|e| KktError::Faer { stage: "AMD ordering", detail: format!("{e:?}") })?;
     // rows coupled to no primal variable first, then each variable after its rows
     let mut order = Vec::with_capacity(dim);
     let mut placed = vec![false; dim];

@@ -82,6 +82,7 @@
 pub mod convexify;
 mod debug;
 pub mod dense;
+mod fixed;
 pub mod kkt;
 mod newton;
 pub mod nlp;
@@ -92,4 +93,9 @@ pub mod sqp;
 pub use dense::DenseNlp;
 pub use nlp::{EvalError, Nlp, NlpBounds};
 pub use qp::{ClarabelQp, KktFactor, Qp, QpError, QpSolution, QpSolver, Refinement};
-pub use sqp::{IterInfo, NoObserver, Observer, Sqp, SqpResult, SqpSettings, SqpStats, SqpStatus, TablePrinter};
+pub use sqp::settings::{
+    Acceptance, Convexification, Experimental, NewtonSteps, Penalty, Restoration, Scaling, Termination, TrustRegion,
+};
+pub use sqp::{
+    IterInfo, NoObserver, Observer, SettingsError, Sqp, SqpResult, SqpSettings, SqpStats, SqpStatus, TablePrinter,
+};

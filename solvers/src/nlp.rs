@@ -19,11 +19,57 @@ pub struct NlpBounds<'a> {
     pub g_upper: &'a [f64],
 }
 
-/// An evaluation that could not produce a number (NaN, a model's domain error). The
-/// solver treats it as a rejected step and shortens the step; it never aborts on it.
+impl NlpBounds<'_> {
+    /// Variables.
+    pub fn n(&self) -> usize {
+        self.x_lower.len()
+    }
+    /// Constraints.
+    pub fn m(&self) -> usize {
+        self.g_lower.len()
+    }
+    /// The ℓ1 violation of g_L ≤ c ≤ g_U and its max norm.
+    pub fn violation(&self, c: &[f64]) -> (f64, f64) {
+        violation(c, self.g_lower, self.g_upper)
+    }
+    /// x_j moved into its bounds.
+    pub fn clamp(&self, j: usize, x: f64) -> f64 {
+        x.clamp(self.x_lower[j], self.x_upper[j])
+    }
+}
+
+/// An evaluation that could not produce a number. At a trial point the solver treats it
+/// as a rejected step and shortens the step; at the iterate it ends the solve with
+/// [`SqpStatus::EvaluationError`](crate::SqpStatus::EvaluationError) and this message.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("evaluation failed: {0}")]
-pub struct EvalError(pub String);
+pub enum EvalError {
+    /// An output is NaN or infinite.
+    #[error("{what}[{index}] = {value}")]
+    NonFinite {
+        /// What was evaluated (`"constraint"`, `"gradient"`, …).
+        what: String,
+        /// The entry.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// The objective is NaN or infinite.
+    #[error("objective = {0}")]
+    NonFiniteObjective(f64),
+    /// An argument or output of the wrong length.
+    #[error("{what} has length {len}, expected {expected}")]
+    Length {
+        /// What it is.
+        what: &'static str,
+        /// Its length.
+        len: usize,
+        /// The length expected.
+        expected: usize,
+    },
+    /// The problem's own evaluation failed (a model's domain error, a failed simulation).
+    #[error("{0}")]
+    Problem(String),
+}
 
 /// A nonlinear program with sparse exact derivatives.
 ///
@@ -74,7 +120,7 @@ pub trait Nlp: Sync {
 pub fn finite(what: &str, v: &[f64]) -> Result<(), EvalError> {
     match v.iter().position(|x| !x.is_finite()) {
         None => Ok(()),
-        Some(i) => Err(EvalError(format!("{what}[{i}] = {}", v[i]))),
+        Some(i) => Err(EvalError::NonFinite { what: what.to_string(), index: i, value: v[i] }),
     }
 }
 

@@ -13,7 +13,7 @@ use transcription::Transcription;
 fn worst_rows(t: &Transcription<Gait2d>, y: &[f64], count: usize) {
     let mut c = vec![0.0; t.m()];
     if let Err(e) = t.constraints(y, &mut c) {
-        eprintln!("constraints: {}", e.0);
+        eprintln!("constraints: {e}");
         return;
     }
     let layout = t.problem().model().layout();

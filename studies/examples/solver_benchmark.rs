@@ -137,7 +137,7 @@ fn main() {
                 let mut total = SqpStats::default();
                 for (k, s) in sol.stages.iter().enumerate() {
                     let stats = stage_stats(s);
-                    total.accumulate(&stats);
+                    total += &stats;
                     let label = match s.contact_y0_m {
                         Some(y0) => format!("contact {:.0} cm", 100.0 * y0),
                         None => format!("stage {}", k + 1 - study.problem.random_guess_stages.len().min(k)),
@@ -152,9 +152,9 @@ fn main() {
                         s.qp_factor_nnz.unwrap_or(0),
                         s.qp_retries.unwrap_or(0)
                     );
-                    row(&format!("{name} [{}]", k + 1), &s.status, &stats, &extra);
+                    row(&format!("{name} [{}]", k + 1), s.status.as_str(), &stats, &extra);
                 }
-                // accumulate keeps the last stage's final values; the time is the start's
+                // `+=` keeps the last stage's final values; the time is the start's
                 total.time_total = sol.time_s;
                 row(&format!("{name} (all)"), sol.status.as_str(), &total, "");
             }

@@ -73,7 +73,9 @@ fn main() {
         t.hessian_pattern().nnz()
     );
     let iters = 30;
-    let r = Sqp::new(SqpSettings { max_iter: iters, ..Default::default() }).solve(&t, &guess(&t), &mut NoObserver);
+    let mut settings = SqpSettings::default();
+    settings.termination.max_iter = iters;
+    let r = Sqp::new(settings).solve(&t, &guess(&t), &mut NoObserver);
     let s = &r.stats;
     let k = s.iterations.max(1) as f64;
     println!(

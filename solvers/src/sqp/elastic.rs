@@ -2,6 +2,7 @@
 //! pieces that change per iteration (Jacobian values, right-hand side, linear cost).
 
 use crate::newton::ActiveSet;
+use crate::nlp::NlpBounds;
 use crate::qp::Csc;
 use ad::Pattern;
 
@@ -200,7 +201,8 @@ impl ElasticStructure {
     }
 
     /// Right-hand side for constraint values `c` and the step box [lo, hi].
-    pub(super) fn rhs(&self, c: &[f64], gl: &[f64], gu: &[f64], lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    pub(super) fn rhs(&self, c: &[f64], bounds: &NlpBounds<'_>, lo: &[f64], hi: &[f64]) -> Vec<f64> {
+        let (gl, gu) = (bounds.g_lower, bounds.g_upper);
         let mut b = vec![0.0; self.n_rows];
         for i in 0..c.len() {
             if self.eq_row[i] != NONE {
@@ -246,7 +248,8 @@ impl ElasticStructure {
 
     /// The active set a QP solution shows: bounds (not trust-region sides) and
     /// inequality sides with a positive multiplier.
-    pub(super) fn active_set(&self, y: &[f64], lo: &[f64], hi: &[f64], xl: &[f64], xu: &[f64], x: &[f64]) -> ActiveSet {
+    pub(super) fn active_set(&self, y: &[f64], lo: &[f64], hi: &[f64], bounds: &NlpBounds<'_>, x: &[f64]) -> ActiveSet {
+        let (xl, xu) = (bounds.x_lower, bounds.x_upper);
         let n = self.n;
         let ymax = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let tol = 1e-6 * (1.0 + ymax);
@@ -316,7 +319,8 @@ mod tests {
         es.set_jacobian(&jv);
         let h = Csc { nrows: 2, ncols: 2, colptr: vec![0, 1, 2], rowidx: vec![0, 1], values: vec![1.0, 1.0] };
         let p = es.quad(&h, 1.0);
-        let b = es.rhs(&[0.0, 0.0], &gl, &gu, &[-10.0, -10.0], &[10.0, 10.0]);
+        let bounds = NlpBounds { x_lower: &[], x_upper: &[], g_lower: &gl, g_upper: &gu };
+        let b = es.rhs(&[0.0, 0.0], &bounds, &[-10.0, -10.0], &[10.0, 10.0]);
         let q = es.linear_cost(Some(&[-4.0, 0.0]), nu);
         (es, p, b, q)
     }

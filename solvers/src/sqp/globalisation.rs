@@ -7,20 +7,20 @@ use super::SqpSettings;
 /// ×10 when the violation of the last `stall_window` iterations stayed above 90 % of the
 /// value before them, at most once per window.
 pub(super) fn stalled_penalty(history: &[f64], last_raise: &mut usize, penalty: f64, set: &SqpSettings) -> f64 {
-    let w = set.stall_window;
+    let w = set.experimental.penalty_watchdog_window;
     let iter = history.len().saturating_sub(1);
     if w == 0 || iter < w || iter < *last_raise + w {
         return penalty;
     }
     let now = history[iter];
-    if now <= set.tol_primal {
+    if now <= set.termination.tol_primal {
         return penalty;
     }
     let before = history[iter - w];
     let best = history[iter - w + 1..].iter().copied().fold(f64::INFINITY, f64::min);
     if best > 0.9 * before {
         *last_raise = iter;
-        return (penalty * 10.0).min(set.penalty_max);
+        return (penalty * 10.0).min(set.penalty.max);
     }
     penalty
 }
@@ -84,9 +84,9 @@ impl Filter {
 
 /// Trust-region update after an accepted step with reduction ratio `ratio`.
 pub(super) fn update_radius(radius: f64, ratio: f64, step: f64, set: &SqpSettings) -> f64 {
-    if ratio > set.radius_expand_ratio && step >= 0.8 * radius {
-        (set.radius_expand_factor * radius).min(set.max_radius)
-    } else if ratio < set.radius_shrink_ratio {
+    if ratio > set.trust_region.expand_ratio && step >= 0.8 * radius {
+        (set.trust_region.expand_factor * radius).min(set.trust_region.max_radius)
+    } else if ratio < set.trust_region.shrink_ratio {
         0.5 * step.max(radius * 0.1)
     } else {
         radius
@@ -120,7 +120,8 @@ mod tests {
 
     #[test]
     pub(super) fn watchdog_raises_the_penalty_only_on_a_stall() {
-        let set = SqpSettings { stall_window: 3, ..Default::default() };
+        let mut set = SqpSettings::default();
+        set.experimental.penalty_watchdog_window = 3;
         let mut last = 0;
         // falling violation: no change
         let falling = [10.0, 5.0, 2.0, 1.0, 0.5];

@@ -1,35 +1,49 @@
 //! The trust-region Sℓ1QP solver (see the crate docs for the method and references).
 //!
 //! One file per part of the method:
-//! - [`settings`]: every option with its default;
+//! - [`settings`]: every option with its default, grouped, and their check;
 //! - [`report`]: statuses, counters and timings, and the observer interface;
 //! - `scaling`: gradient-based scaling of the problem;
+//! - `state`: the state of one solve, split by role;
+//! - `iteration`: one solve, phase by phase (derivatives, KKT errors, termination, the
+//!   accepted step);
+//! - `newton_step`: an iteration's Newton step and its back-off;
+//! - `step`: what a QP step is made of (the QP, the candidate, the accepted step);
+//! - `qp_step`: an iteration's trust-region QP step, with penalty steering;
+//! - `acceptance`: which trial points are taken, and the corrections tried first;
+//! - `recovery`: feasibility restoration;
 //! - `elastic`: the elastic QP subproblem's structure;
 //! - `globalisation`: the filter, the trust-region update and the penalty watchdog;
 //! - `steering`: when penalty steering needs its feasibility LP;
 //! - `termination`: the scaled KKT errors of the termination test;
-//! - `iteration`: one solve, phase by phase;
-//! - this file: the solver's entry points and the iterate's evaluation.
+//! - this file: the solver's entry points and the evaluation of a point.
 
+mod acceptance;
 mod elastic;
 mod globalisation;
 mod iteration;
+mod newton_step;
+mod qp_step;
+mod recovery;
 pub mod report;
 mod scaling;
 pub mod settings;
+mod state;
 mod steering;
+mod step;
 mod termination;
 
 pub use report::{IterInfo, NoObserver, Observer, SqpResult, SqpStats, SqpStatus, TablePrinter};
-pub use settings::SqpSettings;
+pub use settings::{SettingsError, SqpSettings};
 
 pub(crate) use crate::debug::debug_enabled;
-pub(crate) use crate::nlp::violation;
 use crate::nlp::{finite, EvalError, Nlp};
 use crate::qp::{ClarabelQp, QpSolver};
 use elastic::ElasticStructure;
 use globalisation::{stalled_penalty, update_radius, Filter, StepKind};
 use scaling::GradientScaled;
+use state::Point;
+use state::{not_started, Stop};
 use termination::kkt_errors;
 
 /// A variable within this (relative to its scale) of a bound, or an inequality row
@@ -46,17 +60,11 @@ pub struct Sqp<Q: QpSolver = ClarabelQp> {
     pub qp: Q,
 }
 
-/// Current-iterate data.
-struct Point {
-    x: Vec<f64>,
-    f: f64,
-    c: Vec<f64>,
-}
-
+/// The objective and constraints at `x`, checked to be finite.
 fn eval_point<P: Nlp>(nlp: &P, x: Vec<f64>) -> Result<Point, EvalError> {
     let f = nlp.objective(&x)?;
     if !f.is_finite() {
-        return Err(EvalError(format!("objective = {f}")));
+        return Err(EvalError::NonFiniteObjective(f));
     }
     let mut c = vec![0.0; nlp.m()];
     nlp.constraints(&x, &mut c)?;
@@ -87,6 +95,16 @@ impl<Q: QpSolver> Sqp<Q> {
         lambda0: Option<&[f64]>,
         obs: &mut dyn Observer,
     ) -> SqpResult {
+        if let Err(e) = self.settings.validate() {
+            let r = not_started(
+                x0.to_vec(),
+                nlp.m(),
+                Stop::because(SqpStatus::InvalidInput, e.to_string()),
+                SqpStats::default(),
+            );
+            obs.on_finish(&r);
+            return r;
+        }
         let lambda0 = lambda0.filter(|l| l.len() == nlp.m() && l.iter().all(|v| v.is_finite()));
         // the observer's last word is about the caller's problem (the iterations it saw
         // were of the scaled one)
@@ -102,10 +120,10 @@ impl<Q: QpSolver> Sqp<Q> {
         lambda0: Option<&[f64]>,
         obs: &mut dyn Observer,
     ) -> SqpResult {
-        if !self.settings.gradient_scaling {
+        if !self.settings.scaling.enabled {
             return iteration::solve(&self.settings, &mut self.qp, nlp, x0, lambda0.map(|l| l.to_vec()), obs);
         }
-        match GradientScaled::new(nlp, x0, self.settings.scaling_max_gradient) {
+        match GradientScaled::new(nlp, x0, self.settings.scaling.max_gradient) {
             Ok(scaled) => {
                 // λ̃ = λ·s_f/s_c in the scaled problem
                 let l0 = lambda0.map(|l| l.iter().zip(&scaled.sc).map(|(l, sc)| l * scaled.sf / sc).collect());
@@ -120,7 +138,7 @@ impl<Q: QpSolver> Sqp<Q> {
                 let mut c = vec![0.0; nlp.m()];
                 if nlp.constraints(&r.x, &mut c).is_ok() {
                     let b = nlp.bounds();
-                    r.stats.primal_infeasibility = violation(&c, b.g_lower, b.g_upper).1;
+                    r.stats.primal_infeasibility = b.violation(&c).1;
                 }
                 r
             }
@@ -128,9 +146,4 @@ impl<Q: QpSolver> Sqp<Q> {
             Err(_) => iteration::solve(&self.settings, &mut self.qp, nlp, x0, None, obs),
         }
     }
-}
-
-/// A copy of the current point (used when the model predicts no decrease at a tiny radius).
-fn pt_trial(p: &Point) -> Point {
-    Point { x: p.x.clone(), f: p.f, c: p.c.clone() }
 }

@@ -1,10 +1,13 @@
 //! What a solve reports: its status, counters and timings, and the per-iteration
 //! observer interface.
 
-use std::ops::ControlFlow;
+use std::ops::{AddAssign, ControlFlow};
 
-/// How a solve ended. Every way to stop is a status, never a panic.
-#[derive(Clone, Debug, PartialEq)]
+/// How a solve ended. Every way to stop is a status, never a panic; what failed, where,
+/// is in [`SqpResult::message`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum SqpStatus {
     /// A KKT point within the tolerances.
     Converged,
@@ -22,12 +25,14 @@ pub enum SqpStatus {
     /// The trust region shrank below its minimum without an acceptable step (the
     /// trust-region counterpart of "line search failed").
     StepFailed,
-    /// The QP subproblem could not be solved (the message says why).
-    QpFailed(String),
-    /// The problem could not be evaluated at the initial point (or its derivatives).
-    EvaluationError(String),
+    /// The QP subproblem could not be solved.
+    QpFailed,
+    /// The problem or its derivatives could not be evaluated at an iterate.
+    EvaluationError,
     /// An observer asked to stop.
     Interrupted,
+    /// The settings, the starting point's length or the bounds are not valid.
+    InvalidInput,
 }
 
 impl SqpStatus {
@@ -40,10 +45,28 @@ impl SqpStatus {
             Self::TimeLimit => "time_limit",
             Self::Infeasible => "infeasible",
             Self::StepFailed => "step_failed",
-            Self::QpFailed(_) => "qp_failed",
-            Self::EvaluationError(_) => "evaluation_error",
+            Self::QpFailed => "qp_failed",
+            Self::EvaluationError => "evaluation_error",
             Self::Interrupted => "interrupted",
+            Self::InvalidInput => "invalid_input",
         }
+    }
+    /// Every status, in declaration order.
+    pub const ALL: [SqpStatus; 10] = [
+        Self::Converged,
+        Self::Acceptable,
+        Self::IterationLimit,
+        Self::TimeLimit,
+        Self::Infeasible,
+        Self::StepFailed,
+        Self::QpFailed,
+        Self::EvaluationError,
+        Self::Interrupted,
+        Self::InvalidInput,
+    ];
+    /// The status of a [`SqpStatus::as_str`] name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.as_str() == name)
     }
     /// Whether the solve converged to the tolerances.
     pub fn is_converged(&self) -> bool {
@@ -55,8 +78,17 @@ impl SqpStatus {
     }
 }
 
-/// Counters and timings of a solve.
-#[derive(Clone, Debug, Default)]
+impl std::fmt::Display for SqpStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Counters and timings of a solve. `+=` adds another solve's (the next stage of a
+/// continuation); the final-state fields then take the other's values.
+#[derive(Clone, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
 pub struct SqpStats {
     /// Major iterations (derivative evaluations).
     pub iterations: usize,
@@ -151,10 +183,8 @@ pub struct SqpStats {
     pub penalty: f64,
 }
 
-impl SqpStats {
-    /// Add the counters and timings of another solve (e.g. the next stage of a
-    /// continuation); the final-state fields take `other`'s values.
-    pub fn accumulate(&mut self, other: &SqpStats) {
+impl AddAssign<&SqpStats> for SqpStats {
+    fn add_assign(&mut self, other: &SqpStats) {
         self.iterations += other.iterations;
         self.accepted_steps += other.accepted_steps;
         self.qp_solves += other.qp_solves;
@@ -196,6 +226,19 @@ impl SqpStats {
         self.penalty = other.penalty;
         self.final_radius = other.final_radius;
     }
+}
+
+impl SqpStats {
+    /// Count the work of a Newton attempt or a projection.
+    pub(crate) fn add_newton_work(&mut self, c: &crate::newton::Counters) {
+        self.factorisations += c.factorisations;
+        self.symbolic_analyses += c.symbolic_analyses;
+        self.time_kkt += c.time_kkt;
+        self.time_functions += c.time_functions;
+    }
+}
+
+impl SqpStats {
     /// Wall time not in any measured phase \[s\].
     pub fn time_other(&self) -> f64 {
         (self.time_total
@@ -222,6 +265,9 @@ pub struct SqpResult {
     pub objective: f64,
     /// How it ended.
     pub status: SqpStatus,
+    /// What failed and where, for a status that is a failure (`QpFailed`,
+    /// `EvaluationError`, `InvalidInput`).
+    pub message: Option<String>,
     /// Counters and timings.
     pub stats: SqpStats,
 }
@@ -337,8 +383,9 @@ impl Observer for TablePrinter {
         ControlFlow::Continue(())
     }
     fn on_finish(&mut self, r: &SqpResult) {
+        let why = r.message.as_deref().map(|m| format!(" ({m})")).unwrap_or_default();
         eprintln!(
-            "{}SQP {}: objective {:.10e}, {} iterations, {} QPs ({} IP iterations), {} Newton steps ({} factorisations), {:.3} s",
+            "{}SQP {}{why}: objective {:.10e}, {} iterations, {} QPs ({} IP iterations), {} Newton steps ({} factorisations), {:.3} s",
             self.prefix,
             r.status.as_str(),
             r.objective,

@@ -18,7 +18,7 @@ impl<'a, P: Nlp> GradientScaled<'a, P> {
         let b = nlp.bounds();
         let x: Vec<f64> = (0..n.min(x0.len())).map(|j| x0[j].clamp(b.x_lower[j], b.x_upper[j])).collect();
         if x.len() != n {
-            return Err(EvalError("dimension mismatch".into()));
+            return Err(EvalError::Length { what: "x0", len: x0.len(), expected: n });
         }
         let mut g = vec![0.0; n];
         nlp.gradient(&x, &mut g)?;

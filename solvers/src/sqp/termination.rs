@@ -1,23 +1,21 @@
 //! The termination test's measures: the scaled KKT errors.
 
 use super::debug_enabled;
+use crate::nlp::NlpBounds;
 use crate::qp::Csc;
 
 /// KKT errors at x for multipliers λ: (scaled dual infeasibility, scaled complementarity,
 /// bound multipliers).
-#[allow(clippy::too_many_arguments)]
 pub(super) fn kkt_errors(
-    n: usize,
     grad: &[f64],
     jac: &Csc,
     lambda: &[f64],
     x: &[f64],
     c: &[f64],
-    xl: &[f64],
-    xu: &[f64],
-    gl: &[f64],
-    gu: &[f64],
+    b: &NlpBounds<'_>,
 ) -> (f64, f64, Vec<f64>) {
+    let n = x.len();
+    let (xl, xu, gl, gu) = (b.x_lower, b.x_upper, b.g_lower, b.g_upper);
     let mut r = grad.to_vec();
     jac.tmul_add(lambda, &mut r);
     let mut z = vec![0.0; n];

@@ -4,6 +4,7 @@
 //! results and fails, listing the problems and reasons, if any problem does not converge
 //! to its published optimum within 1e-6 relative.
 
+use super::edited;
 use ad::{Scalar, SingleWidth, VectorFn};
 use solvers::{DenseNlp, NoObserver, Sqp, SqpSettings, SqpStatus};
 
@@ -390,7 +391,9 @@ fn hock_schittkowski_bank() {
     for p in PROBLEMS {
         let (n, _, _, gb, fstar, source) = spec(p);
         let (nlp, x0) = nlp_for(p);
-        let mut sqp = Sqp::new(SqpSettings { max_iter: 1000, ..Default::default() });
+        let mut sqp = Sqp::new(edited(SqpSettings::default(), |s| {
+            s.termination.max_iter = 1000;
+        }));
         let r = sqp.solve(&nlp, &x0, &mut NoObserver);
         let err = (r.objective - fstar).abs() / fstar.abs().max(1.0);
         let ok = r.status.is_converged() && err <= 1e-6;
@@ -468,9 +471,15 @@ fn solve_bank_to_optimum(settings: &SqpSettings) -> Vec<solvers::SqpStats> {
 /// of 2e-9 without Newton steps).
 #[test]
 fn bank_with_two_second_order_corrections() {
-    let base = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
+    let base = edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+        s.newton.enabled = false;
+        s.termination.acceptable_iter = 0;
+    });
     let one = solve_bank_to_optimum(&base);
-    let two = solve_bank_to_optimum(&SqpSettings { max_second_order_corrections: 2, ..base });
+    let two = solve_bank_to_optimum(&edited(base, |s| {
+        s.acceptance.max_second_order_corrections = 2;
+    }));
     let more_tries = one.iter().zip(&two).filter(|(a, b)| b.soc_tries > a.soc_tries).count();
     assert!(more_tries > 0, "no problem tried more corrections with 2 than with 1");
 }
@@ -486,12 +495,16 @@ fn newton_steps_are_taken_and_cut_iterations() {
         let (_, _, _, _, fstar, _) = spec(p);
         let (nlp, x0) = nlp_for(p);
         // the iteration counts to full convergence: no stop at the acceptable level
-        let on = Sqp::new(SqpSettings { max_iter: 1000, acceptable_iter: 0, ..Default::default() }).solve(
-            &nlp,
-            &x0,
-            &mut NoObserver,
-        );
-        let settings = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
+        let on = Sqp::new(edited(SqpSettings::default(), |s| {
+            s.termination.max_iter = 1000;
+            s.termination.acceptable_iter = 0;
+        }))
+        .solve(&nlp, &x0, &mut NoObserver);
+        let settings = edited(SqpSettings::default(), |s| {
+            s.termination.max_iter = 1000;
+            s.newton.enabled = false;
+            s.termination.acceptable_iter = 0;
+        });
         let off = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
         let err = (off.objective - fstar).abs() / fstar.abs().max(1.0);
         assert!(off.status.is_converged() && err <= 1e-6, "HS{p} without Newton steps: {:?}", off.status);
@@ -514,7 +527,10 @@ fn newton_steps_are_taken_and_cut_iterations() {
 fn consecutive_newton_steps_keep_their_active_set() {
     let (_, _, _, _, fstar, _) = spec(106);
     let (nlp, x0) = nlp_for(106);
-    let r = Sqp::new(SqpSettings { max_iter: 1000, ..Default::default() }).solve(&nlp, &x0, &mut NoObserver);
+    let r = Sqp::new(edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+    }))
+    .solve(&nlp, &x0, &mut NoObserver);
     let err = (r.objective - fstar).abs() / fstar;
     assert!(r.status.is_converged() && err <= 1e-6, "{:?}, objective {}", r.status, r.objective);
     assert!(r.stats.iterations <= 15 && r.stats.newton_fallbacks <= 5, "{:?}", r.stats);
@@ -527,9 +543,16 @@ fn consecutive_newton_steps_keep_their_active_set() {
 fn a_slow_tail_stops_at_the_acceptable_level() {
     let (_, _, _, _, fstar, _) = spec(106);
     let (nlp, x0) = nlp_for(106);
-    let full = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
+    let full = edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+        s.newton.enabled = false;
+        s.termination.acceptable_iter = 0;
+    });
     let full = Sqp::new(full).solve(&nlp, &x0, &mut NoObserver);
-    let settings = SqpSettings { max_iter: 1000, newton_steps: false, ..Default::default() };
+    let settings = edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+        s.newton.enabled = false;
+    });
     let r = Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver);
     assert!(full.status.is_converged(), "{:?}", full.status);
     assert_eq!(r.status, SqpStatus::Acceptable);
@@ -545,7 +568,10 @@ fn a_slow_tail_stops_at_the_acceptable_level() {
 /// and some problem takes a step that way.
 #[test]
 fn bank_with_backtracking_along_rejected_steps() {
-    let settings = SqpSettings { max_iter: 1000, backtracking_trials: 6, ..Default::default() };
+    let settings = edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+        s.experimental.backtracking_trials = 6;
+    });
     let backtracked: usize = solve_bank_to_optimum(&settings).iter().map(|s| s.backtracking_steps).sum();
     assert!(backtracked > 0, "no step of the bank was taken by backtracking");
 }
@@ -556,9 +582,15 @@ fn bank_with_backtracking_along_rejected_steps() {
 /// projected instead of being solved again on a smaller trust region.
 #[test]
 fn bank_with_and_without_projected_backtracking() {
-    let on = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
-    assert!(on.projected_backtracking_trials > 0, "projected backtracking is on by default");
-    let off = SqpSettings { projected_backtracking_trials: 0, ..on.clone() };
+    let on = edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+        s.newton.enabled = false;
+        s.termination.acceptable_iter = 0;
+    });
+    assert!(on.acceptance.projected_backtracking_trials > 0, "projected backtracking is on by default");
+    let off = edited(on.clone(), |s| {
+        s.acceptance.projected_backtracking_trials = 0;
+    });
     let with = solve_bank_to_optimum(&on);
     let without = solve_bank_to_optimum(&off);
     assert!(without.iter().all(|s| s.projected_backtracks == 0));
@@ -573,9 +605,13 @@ fn bank_with_and_without_projected_backtracking() {
 /// takes HS116 to another point, relative error 3.6e-5.)
 #[test]
 fn bank_with_and_without_skipping_failing_corrections() {
-    let off = SqpSettings { max_iter: 1000, ..Default::default() };
-    assert_eq!(off.soc_skip_after_failures, 0, "every correction is tried by default");
-    let on = SqpSettings { soc_skip_after_failures: 3, ..off.clone() };
+    let off = edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+    });
+    assert_eq!(off.experimental.soc_skip_after_failures, 0, "every correction is tried by default");
+    let on = edited(off.clone(), |s| {
+        s.experimental.soc_skip_after_failures = 3;
+    });
     let with = solve_bank_to_optimum(&on);
     let without = solve_bank_to_optimum(&off);
     assert!(without.iter().all(|s| s.soc_skipped == 0));
@@ -588,9 +624,15 @@ fn bank_with_and_without_skipping_failing_corrections() {
 /// QPs are solved without their elastic slacks.
 #[test]
 fn tight_qps_reach_the_same_optima_and_replace_most_elastic_qps() {
-    let base = SqpSettings { max_iter: 1000, newton_steps: false, acceptable_iter: 0, ..Default::default() };
+    let base = edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+        s.newton.enabled = false;
+        s.termination.acceptable_iter = 0;
+    });
     let elastic = solve_bank_to_optimum(&base);
-    let tight = solve_bank_to_optimum(&SqpSettings { tight_qps: true, ..base });
+    let tight = solve_bank_to_optimum(&edited(base, |s| {
+        s.experimental.tight_qps = true;
+    }));
     assert!(elastic.iter().all(|s| s.qp_tight == 0 && s.qp_tight_failed == 0));
     let (solved, qps): (usize, usize) = tight.iter().fold((0, 0), |(a, b), s| (a + s.qp_tight, b + s.qp_solves));
     assert!(2 * solved > qps, "{solved} of {qps} QPs solved tight");
@@ -603,14 +645,25 @@ fn tight_qps_reach_the_same_optima_and_replace_most_elastic_qps() {
 /// far a step can reduce the violation and steering asks for LPs; some are left out.
 #[test]
 fn decided_feasibility_lps_are_left_out_without_changing_an_iterate() {
-    let every = SqpSettings { max_iter: 1000, skip_decided_feasibility_lps: false, ..Default::default() };
-    let some = SqpSettings { skip_decided_feasibility_lps: true, ..every.clone() };
+    let every = edited(SqpSettings::default(), |s| {
+        s.termination.max_iter = 1000;
+        s.penalty.skip_decided_feasibility_lps = false;
+    });
+    let some = edited(every.clone(), |s| {
+        s.penalty.skip_decided_feasibility_lps = true;
+    });
     let (mut skipped, mut solved) = (0, 0);
     for (p, small_radius) in PROBLEMS.iter().flat_map(|&p| [(p, false), (p, true)]) {
         let (nlp, x0) = nlp_for(p);
-        let radius = if small_radius { 1e-3 } else { every.initial_radius };
-        let a = Sqp::new(SqpSettings { initial_radius: radius, ..every.clone() }).solve(&nlp, &x0, &mut NoObserver);
-        let b = Sqp::new(SqpSettings { initial_radius: radius, ..some.clone() }).solve(&nlp, &x0, &mut NoObserver);
+        let radius = if small_radius { 1e-3 } else { every.trust_region.initial_radius };
+        let a = Sqp::new(edited(every.clone(), |s| {
+            s.trust_region.initial_radius = radius;
+        }))
+        .solve(&nlp, &x0, &mut NoObserver);
+        let b = Sqp::new(edited(some.clone(), |s| {
+            s.trust_region.initial_radius = radius;
+        }))
+        .solve(&nlp, &x0, &mut NoObserver);
         assert_eq!(a.status, b.status, "HS{p}");
         assert_eq!(a.stats.iterations, b.stats.iterations, "HS{p}");
         assert_eq!(a.x, b.x, "HS{p}: the iterates differ");

@@ -2,3 +2,12 @@
 
 mod hock_schittkowski;
 mod nonmonotone;
+
+use solvers::SqpSettings;
+
+/// `base` with the changes `edit` makes.
+fn edited(base: SqpSettings, edit: impl FnOnce(&mut SqpSettings)) -> SqpSettings {
+    let mut s = base;
+    edit(&mut s);
+    s
+}

@@ -3,6 +3,7 @@
 //! (C¹, second derivative jumping from 0 to 2k). From the slack side the linearisation
 //! predicts no force change, so the step that makes it taut raises the merit function.
 
+use super::edited;
 use ad::{Scalar, VectorFn};
 use solvers::{DenseNlp, NoObserver, Sqp, SqpSettings};
 
@@ -32,12 +33,11 @@ fn solve(stiffness: f64, memory: usize, x0: [f64; 2]) -> solvers::SqpResult {
     // kink by their own line search) off, and projected backtracking off: with it, the
     // three solves below converge to the same solutions, but on paths that take no
     // non-monotone step
-    let settings = SqpSettings {
-        nonmonotone_memory: memory,
-        newton_steps: false,
-        projected_backtracking_trials: 0,
-        ..Default::default()
-    };
+    let settings = edited(SqpSettings::default(), |s| {
+        s.acceptance.nonmonotone_memory = memory;
+        s.newton.enabled = false;
+        s.acceptance.projected_backtracking_trials = 0;
+    });
     Sqp::new(settings).solve(&nlp, &x0, &mut NoObserver)
 }
 

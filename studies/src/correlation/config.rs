@@ -1,29 +1,11 @@
 //! The correlation study's settings.
 
-use super::data::{Condition, GaitKind};
+use super::data::{Condition, GaitKind, TrackingSettings};
 use crate::error::StudyError;
 use crate::gait::{GaitProblemConfig, GaitStage, PlausibilityLimits};
 use crate::subjects::SubjectDistribution;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-
-/// The objective weights and tracking details.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrackingSettings {
-    /// Weight of the mean effort against the mean squared tracking z-score.
-    pub effort_weight: f64,
-    /// Smallest SD of a tracked angle \[deg\] (`csu-hmc/optim2d`'s floor: 2°).
-    pub angle_sd_floor_deg: f64,
-    /// Smallest SD of a tracked force \[body weights\] (optim2d: 0.02).
-    pub grf_sd_floor_bw: f64,
-}
-
-impl Default for TrackingSettings {
-    fn default() -> Self {
-        Self { effort_weight: 1.0, angle_sd_floor_deg: 2.0, grf_sd_floor_bw: 0.02 }
-    }
-}
 
 /// A checkpoint of [`CorrelationConfig::give_up`]: at `iteration`, a solve must have had a
 /// constraint violation (max norm) of at most `violation` within its last 50 iterations.
@@ -315,5 +297,16 @@ impl CorrelationConfig {
                 ..self.plausibility
             },
         }
+    }
+}
+
+impl CorrelationConfig {
+    /// This configuration with the iteration limit of a start from the reference's solution.
+    pub(super) fn capped_for_reference(&self) -> CorrelationConfig {
+        let mut capped = self.clone();
+        if self.reference_start_max_iter > 0 {
+            capped.problem.max_iter_per_stage = self.reference_start_max_iter.min(self.problem.max_iter_per_stage);
+        }
+        capped
     }
 }

@@ -3,17 +3,11 @@
 use super::config::CorrelationConfig;
 use super::data::Condition;
 use super::records::RunRecord;
-use super::reference::{capped_for_reference, reference_subject};
-use super::simulation::{run_simulation, Solved, Start};
+use super::simulation::run_simulation;
+use super::start::{reference_subject, Solved, Start, CONTINUED, SUBJECT_CONTINUATION};
 use crate::batch::JobProgress;
 use crate::error::StudyError;
 use crate::subjects::Subject;
-
-/// How the steps of a subject continuation are labelled.
-pub(super) const SUBJECT_CONTINUATION: &str = "subject continuation";
-
-/// The start of a subject continuation's step after the first.
-pub(super) const CONTINUED: &str = "the solution of the subject continuation's step before";
 
 /// The subject continuation of one simulation
 /// ([`CorrelationConfig::subject_continuation_steps`]): from the reference's solution
@@ -38,7 +32,7 @@ pub fn solve_by_subject_continuation(
     progress: &JobProgress,
 ) -> Result<RunRecord, StudyError> {
     let steps = cfg.subject_continuation_steps.max(1);
-    let capped = capped_for_reference(cfg);
+    let capped = cfg.capped_for_reference();
     let from = reference_subject(cfg)?;
     let mut previous: Option<(Solved, f64)> = None;
     // where the continuation started (the first step's start), which labels every step
@@ -80,27 +74,4 @@ pub(super) fn retry_from_data(
     progress: &JobProgress,
 ) -> Result<RunRecord, StudyError> {
     Ok(run_simulation(cfg, subject, condition, Start::Data, true, progress)?.record.after(&first))
-}
-
-/// Among `runs`, the converged one with its solution stored (what another simulation can
-/// start from) whose speed is nearest `speed_m_per_s` ([`nearest_in_speed`]).
-pub(super) fn nearest_solution<T: std::borrow::Borrow<RunRecord>>(
-    runs: impl IntoIterator<Item = T>,
-    speed_m_per_s: f64,
-) -> Option<T> {
-    let usable = runs.into_iter().filter(|r| r.borrow().converged() && !r.borrow().solution.is_empty());
-    nearest_in_speed(usable, speed_m_per_s, |r| r.borrow().speed_m_per_s)
-}
-
-/// The candidate whose speed is nearest `speed_m_per_s` (the first of equally near ones), or
-/// `None` when there is none. Every "start from the nearest solved speed" choice of the study
-/// goes through here, so they all break ties the same way.
-pub fn nearest_in_speed<T>(
-    candidates: impl IntoIterator<Item = T>,
-    speed_m_per_s: f64,
-    speed_of: impl Fn(&T) -> f64,
-) -> Option<T> {
-    candidates
-        .into_iter()
-        .min_by(|a, b| (speed_of(a) - speed_m_per_s).abs().total_cmp(&(speed_of(b) - speed_m_per_s).abs()))
 }

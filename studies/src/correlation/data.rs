@@ -1,9 +1,26 @@
 //! The measured gait data the simulations track, by condition (walking or running, speed).
 
-use super::config::TrackingSettings;
 use crate::error::StudyError;
 use crate::gait::{cycle_fraction, cycle_interpolation, DataTable, GaitData, WINTER_WALKING_CSV};
 use serde::{Deserialize, Serialize};
+
+/// The objective weights and tracking details.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingSettings {
+    /// Weight of the mean effort against the mean squared tracking z-score.
+    pub effort_weight: f64,
+    /// Smallest SD of a tracked angle \[deg\] (`csu-hmc/optim2d`'s floor: 2°).
+    pub angle_sd_floor_deg: f64,
+    /// Smallest SD of a tracked force \[body weights\] (optim2d: 0.02).
+    pub grf_sd_floor_bw: f64,
+}
+
+impl Default for TrackingSettings {
+    fn default() -> Self {
+        Self { effort_weight: 1.0, angle_sd_floor_deg: 2.0, grf_sd_floor_bw: 0.02 }
+    }
+}
 
 /// Running data of Dorschky et al. (2019), participant 1, 3.47 m/s (right leg).
 pub const P01_RUNNING_CSV: &str = include_str!("../../../data/dorschky2019_P01_running.csv");

@@ -38,6 +38,7 @@ pub mod reference;
 pub mod report;
 pub mod retries;
 pub mod simulation;
+pub mod start;
 pub mod study;
 #[cfg(test)]
 mod tests;
@@ -51,5 +52,6 @@ pub use records::*;
 pub use reference::*;
 pub use report::*;
 pub use simulation::*;
+pub use start::*;
 pub use study::*;
 pub use tracking::*;

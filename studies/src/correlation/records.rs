@@ -3,6 +3,7 @@
 use super::data::{Condition, GaitKind};
 use crate::gait::{Plausibility, StageOutcome};
 use serde::{Deserialize, Serialize};
+use solvers::SqpStatus;
 use std::collections::BTreeMap;
 
 /// The record of one simulation, `runs/s<NN>_<condition>.json`.
@@ -15,7 +16,7 @@ pub struct RunRecord {
     /// Imposed speed \[m/s\].
     pub speed_m_per_s: f64,
     /// Status of the last stage (`converged`, `acceptable`, `iteration_limit`, …).
-    pub status: String,
+    pub status: SqpStatus,
     /// Where the solve started: the data file, or the solution at a slower speed.
     pub initial_guess: String,
     /// Each stage.
@@ -56,7 +57,7 @@ pub struct Attempt {
     /// Where it started.
     pub initial_guess: String,
     /// Its final status.
-    pub status: String,
+    pub status: SqpStatus,
     /// SQP iterations over its stages.
     pub iterations: usize,
     /// Its final objective value.
@@ -75,7 +76,7 @@ impl Attempt {
     pub fn of(r: &RunRecord) -> Self {
         Attempt {
             initial_guess: r.initial_guess.clone(),
-            status: r.status.clone(),
+            status: r.status,
             iterations: r.stages.iter().map(|s| s.iterations).sum(),
             objective_value: r.objective_value,
             primal_infeasibility: r.stages.last().map_or(f64::NAN, |s| s.primal_infeasibility),
@@ -99,7 +100,7 @@ impl RunRecord {
 
     /// Converged (to the tolerances or the acceptable level).
     pub fn converged(&self) -> bool {
-        self.status == "converged" || self.status == "acceptable"
+        self.status.is_solved()
     }
     /// Converged and plausible: the simulations the correlation uses.
     pub fn included(&self) -> bool {

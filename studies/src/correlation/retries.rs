@@ -1,11 +1,12 @@
 //! The second chances of simulations that failed: other speeds' solutions, subject continuation.
 
 use super::config::CorrelationConfig;
-use super::continuation::{nearest_in_speed, solve_by_subject_continuation, SUBJECT_CONTINUATION};
+use super::continuation::solve_by_subject_continuation;
 use super::data::Condition;
 use super::records::{run_id, GroupRecord, RunRecord};
-use super::reference::OWN_SOLUTION;
-use super::simulation::{run_simulation, Start};
+use super::simulation::run_simulation;
+use super::start::Start;
+use super::start::{nearest_in_speed, OWN_SOLUTION, SUBJECT_CONTINUATION};
 use crate::batch::{read_records, run_batch_redoing, JobProgress, Shard};
 use crate::error::StudyError;
 use crate::subjects::Subject;

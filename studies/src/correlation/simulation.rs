@@ -1,10 +1,9 @@
 //! One simulation of one subject at one condition, from its starting trajectory, with its give-up checkpoints.
 
 use super::config::{CorrelationConfig, GiveUp};
-use super::continuation::{nearest_solution, CONTINUED};
 use super::data::{guess_data, Condition};
 use super::records::{run_id, GroupRecord, RunRecord};
-use super::reference::{reference_guess, reference_subject, OWN_SOLUTION};
+use super::start::{nearest_solution, reference_subject, Solved, Start};
 use super::tracking::build_tracking;
 use crate::batch::{read_record, JobProgress};
 use crate::error::StudyError;
@@ -65,84 +64,6 @@ pub(super) fn missed_checkpoint(give_up: &[GiveUp], iter: usize, recent: f64) ->
     })
 }
 
-/// A solved simulation: its record and the point, to continue from at the next speed.
-pub struct Solved {
-    /// The record.
-    pub record: RunRecord,
-    pub(super) transcription: transcription::Transcription<Gait2d>,
-    pub(super) y: Vec<f64>,
-}
-
-/// The guess at a new speed from a solution at another: the same nodes and duration, the
-/// hip's forward position and velocity scaled by the ratio of the speeds (every other
-/// variable kept), clamped into the new bounds.
-///
-/// # Errors
-/// Problems with different variables (from `Transcription::refine_from`).
-pub fn speed_continuation_guess(
-    t: &transcription::Transcription<Gait2d>,
-    from: &transcription::Transcription<Gait2d>,
-    y_from: &[f64],
-    speed_ratio: f64,
-) -> Result<Vec<f64>, StudyError> {
-    let y = t.refine_from(from, y_from).map_err(|e| StudyError::problem("the other speed's solution", e))?;
-    Ok(scaled_hip_motion(t, y, speed_ratio, 1.0))
-}
-
-/// `y` with the hip's forward position and velocity × `speed_ratio`, then moved onto a
-/// body `height_ratio` times as tall, clamped into `t`'s bounds. For another height the
-/// motion is scaled geometrically when the duration is free: the hip's position and the
-/// duration × `height_ratio`, the joint angles and the hip's linear velocities kept, the
-/// angular velocities ÷ `height_ratio`, so the feet of the longer legs do not slide during
-/// stance. With a fixed duration only the hip height is scaled.
-pub(super) fn scaled_hip_motion(
-    t: &transcription::Transcription<Gait2d>,
-    mut y: Vec<f64>,
-    speed_ratio: f64,
-    height_ratio: f64,
-) -> Vec<f64> {
-    let nv = t.variable_names().len();
-    let nodes_end = t.nodes() * nv;
-    let free_duration = y.len() > nodes_end;
-    let (position, angular_velocity) = if free_duration { (height_ratio, 1.0 / height_ratio) } else { (1.0, 1.0) };
-    for k in 0..t.nodes() {
-        y[k * nv] *= speed_ratio * position; // trunk_x
-        y[k * nv + 1] *= height_ratio; // trunk_y
-        y[k * nv + 9] *= speed_ratio; // trunk_x velocity
-        for v in &mut y[k * nv + 11..k * nv + 18] {
-            *v *= angular_velocity; // trunk angle and the six joints
-        }
-    }
-    if free_duration {
-        for d in &mut y[nodes_end..] {
-            *d *= height_ratio;
-        }
-    }
-    let b = solvers::Nlp::bounds(t);
-    for (j, v) in y.iter_mut().enumerate() {
-        *v = v.clamp(b.x_lower[j], b.x_upper[j]);
-    }
-    y
-}
-
-/// Where a simulation starts.
-#[derive(Clone, Copy)]
-pub enum Start<'a> {
-    /// From the tracked data ([`data_guess`]).
-    Data,
-    /// From the same subject's solution at another speed of the same gait
-    /// ([`speed_continuation_guess`]).
-    OtherSpeed(&'a Solved),
-    /// From the reference subject's solution of the same gait, at this or another speed
-    /// ([`reference_guess`]).
-    Reference(&'a RunRecord),
-    /// From the same subject's stored solution at another speed of the same gait.
-    OwnSpeed(&'a RunRecord),
-    /// From the previous step of a subject continuation: the same condition solved for a
-    /// subject nearby, the hip height scaled by the ratio of the heights.
-    Continued(&'a Solved, f64),
-}
-
 /// One simulation of `cfg`'s study, for looking into it outside a run (the examples):
 /// subject `number` (1-based) of `cfg`'s draw, condition `index` of `cfg`'s conditions, and
 /// the reference's converged solution of that gait nearest in speed among the records in
@@ -191,11 +112,7 @@ pub fn run_simulation(
     progress: &JobProgress,
 ) -> Result<Solved, StudyError> {
     // a start whose solution did not converge starts from the data
-    let from_data = match start {
-        Start::Data => true,
-        Start::OtherSpeed(p) | Start::Continued(p, _) => !p.record.converged(),
-        Start::Reference(r) | Start::OwnSpeed(r) => !r.converged(),
-    };
+    let from_data = start.needs_data();
     let problem = if from_data { cfg.problem_from_data(condition) } else { cfg.problem_for(condition) };
     let data = guess_data(condition.gait)?;
     let reference = reference_subject(cfg)?;
@@ -211,41 +128,12 @@ pub fn run_simulation(
         })
     };
     let used = std::cell::RefCell::new(condition.gait.data().0.to_string());
-    let guess = |t: &transcription::Transcription<Gait2d>| {
-        let from = match start {
-            _ if from_data => None,
-            Start::Data => None,
-            Start::OtherSpeed(p) => {
-                let ratio = condition.speed_m_per_s / p.record.speed_m_per_s;
-                speed_continuation_guess(t, &p.transcription, &p.y, ratio)
-                    .ok()
-                    .map(|y| (y, format!("{:.2} m/s solution", p.record.speed_m_per_s)))
-            }
-            Start::Reference(r) => {
-                let (height_ratio, speed_ratio) =
-                    (subject.height_m / reference.height_m, condition.speed_m_per_s / r.speed_m_per_s);
-                reference_guess(t, &r.solution, &reference.params, height_ratio, speed_ratio)
-                    .ok()
-                    .map(|y| (y, format!("reference subject's {:.2} m/s solution", r.speed_m_per_s)))
-            }
-            Start::OwnSpeed(r) => {
-                reference_guess(t, &r.solution, &subject.params, 1.0, condition.speed_m_per_s / r.speed_m_per_s)
-                    .ok()
-                    .map(|y| (y, format!("{:.2} m/s solution {OWN_SOLUTION}", r.speed_m_per_s)))
-            }
-            Start::Continued(p, height_ratio) => {
-                reference_guess(t, &p.y, &p.transcription.problem().model().params, height_ratio, 1.0)
-                    .ok()
-                    .map(|y| (y, CONTINUED.to_string()))
-            }
-        };
-        match from {
-            Some((y, what)) => {
-                *used.borrow_mut() = what;
-                y
-            }
-            None => data_guess(t, &problem, &data),
+    let guess = |t: &transcription::Transcription<Gait2d>| match start.guess(t, subject, condition, &reference) {
+        Some((y, what)) => {
+            *used.borrow_mut() = what;
+            y
         }
+        None => data_guess(t, &problem, &data),
     };
     let mut sol =
         solve_stages(&problem, &mut |stage| build_tracking(cfg, subject, condition, stage), &guess, &mut observer)?;
@@ -263,7 +151,7 @@ pub fn run_simulation(
         subject: subject.id,
         gait: condition.gait,
         speed_m_per_s: condition.speed_m_per_s,
-        status: sol.status.as_str().to_string(),
+        status: sol.status,
         initial_guess: used.into_inner(),
         objective_value: sol.stages.last().map_or(f64::NAN, |s| s.objective_value),
         objective_terms: sol.transcription.goal_values(&sol.y).into_iter().collect(),

@@ -1,14 +1,15 @@
 //! The correlation study as a batch of simulations, grouped by subject and gait.
 
 use super::config::CorrelationConfig;
-use super::continuation::{nearest_in_speed, nearest_solution, retry_from_data};
+use super::continuation::retry_from_data;
 use super::data::{Condition, GaitKind};
 use super::figures::scatter;
 use super::records::{group_id, run_id, GroupRecord, RunRecord};
-use super::reference::{reference_subject, solve_from_reference};
+use super::reference::solve_from_reference;
 use super::report::{condition_of, report_markdown, summary_json, table};
 use super::retries::{solve_failed_by_subject_continuation, solve_failed_from_own_speeds};
-use super::simulation::{run_simulation, Solved, Start};
+use super::simulation::run_simulation;
+use super::start::{nearest_in_speed, nearest_solution, reference_subject, Solved, Start};
 use super::tracking::build_tracking;
 use crate::batch::{
     failures_json, failures_markdown, read_failures, read_record, read_records, run_batch_gated, set_aside_records,

@@ -1,17 +1,19 @@
-use super::config::{CorrelationConfig, GiveUp, TrackingSettings};
-use super::continuation::{nearest_in_speed, solve_by_subject_continuation};
-use super::data::{guess_data, tracking_data, GaitKind, TrackingData};
+use super::config::{CorrelationConfig, GiveUp};
+use super::continuation::solve_by_subject_continuation;
+use super::data::{guess_data, tracking_data, GaitKind, TrackingData, TrackingSettings};
 use super::records::{run_id, Attempt, GroupRecord, RunRecord};
-use super::reference::{reference_guess, reference_subject, solve_from_reference};
+use super::reference::solve_from_reference;
 use super::report::{condition_of, cot_rm_corr};
 use super::retries::{continuation_untried, failed_twice, solve_failed_from_own_speeds};
-use super::simulation::{missed_checkpoint, run_simulation, speed_continuation_guess, RunProgress, Start};
+use super::simulation::{missed_checkpoint, run_simulation, RunProgress};
+use super::start::{nearest_in_speed, reference_guess, reference_subject, speed_continuation_guess, Start};
 use super::study::{group_needs_second_pass, run_group};
 use super::tracking::{build_tracking, foot_grf};
 use crate::batch::{JobProgress, Shard};
 use crate::gait::{data_guess, GaitProblemConfig};
 use models::gait2d::{Gait2d, Gait2dParams};
 use solvers::Observer;
+use solvers::SqpStatus;
 
 /// An output folder is tied to what its records depend on: more subjects, other threads
 /// or `--retry-failed` may resume it, another mesh or time limit may not.
@@ -231,7 +233,7 @@ fn a_start_from_the_data_begins_on_the_coarse_mesh() {
     assert_eq!(nodes, vec![(Some(4), 1), (Some(6), 2)]);
     assert_eq!(from_data.y.len(), solvers::Nlp::n(&from_data.transcription));
     let mut converged = from_data.record;
-    converged.status = "converged".into();
+    converged.status = SqpStatus::Converged;
     let from_solution = run_simulation(&cfg, &reference, c, Start::Reference(&converged), false, &progress).unwrap();
     assert_eq!(from_solution.record.stages.iter().map(|s| s.nodes).collect::<Vec<_>>(), vec![Some(6)]);
     let bad = CorrelationConfig { data_guess_stages: vec![GaitStage { epsilon: -1.0, ..coarse }], ..cfg.clone() };
@@ -262,7 +264,7 @@ fn a_subject_starts_from_a_converged_reference_and_else_from_the_data() {
     let s = run_simulation(&cfg, subject, c, Start::Reference(&r), false, &progress).unwrap();
     assert_eq!(s.record.initial_guess, "winter_normal_walking.csv");
     assert!(s.record.solution.is_empty());
-    r.status = "converged".into();
+    r.status = SqpStatus::Converged;
     let s = run_simulation(&cfg, subject, c, Start::Reference(&r), false, &progress).unwrap();
     assert_eq!(s.record.initial_guess, "reference subject's 1.30 m/s solution");
     // a start from the reference that does not converge is followed by one from the data
@@ -353,7 +355,7 @@ fn a_speed_that_failed_is_solved_again_from_the_nearest_converged_one() {
     let (slow, fast) = (&cfg.conditions[0], &cfg.conditions[1]);
     let reference = reference_subject(&cfg).unwrap();
     let mut done = run_simulation(&cfg, &reference, slow, Start::Data, true, &progress).unwrap().record;
-    done.status = "converged".into();
+    done.status = SqpStatus::Converged;
     let failed = run_simulation(&cfg, &reference, fast, Start::Data, true, &progress).unwrap().record;
     assert!(!failed.converged());
     let earlier = GroupRecord { subject: 0, gait: GaitKind::Walking, runs: vec![done.clone(), failed.clone()] };
@@ -384,10 +386,10 @@ fn a_simulation_that_failed_twice_starts_from_the_subjects_own_solution() {
     let mut plausible = record(s.id, fast.speed_m_per_s, 4.0, 4.0, true);
     plausible.solution = data_guess(&t, &cfg.problem_for(fast), &guess_data(GaitKind::Walking).unwrap());
     let mut failed = record(s.id, slow.speed_m_per_s, 4.0, 4.0, false);
-    failed.status = "iteration_limit".into();
+    failed.status = SqpStatus::IterationLimit;
     let data = Attempt {
         initial_guess: "reference".into(),
-        status: "iteration_limit".into(),
+        status: SqpStatus::IterationLimit,
         iterations: 2,
         objective_value: 1.0,
         primal_infeasibility: 1.0,

@@ -1,6 +1,6 @@
 //! Is a converged gait a gait? Stance, flight and ground-contact checks on a full cycle.
 
-use super::evaluate::FullCycle;
+use super::full_cycle::FullCycle;
 use super::problem::VerticalGroundForce;
 use crate::error::StudyError;
 use models::gait2d::Gait2d;

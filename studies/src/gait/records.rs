@@ -4,6 +4,7 @@ use super::objective::GaitObjective;
 use super::plausibility::Plausibility;
 use super::solve::StageOutcome;
 use serde::{Deserialize, Serialize};
+use solvers::SqpStatus;
 use std::collections::BTreeMap;
 
 /// The record of one start, written as `starts/<objective>_seed<NNN>.json`.
@@ -16,7 +17,7 @@ pub struct StartRecord {
     /// Status of the last stage run: `converged` (or `acceptable`, converged to the
     /// solver's acceptable level) only if the final stage ran and converged (earlier
     /// stages only supply its guess and may stop at their iteration limit).
-    pub status: String,
+    pub status: SqpStatus,
     /// Each stage.
     pub stages: Vec<StageOutcome>,
     /// Wall time of all stages \[s\].
@@ -38,9 +39,9 @@ pub struct StartRecord {
 
 impl StartRecord {
     /// Converged through every stage, the last one to the tolerances or to the
-    /// acceptable level (`"acceptable"`, IPOPT's "solved to acceptable level").
+    /// acceptable level (`Acceptable`, IPOPT's "solved to acceptable level").
     pub fn converged(&self) -> bool {
-        self.status == "converged" || self.status == "acceptable"
+        self.status.is_solved()
     }
 }
 

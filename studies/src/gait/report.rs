@@ -7,6 +7,7 @@ use super::study_config::GaitStudyConfig;
 use crate::output::VERSION;
 use models::gait2d::Gait2dParams;
 use serde::Serialize;
+use solvers::SqpStatus;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -180,10 +181,10 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
     for &o in &cfg.objectives {
         let rs: Vec<&StartRecord> = records.iter().filter(|r| r.objective == o).collect();
         let converged = rs.iter().filter(|r| r.converged()).count();
-        let iteration_limit = rs.iter().filter(|r| r.status == "iteration_limit").count();
+        let iteration_limit = rs.iter().filter(|r| r.status == SqpStatus::IterationLimit).count();
         let mut failures: BTreeMap<String, usize> = BTreeMap::new();
-        for r in rs.iter().filter(|r| !r.converged() && r.status != "iteration_limit") {
-            *failures.entry(r.status.clone()).or_default() += 1;
+        for r in rs.iter().filter(|r| !r.converged() && r.status != SqpStatus::IterationLimit) {
+            *failures.entry(r.status.to_string()).or_default() += 1;
         }
         let mut implausible: BTreeMap<String, usize> = BTreeMap::new();
         for r in rs.iter().filter(|r| r.converged() && !r.plausibility.plausible) {
@@ -208,7 +209,7 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
             serde_json::json!({
                 "starts_on_disk": rs.len(),
                 "converged": converged, "iteration_limit": iteration_limit,
-                "converged_to_acceptable_level": rs.iter().filter(|r| r.status == "acceptable").count(),
+                "converged_to_acceptable_level": rs.iter().filter(|r| r.status == SqpStatus::Acceptable).count(),
                 "failed": rs.len() - converged - iteration_limit, "failures": failures,
                 "converged_plausible": rs.iter().filter(|r| r.converged() && r.plausibility.plausible).count(),
                 "converged_implausible_reasons": implausible,
@@ -232,8 +233,8 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
         "tolerances": {
             "primal": cfg.problem.tolerance, "dual": cfg.problem.tolerance,
             "intermediate_stages": cfg.problem.intermediate_tolerance,
-            "acceptable_dual": solvers::SqpSettings::default().acceptable_tol_dual,
-            "acceptable_iterations": solvers::SqpSettings::default().acceptable_iter,
+            "acceptable_dual": solvers::Termination::default().acceptable_tol_dual,
+            "acceptable_iterations": solvers::Termination::default().acceptable_iter,
         },
         "objectives": objectives,
     })
@@ -285,9 +286,9 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
     for &o in &cfg.objectives {
         let rs: Vec<&StartRecord> = records.iter().filter(|r| r.objective == o).collect();
         let conv = rs.iter().filter(|r| r.converged()).count();
-        let acceptable = rs.iter().filter(|r| r.status == "acceptable").count();
+        let acceptable = rs.iter().filter(|r| r.status == SqpStatus::Acceptable).count();
         let conv_cell = if acceptable > 0 { format!("{conv} ({acceptable} acc.)") } else { conv.to_string() };
-        let lim = rs.iter().filter(|r| r.status == "iteration_limit").count();
+        let lim = rs.iter().filter(|r| r.status == SqpStatus::IterationLimit).count();
         let plaus = rs.iter().filter(|r| r.converged() && r.plausibility.plausible).count();
         let b = best(records, o);
         let rate =
@@ -317,7 +318,7 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
                 last.and_then(|l| l.worst_constraint.as_deref()).map_or(String::new(), |w| format!(", worst {w}"))
             );
             let _ = writeln!(s, "    {:<8}: {why}", start_label(r.seed));
-            *reasons.entry(r.status.clone()).or_default() += 1;
+            *reasons.entry(r.status.to_string()).or_default() += 1;
         }
         for r in rs.iter().filter(|r| r.converged() && !r.plausibility.plausible) {
             let _ = writeln!(

@@ -30,8 +30,8 @@ pub struct StageOutcome {
     /// and by how much (scaled as in the NLP), e.g. `interval 1: eom_trunk_y (-8.2e1)`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub worst_constraint: Option<String>,
-    /// Solver status (`converged`, `iteration_limit`, …).
-    pub status: String,
+    /// Solver status (written `converged`, `iteration_limit`, …).
+    pub status: SqpStatus,
     /// Why it failed, if it did.
     pub message: Option<String>,
     /// SQP iterations.
@@ -83,7 +83,7 @@ pub struct StageOutcome {
     pub qp_retries: Option<usize>,
     /// QPs solved without their elastic slacks, the attempts that fell back to the
     /// elastic QP, and the attempts' interior-point iterations and time \[s\]
-    /// (`solvers::SqpSettings::tight_qps`; none in older records).
+    /// (`solvers::Experimental::tight_qps`; none in older records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub qp_tight: Option<usize>,
     /// See `qp_tight`.
@@ -103,12 +103,12 @@ pub struct StageOutcome {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub feasibility_lps_skipped: Option<usize>,
     /// Windows of Newton steps that did not halve the dual infeasibility and were
-    /// followed by QP steps (`solvers::SqpSettings::newton_stall_window`; none in older
+    /// followed by QP steps (`solvers::NewtonSteps::stall_window`; none in older
     /// records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub newton_stalls: Option<usize>,
     /// Rejected QP steps taken shortened and projected instead of solving a new QP
-    /// (`solvers::SqpSettings::projected_backtracking_trials`; none in older records).
+    /// (`solvers::Acceptance::projected_backtracking_trials`; none in older records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub projected_backtracks: Option<usize>,
     /// Second-order corrections tried (each a QP) and the steps they made acceptable
@@ -119,7 +119,7 @@ pub struct StageOutcome {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub soc_accepted: Option<usize>,
     /// Corrections left out because the last ones failed
-    /// (`solvers::SqpSettings::soc_skip_after_failures`; none in older records).
+    /// (`solvers::Experimental::soc_skip_after_failures`; none in older records).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub soc_skipped: Option<usize>,
 }
@@ -225,40 +225,38 @@ pub fn solve_stages<'o>(
             (None, _) => first_guess(&t),
         };
         let tolerance = if s + 1 == cfg.stages.len() { cfg.tolerance } else { cfg.intermediate_tolerance };
-        let settings = SqpSettings {
+        let mut settings = SqpSettings::default();
+        settings.termination = solvers::Termination {
             max_iter: stage.max_iter.map_or(cfg.max_iter_per_stage, |m| m.min(cfg.max_iter_per_stage)),
             max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
             tol_primal: tolerance,
             tol_dual: tolerance,
             tol_compl: tolerance,
-            restore_at_start: cfg.restore_at_start && s == 0,
-            stall_window: cfg.penalty_stall_window,
-            // Projections from any violation: measured from the Winter guess, effort
-            // stage 1 ends at the acceptable level after 213 iterations (objective
-            // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
-            projection_max_violation: f64::INFINITY,
-            // A later stage starts near the radius the last one ended with: its solution
-            // is feasible, and from a radius of 1 the first step of stage 2 took 13 trial
-            // steps (25 QPs, 11.8 s) to shrink to an acceptable 4e-5 (measured from the
-            // Winter guess, effort; the carry-over itself was not timed apart).
-            initial_radius: radius.map_or(1.0, |r| (4.0 * r).min(1.0)),
             ..Default::default()
         };
+        settings.restoration.at_start = cfg.restore_at_start && s == 0;
+        settings.experimental.penalty_watchdog_window = cfg.penalty_stall_window;
+        // Projections from any violation: measured from the Winter guess, effort
+        // stage 1 ends at the acceptable level after 213 iterations (objective
+        // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
+        settings.acceptance.projection_max_violation = f64::INFINITY;
+        // A later stage starts near the radius the last one ended with: its solution
+        // is feasible, and from a radius of 1 the first step of stage 2 took 13 trial
+        // steps (25 QPs, 11.8 s) to shrink to an acceptable 4e-5 (measured from the
+        // Winter guess, effort; the carry-over itself was not timed apart).
+        settings.trust_region.initial_radius = radius.map_or(1.0, |r| (4.0 * r).min(1.0));
         let mut obs = observer(s);
         let mut sqp = Sqp::new(settings.clone());
         sqp.qp.factor = cfg.kkt_factor()?;
         let r = sqp.solve_warm(&t, &y0, lambda.as_deref(), obs.as_mut());
-        let message = match &r.status {
-            SqpStatus::QpFailed(m) | SqpStatus::EvaluationError(m) => Some(m.clone()),
-            _ => None,
-        };
+        let message = r.message.clone();
         stages.push(StageOutcome {
             epsilon: stage.epsilon,
             regularization: stage.regularization,
             contact_y0_m: stage.contact_y0_m,
             nodes: Some(t.nodes()),
             worst_constraint: (!r.status.is_solved()).then(|| worst_constraint(&t, &r.x)).flatten(),
-            status: r.status.as_str().into(),
+            status: r.status,
             message,
             iterations: r.stats.iterations,
             qp_solves: r.stats.qp_solves,

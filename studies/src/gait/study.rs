@@ -65,7 +65,7 @@ pub fn run_start(
     let sol = solve_start(&cfg.problem, params, objective, &guess, &mut observer)?;
     // stages stop early only after one that is neither converged nor nearly feasible, so
     // the last stage's status is converged only if the final stage ran and converged
-    let status = sol.status.as_str().to_string();
+    let status = sol.status;
     let eps = sol.stages.last().map_or(1e-3, |s| s.epsilon);
     let m = evaluate(&sol.transcription, &sol.y, &cfg.problem, eps, &cfg.plausibility)?;
     let dir = cfg.output.join("starts");

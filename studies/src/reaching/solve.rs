@@ -73,7 +73,9 @@ pub fn solve_reusing(
     name: &str,
     coarse: &mut Option<CoarseStages>,
 ) -> Result<ReachingSolution, StudyError> {
-    let settings = SqpSettings { max_iter: cfg.max_iter, newton_steps: cfg.newton_steps, ..Default::default() };
+    let mut settings = SqpSettings::default();
+    settings.termination.max_iter = cfg.max_iter;
+    settings.newton.enabled = cfg.newton_steps;
     let start = Instant::now();
     let eps_stages: Vec<Option<f64>> =
         if objective == "effort" { vec![None] } else { cfg.eps_schedule.iter().map(|&e| Some(e)).collect() };
@@ -96,8 +98,9 @@ pub fn solve_reusing(
     // An earlier stage only provides the next stage's initial guess: a feasible end short of
     // the dual tolerance is good enough for that (the final stage decides the status). An
     // infeasible end stops the continuation.
-    let usable =
-        |r: &solvers::SqpResult| r.status.is_converged() || r.stats.primal_infeasibility <= settings.tol_primal;
+    let usable = |r: &solvers::SqpResult| {
+        r.status.is_converged() || r.stats.primal_infeasibility <= settings.termination.tol_primal
+    };
     let mut last: Option<(Transcription<TwoMuscleArm>, solvers::SqpResult, Option<f64>)> = None;
     let (mut iterations, mut qps) = (0, 0);
     let mut solver_stats = solvers::SqpStats::default();
@@ -150,7 +153,7 @@ pub fn solve_reusing(
         );
         iterations += r.stats.iterations;
         qps += r.stats.qp_solves;
-        solver_stats.accumulate(&r.stats);
+        solver_stats += &r.stats;
         records.push(StageRecord {
             nodes: n,
             epsilon: eps,
