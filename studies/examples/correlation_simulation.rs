@@ -46,7 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{:<70} {:<12} {:>5} iterations, {:.1} s in all, cycle {:.3} s, objective {:.4}, plausible: {} {}",
         r.initial_guess,
         r.status,
-        r.stages.iter().map(|s| s.iterations).sum::<usize>(),
+        r.stages.iter().map(|s| s.solver.iterations).sum::<usize>(),
         r.time_s,
         r.cycle_duration_s,
         r.objective_value,

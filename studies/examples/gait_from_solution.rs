@@ -38,7 +38,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let s = &r.stages[0];
     println!(
         "{} after {} iterations, {:.1} s: objective {:.6}, violation {:.2e}, scaled dual infeasibility {:.2e}",
-        s.status, s.iterations, s.time_s, s.objective_value, s.primal_infeasibility, s.dual_infeasibility
+        s.status,
+        s.solver.iterations,
+        s.solver.time_total,
+        s.objective_value,
+        s.solver.primal_infeasibility,
+        s.solver.dual_infeasibility
     );
     let m = evaluate(&r.transcription, &r.y, &cfg, last.epsilon, &plausibility)?;
     let rates: Vec<String> = m.metabolic_rate.iter().map(|(n, w)| format!("{n} {w:.4}")).collect();

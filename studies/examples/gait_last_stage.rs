@@ -76,7 +76,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for s in &r.stages {
                 println!(
                     "  earlier stage on {:?} nodes: {} after {} iterations, {:.1} s, objective {:.6}",
-                    s.nodes, s.status, s.iterations, s.time_s, s.objective_value
+                    s.nodes, s.status, s.solver.iterations, s.solver.time_total, s.objective_value
                 );
             }
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -99,44 +99,44 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Box::new(solvers::NoObserver)
         }
     })?;
-    let s = &r.stages[0];
+    let (stage, s) = (&r.stages[0], &r.stages[0].solver);
     println!(
         "last stage on {:?} nodes: {} after {} iterations, {} QPs, {} Newton steps, {:.1} s (derivatives {:.1}, QP assembly {:.1}, QP solve {:.1}, Newton systems {:.1}, trial points {:.1}), objective {:.7}, violation {:.2e}",
-        s.nodes,
-        s.status,
+        stage.nodes,
+        stage.status,
         s.iterations,
         s.qp_solves,
-        s.newton_steps.unwrap_or(0),
-        s.time_s,
-        s.time_derivatives_s,
-        s.time_qp_assembly_s,
-        s.time_qp_solve_s,
-        s.time_newton_systems_s.unwrap_or(0.0),
-        s.time_trial_points_s.unwrap_or(0.0),
-        s.objective_value,
+        s.newton_steps,
+        s.time_total,
+        s.time_derivatives + s.time_convexify,
+        s.time_qp_assembly,
+        s.time_qp_solve,
+        s.time_kkt,
+        s.time_functions,
+        stage.objective_value,
         s.primal_infeasibility
     );
-    let (qp_its, factorisations) = (s.qp_iterations.unwrap_or(0), s.factorisations.unwrap_or(0));
+    let (qp_its, factorisations) = (s.qp_iterations, s.factorisations);
     println!(
         "  unit costs: {qp_its} interior-point iterations, {:.1} ms each (clarabel's KKT {} rows, nnz(L) {}; \
          {} QPs solved again with refinement); {factorisations} Newton-system factorisations and {} symbolic analyses, {:.1} ms per factorisation (solves included)",
-        1e3 * s.time_qp_solve_s / qp_its.max(1) as f64,
-        s.qp_kkt_dim.unwrap_or(0),
-        s.qp_factor_nnz.unwrap_or(0),
-        s.qp_retries.unwrap_or(0),
-        s.symbolic_analyses.unwrap_or(0),
-        1e3 * s.time_newton_systems_s.unwrap_or(0.0) / factorisations.max(1) as f64
+        1e3 * s.time_qp_solve / qp_its.max(1) as f64,
+        s.qp_kkt_dim,
+        s.qp_factor_nnz,
+        s.qp_retries,
+        s.symbolic_analyses,
+        1e3 * s.time_kkt / factorisations.max(1) as f64
     );
-    let (tight_its, tight_s) = (s.qp_tight_iterations.unwrap_or(0), s.time_qp_tight_s.unwrap_or(0.0));
+    let (tight_its, tight_s) = (s.qp_tight_iterations, s.time_qp_tight);
     let elastic_its = qp_its.saturating_sub(tight_its);
-    if s.qp_tight.unwrap_or(0) + s.qp_tight_failed.unwrap_or(0) > 0 {
+    if s.qp_tight + s.qp_tight_failed > 0 {
         println!(
             "  QPs without their elastic slacks: {} solved, {} fell back to the elastic QP; {tight_its} interior-point \
              iterations at {:.1} ms, the other {elastic_its} (elastic) at {:.1} ms",
-            s.qp_tight.unwrap_or(0),
-            s.qp_tight_failed.unwrap_or(0),
+            s.qp_tight,
+            s.qp_tight_failed,
             1e3 * tight_s / tight_its.max(1) as f64,
-            1e3 * (s.time_qp_solve_s - tight_s) / elastic_its.max(1) as f64
+            1e3 * (s.time_qp_solve - tight_s) / elastic_its.max(1) as f64
         );
     }
     let cycle = full_cycle(&r.transcription, &r.y, &cfg);

@@ -60,7 +60,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for s in &r.stages {
         println!(
             "stage ε {:e} W_reg {:e}: {} after {} iterations, {:.1} s, violation {:.2e}",
-            s.epsilon, s.regularization, s.status, s.iterations, s.time_s, s.primal_infeasibility
+            s.epsilon,
+            s.regularization,
+            s.status,
+            s.solver.iterations,
+            s.solver.time_total,
+            s.solver.primal_infeasibility
         );
     }
     Ok(())

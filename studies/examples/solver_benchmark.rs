@@ -14,7 +14,7 @@
 
 use solvers::{NoObserver, SqpStats};
 use studies::gait::GaitStudyConfig;
-use studies::gait::{solve_start, GaitObjective, InitialGuess, StageOutcome};
+use studies::gait::{solve_start, GaitObjective, InitialGuess};
 use studies::reaching::{solve, ReachingConfig};
 
 /// The gait configuration whose path the gait rows follow.
@@ -37,24 +37,6 @@ fn row(name: &str, status: &str, s: &SqpStats, extra: &str) {
         s.time_other(),
         1e3 * s.time_total / s.iterations.max(1) as f64,
     );
-}
-
-/// A gait stage's record as solver statistics (the parts a record keeps).
-fn stage_stats(s: &StageOutcome) -> SqpStats {
-    SqpStats {
-        iterations: s.iterations,
-        qp_solves: s.qp_solves,
-        qp_iterations: s.qp_iterations.unwrap_or(0),
-        newton_steps: s.newton_steps.unwrap_or(0),
-        factorisations: s.factorisations.unwrap_or(0),
-        time_total: s.time_s,
-        time_derivatives: s.time_derivatives_s,
-        time_functions: s.time_trial_points_s.unwrap_or(0.0),
-        time_qp_assembly: s.time_qp_assembly_s,
-        time_qp_solve: s.time_qp_solve_s,
-        time_kkt: s.time_newton_systems_s.unwrap_or(0.0),
-        ..SqpStats::default()
-    }
 }
 
 fn main() {
@@ -136,8 +118,8 @@ fn main() {
             Ok(sol) => {
                 let mut total = SqpStats::default();
                 for (k, s) in sol.stages.iter().enumerate() {
-                    let stats = stage_stats(s);
-                    total += &stats;
+                    let stats = &s.solver;
+                    total += stats;
                     let label = match s.contact_y0_m {
                         Some(y0) => format!("contact {:.0} cm", 100.0 * y0),
                         None => format!("stage {}", k + 1 - study.problem.random_guess_stages.len().min(k)),
@@ -145,14 +127,14 @@ fn main() {
                     let extra = format!(
                         "{label}, {} nodes: violation {:.2e}, objective {:.6e}, {:.1} ms per IP iteration (KKT {} rows, nnz(L) {}, {} QPs solved again)",
                         s.nodes.unwrap_or(problem.nodes),
-                        s.primal_infeasibility,
+                        s.solver.primal_infeasibility,
                         s.objective_value,
-                        1e3 * s.time_qp_solve_s / s.qp_iterations.unwrap_or(0).max(1) as f64,
-                        s.qp_kkt_dim.unwrap_or(0),
-                        s.qp_factor_nnz.unwrap_or(0),
-                        s.qp_retries.unwrap_or(0)
+                        1e3 * stats.time_qp_solve / stats.qp_iterations.max(1) as f64,
+                        stats.qp_kkt_dim,
+                        stats.qp_factor_nnz,
+                        stats.qp_retries
                     );
-                    row(&format!("{name} [{}]", k + 1), s.status.as_str(), &stats, &extra);
+                    row(&format!("{name} [{}]", k + 1), s.status.as_str(), stats, &extra);
                 }
                 // `+=` keeps the last stage's final values; the time is the start's
                 total.time_total = sol.time_s;

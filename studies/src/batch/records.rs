@@ -17,9 +17,11 @@ use std::path::{Path, PathBuf};
 
 /// The schema version of the records this program writes (the key `schema_version` of a
 /// record object). Version 1 is a record without the key (written before versions were
-/// kept): it is read as before. A record of a higher version than this comes from a newer
+/// kept): it is read as before. Version 3 keeps a solve's statistics under the solver's
+/// own names (`solvers::SqpStats`); a study's record type reads the older layout (e.g.
+/// `gait::StageOnDisk`). A record of a higher version than this comes from a newer
 /// program and is refused by name, since its fields may mean something else.
-pub const RECORD_SCHEMA_VERSION: u64 = 2;
+pub const RECORD_SCHEMA_VERSION: u64 = 3;
 
 /// The key that holds a record's schema version.
 const SCHEMA_KEY: &str = "schema_version";
@@ -299,7 +301,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let write = |id: &str, text: &str| std::fs::write(record_path(&dir, id), text).unwrap();
         let text = record_text(&Rec { value: 1.5 }, Path::new("a.json"), &[]).unwrap();
-        assert!(text.contains("\"schema_version\": 2"), "{text}");
+        assert!(text.contains(&format!("\"schema_version\": {RECORD_SCHEMA_VERSION}")), "{text}");
         write("a", &text);
         write("b", r#"{"value": 2.5}"#); // version 1: no key
         write("c", r#"{"value": 3.5, "schema_ver"#); // truncated

@@ -77,9 +77,9 @@ impl Attempt {
         Attempt {
             initial_guess: r.initial_guess.clone(),
             status: r.status,
-            iterations: r.stages.iter().map(|s| s.iterations).sum(),
+            iterations: r.stages.iter().map(|s| s.solver.iterations).sum(),
             objective_value: r.objective_value,
-            primal_infeasibility: r.stages.last().map_or(f64::NAN, |s| s.primal_infeasibility),
+            primal_infeasibility: r.stages.last().map_or(f64::NAN, |s| s.solver.primal_infeasibility),
             // its own time: a record's time includes its earlier attempts'
             time_s: r.time_s - r.earlier_attempts.iter().map(|a| a.time_s).sum::<f64>(),
         }

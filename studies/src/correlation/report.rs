@@ -70,7 +70,7 @@ pub fn summary_json(cfg: &CorrelationConfig, records: &[RunRecord]) -> serde_jso
                 "subject": r.subject, "gait": r.gait, "speed_m_per_s": r.speed_m_per_s, "status": r.status,
                 "plausible": r.plausibility.plausible, "plausibility_reasons": r.plausibility.reasons,
                 "cycle_duration_s": r.cycle_duration_s, "time_s": r.time_s,
-                "iterations": r.stages.iter().map(|s| s.iterations).sum::<usize>(),
+                "iterations": r.stages.iter().map(|s| s.solver.iterations).sum::<usize>(),
                 "objective_value": r.objective_value, "objective_terms": r.objective_terms,
                 "cost_of_transport_J_per_kg_m": r.cost_of_transport_j_per_kg_m,
                 "initial_guess": r.initial_guess, "earlier_attempts": r.earlier_attempts,
@@ -155,7 +155,11 @@ pub fn table(cfg: &CorrelationConfig, records: &[RunRecord]) -> String {
         let why = if r.converged() {
             format!("converged but implausible: {}", r.plausibility.reasons.join("; "))
         } else {
-            format!("{} (violation {:.1e})", r.status, r.stages.last().map_or(f64::NAN, |l| l.primal_infeasibility))
+            format!(
+                "{} (violation {:.1e})",
+                r.status,
+                r.stages.last().map_or(f64::NAN, |l| l.solver.primal_infeasibility)
+            )
         };
         let _ = writeln!(s, "    subject {:>2} {:<9} {:.2} m/s: {why}", r.subject, r.gait.as_str(), r.speed_m_per_s);
     }
@@ -201,7 +205,7 @@ pub(super) fn report_markdown(cfg: &CorrelationConfig, records: &[RunRecord], ta
             )),
             r.status,
             if r.plausibility.plausible { "yes".to_string() } else { r.plausibility.reasons.join("; ") },
-            r.stages.iter().map(|s| s.iterations).sum::<usize>(),
+            r.stages.iter().map(|s| s.solver.iterations).sum::<usize>(),
             r.time_s,
             r.cycle_duration_s,
             cot("CONT18"),

@@ -229,7 +229,7 @@ fn a_start_from_the_data_begins_on_the_coarse_mesh() {
     let progress = crate::batch::JobProgress::quiet("test");
     let reference = reference_subject(&cfg).unwrap();
     let from_data = run_simulation(&cfg, &reference, c, Start::Data, true, &progress).unwrap();
-    let nodes: Vec<_> = from_data.record.stages.iter().map(|s| (s.nodes, s.iterations)).collect();
+    let nodes: Vec<_> = from_data.record.stages.iter().map(|s| (s.nodes, s.solver.iterations)).collect();
     assert_eq!(nodes, vec![(Some(4), 1), (Some(6), 2)]);
     assert_eq!(from_data.y.len(), solvers::Nlp::n(&from_data.transcription));
     let mut converged = from_data.record;
@@ -282,7 +282,7 @@ fn a_subject_starts_from_a_converged_reference_and_else_from_the_data() {
     // the first attempt's own iteration limit
     let capped = CorrelationConfig { reference_start_max_iter: 1, retry_from_data: false, ..cfg.clone() };
     let one = solve_from_reference(&capped, subject, c, Some(&r), &progress).unwrap();
-    assert_eq!(one.stages.iter().map(|s| s.iterations).sum::<usize>(), 1);
+    assert_eq!(one.stages.iter().map(|s| s.solver.iterations).sum::<usize>(), 1);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -3,6 +3,7 @@
 use super::cycle::{aligned_to_heel_strike, read_trajectory};
 use super::objective::GaitObjective;
 use super::records::{start_label, StartRecord};
+use super::solve::StageOutcome;
 use super::study_config::GaitStudyConfig;
 use crate::output::VERSION;
 use models::gait2d::Gait2dParams;
@@ -61,27 +62,25 @@ impl TimeProfile {
     pub fn of(records: &[&StartRecord]) -> Option<Self> {
         let mut p = Self::default();
         for r in records {
-            let complete = r.stages.iter().all(|s| {
-                s.time_newton_systems_s.is_some() && s.time_trial_points_s.is_some() && s.newton_steps.is_some()
-            });
+            let complete = r.stages.iter().all(StageOutcome::has_phase_timings);
             if !complete || r.stages.is_empty() {
                 continue;
             }
             p.starts += 1;
-            for s in &r.stages {
-                p.total_s += s.time_s;
-                p.derivatives_s += s.time_derivatives_s;
-                p.qp_s += s.time_qp_assembly_s + s.time_qp_solve_s;
-                p.newton_systems_s += s.time_newton_systems_s.unwrap_or(0.0);
-                p.trial_points_s += s.time_trial_points_s.unwrap_or(0.0);
+            for s in r.stages.iter().map(|s| &s.solver) {
+                p.total_s += s.time_total;
+                p.derivatives_s += s.time_derivatives + s.time_convexify;
+                p.qp_s += s.time_qp_assembly + s.time_qp_solve;
+                p.newton_systems_s += s.time_kkt;
+                p.trial_points_s += s.time_functions;
                 p.iterations += s.iterations;
                 p.qp_solves += s.qp_solves;
-                p.newton_steps += s.newton_steps.unwrap_or(0);
-                p.qp_iterations += s.qp_iterations.unwrap_or(0);
-                p.qp_tight_iterations += s.qp_tight_iterations.unwrap_or(0);
-                p.qp_tight_s += s.time_qp_tight_s.unwrap_or(0.0);
-                p.qp_tight += s.qp_tight.unwrap_or(0);
-                p.factorisations += s.factorisations.unwrap_or(0);
+                p.newton_steps += s.newton_steps;
+                p.qp_iterations += s.qp_iterations;
+                p.qp_tight_iterations += s.qp_tight_iterations;
+                p.qp_tight_s += s.time_qp_tight;
+                p.qp_tight += s.qp_tight;
+                p.factorisations += s.factorisations;
             }
         }
         (p.starts > 0).then_some(p)
@@ -165,7 +164,7 @@ pub(super) fn shown(records: &[StartRecord], objective: GaitObjective) -> Option
         records
             .iter()
             .filter(|r| r.objective == objective)
-            .filter_map(|r| r.stages.last().map(|s| (r, s.primal_infeasibility)))
+            .filter_map(|r| r.stages.last().map(|s| (r, s.solver.primal_infeasibility)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(r, _)| (r, false))
     })
@@ -214,7 +213,7 @@ pub fn summary_json(cfg: &GaitStudyConfig, records: &[StartRecord]) -> serde_jso
                 "converged_plausible": rs.iter().filter(|r| r.converged() && r.plausibility.plausible).count(),
                 "converged_implausible_reasons": implausible,
                 "median_time_per_start_s": median(rs.iter().map(|r| r.time_s).collect()),
-                "median_iterations_per_start": median(rs.iter().map(|r| r.stages.iter().map(|s| s.iterations).sum::<usize>() as f64).collect()),
+                "median_iterations_per_start": median(rs.iter().map(|r| r.stages.iter().map(|s| s.solver.iterations).sum::<usize>() as f64).collect()),
                 "time_profile": TimeProfile::of(&rs),
                 "best": best,
                 "converged_metabolic_rate_W_per_kg": { "CONT18": rate_of("CONT18"), "UMB10": rate_of("UMB10") },
@@ -314,7 +313,7 @@ pub fn table(cfg: &GaitStudyConfig, records: &[StartRecord]) -> String {
                 "{} in stage {} (violation {:.1e}{})",
                 r.status,
                 r.stages.len(),
-                last.map_or(f64::NAN, |l| l.primal_infeasibility),
+                last.map_or(f64::NAN, |l| l.solver.primal_infeasibility),
                 last.and_then(|l| l.worst_constraint.as_deref()).map_or(String::new(), |w| format!(", worst {w}"))
             );
             let _ = writeln!(s, "    {:<8}: {why}", start_label(r.seed));
@@ -416,7 +415,7 @@ pub(super) fn report_markdown(
             r.seed,
             r.status,
             r.stages.len(),
-            r.stages.iter().map(|s| s.iterations).sum::<usize>(),
+            r.stages.iter().map(|s| s.solver.iterations).sum::<usize>(),
             r.time_s,
             r.objective_value,
             rate("CONT18"),
@@ -446,7 +445,7 @@ mod tests {
         assert_eq!(TimeProfile::of(&[&old]), None);
         let mut new = old.clone();
         for s in &mut new.stages {
-            (s.time_newton_systems_s, s.time_trial_points_s, s.newton_steps) = (Some(4.0), Some(1.5), Some(90));
+            (s.solver.time_kkt, s.solver.time_functions, s.solver.newton_steps) = (4.0, 1.5, 90);
         }
         let p = TimeProfile::of(&[&old, &new, &new]).expect("two records have every timing");
         assert_eq!((p.starts, p.iterations, p.qp_solves, p.newton_steps), (2, 300, 448, 180));
@@ -457,8 +456,8 @@ mod tests {
         // with the QP and factorisation counts: 2 × 100 interior-point iterations, 60 of
         // them tight in 2 × 0.3 s, the rest in 2 × 10.5 − 0.6 s; 2 × 50 factorisations in 8 s
         for s in &mut new.stages {
-            (s.qp_iterations, s.qp_tight_iterations, s.time_qp_tight_s) = (Some(100), Some(30), Some(0.3));
-            (s.qp_tight, s.factorisations) = (Some(5), Some(50));
+            (s.solver.qp_iterations, s.solver.qp_tight_iterations, s.solver.time_qp_tight) = (100, 30, 0.3);
+            (s.solver.qp_tight, s.solver.factorisations) = (5, 50);
         }
         let p = TimeProfile::of(&[&new, &new]).expect("both records count");
         let (tight, elastic, factor) = p.unit_costs_ms();
@@ -473,7 +472,7 @@ mod tests {
         );
         // without tight QPs: one interior-point cost
         for s in &mut new.stages {
-            (s.qp_tight_iterations, s.time_qp_tight_s, s.qp_tight) = (Some(0), Some(0.0), Some(0));
+            (s.solver.qp_tight_iterations, s.solver.time_qp_tight, s.solver.qp_tight) = (0, 0.0, 0);
         }
         let p = TimeProfile::of(&[&new]).expect("counts");
         assert!(

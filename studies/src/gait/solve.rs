@@ -8,12 +8,17 @@ use super::problem_config::{GaitProblemConfig, GaitStage};
 use crate::error::StudyError;
 use models::gait2d::{Gait2d, Gait2dParams};
 use serde::{Deserialize, Serialize};
-use solvers::{Nlp, Observer, Sqp, SqpSettings, SqpStatus};
+use solvers::{Nlp, Observer, Sqp, SqpSettings, SqpStats, SqpStatus};
 use std::time::Instant;
 use transcription::Transcription;
 
-/// How one stage of a start ended.
+/// How one stage of a start ended: the stage, the solver's status (and why, for a
+/// failure), the objective, and the solver's own statistics, flattened into the record
+/// (`iterations`, `qp_solves`, `time_total`, … as [`SqpStats`] names them). Records of
+/// schema version 2 and before, which named the timings `time_s`, `time_derivatives_s`, …,
+/// read through [`StageOnDisk`].
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(from = "StageOnDisk")]
 pub struct StageOutcome {
     /// ε of the stage.
     pub epsilon: f64,
@@ -34,94 +39,93 @@ pub struct StageOutcome {
     pub status: SqpStatus,
     /// Why it failed, if it did.
     pub message: Option<String>,
-    /// SQP iterations.
-    pub iterations: usize,
-    /// QP subproblems.
-    pub qp_solves: usize,
     /// Objective at the end of the stage (with its regularisation).
     pub objective_value: f64,
-    /// Final constraint violation (max norm).
-    pub primal_infeasibility: f64,
-    /// Final scaled dual infeasibility.
-    pub dual_infeasibility: f64,
-    /// Wall time \[s\].
-    pub time_s: f64,
-    /// Time in derivatives (gradient, Jacobian, convexified Hessian) \[s\].
-    pub time_derivatives_s: f64,
-    /// Time building QPs \[s\].
-    pub time_qp_assembly_s: f64,
-    /// Time inside clarabel \[s\].
-    pub time_qp_solve_s: f64,
-    /// Time building, factorising (faer) and solving Newton systems and projections \[s\]
-    /// (none in older records, which lack it).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time_newton_systems_s: Option<f64>,
-    /// Time evaluating trial points (objective and constraints) \[s\] (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time_trial_points_s: Option<f64>,
-    /// Newton steps taken (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub newton_steps: Option<usize>,
-    /// Interior-point iterations over the stage's QPs (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qp_iterations: Option<u64>,
-    /// Sparse LDLᵀ factorisations of Newton systems and projections (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub factorisations: Option<usize>,
-    /// Newton and projection systems built (ordering and symbolic factorisation; none in
-    /// older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub symbolic_analyses: Option<usize>,
-    /// Rows of the QPs' KKT matrix in clarabel (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qp_kkt_dim: Option<usize>,
-    /// Non-zeros of the factor L of that matrix (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qp_factor_nnz: Option<usize>,
-    /// QPs solved a second time with iterative refinement (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qp_retries: Option<usize>,
-    /// QPs solved without their elastic slacks, the attempts that fell back to the
-    /// elastic QP, and the attempts' interior-point iterations and time \[s\]
-    /// (`solvers::Experimental::tight_qps`; none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qp_tight: Option<usize>,
-    /// See `qp_tight`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qp_tight_failed: Option<usize>,
-    /// See `qp_tight`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qp_tight_iterations: Option<u64>,
-    /// See `qp_tight`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time_qp_tight_s: Option<f64>,
-    /// Feasibility LPs of penalty steering solved (also in `qp_solves`), and those a
-    /// bound showed to be redundant and left unsolved (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub feasibility_lps: Option<usize>,
-    /// See `feasibility_lps`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub feasibility_lps_skipped: Option<usize>,
-    /// Windows of Newton steps that did not halve the dual infeasibility and were
-    /// followed by QP steps (`solvers::NewtonSteps::stall_window`; none in older
-    /// records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub newton_stalls: Option<usize>,
-    /// Rejected QP steps taken shortened and projected instead of solving a new QP
-    /// (`solvers::Acceptance::projected_backtracking_trials`; none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub projected_backtracks: Option<usize>,
-    /// Second-order corrections tried (each a QP) and the steps they made acceptable
-    /// (none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub soc_tries: Option<usize>,
-    /// See `soc_tries`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub soc_accepted: Option<usize>,
-    /// Corrections left out because the last ones failed
-    /// (`solvers::Experimental::soc_skip_after_failures`; none in older records).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub soc_skipped: Option<usize>,
+    /// The solver's counters and timings. In records of schema version 2 and before
+    /// without the Newton-system timings, `time_kkt` and `time_functions` are NaN (not
+    /// measured).
+    #[serde(flatten)]
+    pub solver: SqpStats,
+}
+
+impl StageOutcome {
+    /// Whether the stage's record has every phase's timing (records of schema version 2
+    /// and before may lack the Newton systems' and trial points').
+    pub fn has_phase_timings(&self) -> bool {
+        self.solver.time_kkt.is_finite() && self.solver.time_functions.is_finite()
+    }
+}
+
+/// A stage as read from disk, in any schema version: today's layout (the solver's
+/// statistics under their own names) or that of version 2 and before (the timings named
+/// `time_s`, `time_derivatives_s` — derivatives and convexification together —,
+/// `time_qp_assembly_s`, `time_qp_solve_s`, `time_newton_systems_s`,
+/// `time_trial_points_s`, `time_qp_tight_s`; the Newton-step counters absent in the
+/// oldest).
+#[derive(Deserialize)]
+pub struct StageOnDisk {
+    epsilon: f64,
+    regularization: f64,
+    #[serde(default)]
+    contact_y0_m: Option<f64>,
+    #[serde(default)]
+    nodes: Option<usize>,
+    #[serde(default)]
+    worst_constraint: Option<String>,
+    status: SqpStatus,
+    #[serde(default)]
+    message: Option<String>,
+    objective_value: f64,
+    #[serde(default)]
+    newton_steps: Option<usize>,
+    #[serde(default)]
+    time_s: Option<f64>,
+    #[serde(default)]
+    time_derivatives_s: Option<f64>,
+    #[serde(default)]
+    time_qp_assembly_s: Option<f64>,
+    #[serde(default)]
+    time_qp_solve_s: Option<f64>,
+    #[serde(default)]
+    time_newton_systems_s: Option<f64>,
+    #[serde(default)]
+    time_trial_points_s: Option<f64>,
+    #[serde(default)]
+    time_qp_tight_s: Option<f64>,
+    #[serde(flatten)]
+    solver: SqpStats,
+}
+
+impl From<StageOnDisk> for StageOutcome {
+    fn from(d: StageOnDisk) -> Self {
+        let mut solver = d.solver;
+        if let Some(n) = d.newton_steps {
+            solver.newton_steps = n;
+        }
+        if let Some(total) = d.time_s {
+            // schema version 2 and before
+            solver.time_total = total;
+            solver.time_derivatives = d.time_derivatives_s.unwrap_or(f64::NAN);
+            solver.time_convexify = 0.0;
+            solver.time_qp_assembly = d.time_qp_assembly_s.unwrap_or(f64::NAN);
+            solver.time_qp_solve = d.time_qp_solve_s.unwrap_or(f64::NAN);
+            let timed = d.newton_steps.is_some();
+            solver.time_kkt = d.time_newton_systems_s.filter(|_| timed).unwrap_or(f64::NAN);
+            solver.time_functions = d.time_trial_points_s.filter(|_| timed).unwrap_or(f64::NAN);
+            solver.time_qp_tight = d.time_qp_tight_s.unwrap_or(0.0);
+        }
+        StageOutcome {
+            epsilon: d.epsilon,
+            regularization: d.regularization,
+            contact_y0_m: d.contact_y0_m,
+            nodes: d.nodes,
+            worst_constraint: d.worst_constraint,
+            status: d.status,
+            message: d.message,
+            objective_value: d.objective_value,
+            solver,
+        }
+    }
 }
 
 /// The result of one start: its stages and the final point.
@@ -249,7 +253,6 @@ pub fn solve_stages<'o>(
         let mut sqp = Sqp::new(settings.clone());
         sqp.qp.factor = cfg.kkt_factor()?;
         let r = sqp.solve_warm(&t, &y0, lambda.as_deref(), obs.as_mut());
-        let message = r.message.clone();
         stages.push(StageOutcome {
             epsilon: stage.epsilon,
             regularization: stage.regularization,
@@ -257,36 +260,9 @@ pub fn solve_stages<'o>(
             nodes: Some(t.nodes()),
             worst_constraint: (!r.status.is_solved()).then(|| worst_constraint(&t, &r.x)).flatten(),
             status: r.status,
-            message,
-            iterations: r.stats.iterations,
-            qp_solves: r.stats.qp_solves,
+            message: r.message.clone(),
             objective_value: r.objective,
-            primal_infeasibility: r.stats.primal_infeasibility,
-            dual_infeasibility: r.stats.dual_infeasibility,
-            time_s: r.stats.time_total,
-            time_derivatives_s: r.stats.time_derivatives + r.stats.time_convexify,
-            time_qp_assembly_s: r.stats.time_qp_assembly,
-            time_qp_solve_s: r.stats.time_qp_solve,
-            time_newton_systems_s: Some(r.stats.time_kkt),
-            time_trial_points_s: Some(r.stats.time_functions),
-            newton_steps: Some(r.stats.newton_steps),
-            qp_iterations: Some(r.stats.qp_iterations),
-            factorisations: Some(r.stats.factorisations),
-            symbolic_analyses: Some(r.stats.symbolic_analyses),
-            qp_kkt_dim: Some(r.stats.qp_kkt_dim),
-            qp_factor_nnz: Some(r.stats.qp_factor_nnz),
-            qp_retries: Some(r.stats.qp_retries),
-            qp_tight: Some(r.stats.qp_tight),
-            qp_tight_failed: Some(r.stats.qp_tight_failed),
-            qp_tight_iterations: Some(r.stats.qp_tight_iterations),
-            time_qp_tight_s: Some(r.stats.time_qp_tight),
-            feasibility_lps: Some(r.stats.feasibility_lps),
-            feasibility_lps_skipped: Some(r.stats.feasibility_lps_skipped),
-            newton_stalls: Some(r.stats.newton_stalls),
-            projected_backtracks: Some(r.stats.projected_backtracks),
-            soc_tries: Some(r.stats.soc_tries),
-            soc_accepted: Some(r.stats.soc_accepted),
-            soc_skipped: Some(r.stats.soc_skipped),
+            solver: r.stats.clone(),
         });
         // an earlier stage only gives the next one its guess: nearly feasible is enough; a
         // widened contact is another model, whose violation says little about the next
@@ -328,4 +304,48 @@ pub fn worst_constraint(t: &Transcription<Gait2d>, y: &[f64]) -> Option<String> 
     };
     let worst = (0..c.len()).max_by(|&i, &j| excess(i).abs().total_cmp(&excess(j).abs()))?;
     (excess(worst) != 0.0).then(|| format!("{} ({:.1e})", t.constraint_name(worst), excess(worst)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StageOutcome;
+    use solvers::{SqpStats, SqpStatus};
+
+    #[test]
+    fn a_stage_reads_back_as_written_and_a_schema_2_stage_reads_with_its_timings_renamed() {
+        let stage = StageOutcome {
+            epsilon: 0.01,
+            regularization: 0.012,
+            contact_y0_m: None,
+            nodes: Some(30),
+            worst_constraint: None,
+            status: SqpStatus::Acceptable,
+            message: None,
+            objective_value: 0.158,
+            solver: SqpStats { iterations: 150, qp_solves: 90, time_total: 12.5, time_kkt: 2.0, ..Default::default() },
+        };
+        let text = serde_json::to_string(&stage).unwrap();
+        assert!(text.contains(r#""status":"acceptable""#) && text.contains(r#""time_total":12.5"#), "{text}");
+        assert_eq!(serde_json::from_str::<StageOutcome>(&text).unwrap(), stage);
+        let old = r#"{"epsilon": 0.01, "regularization": 0.012, "nodes": 30, "status": "iteration_limit",
+            "message": null, "iterations": 150, "qp_solves": 224, "objective_value": 1.9,
+            "primal_infeasibility": 1e-7, "dual_infeasibility": 2e-7, "time_s": 30.0, "time_derivatives_s": 13.0,
+            "time_qp_assembly_s": 0.5, "time_qp_solve_s": 10.0, "time_newton_systems_s": 4.0,
+            "time_trial_points_s": 1.5, "newton_steps": 90, "qp_iterations": 1000}"#;
+        let s: StageOutcome = serde_json::from_str(old).unwrap();
+        assert_eq!(
+            (s.status, s.solver.iterations, s.solver.qp_solves, s.solver.newton_steps),
+            (SqpStatus::IterationLimit, 150, 224, 90)
+        );
+        assert_eq!(
+            (s.solver.time_total, s.solver.time_derivatives, s.solver.time_kkt, s.solver.time_functions),
+            (30.0, 13.0, 4.0, 1.5)
+        );
+        assert_eq!((s.solver.qp_iterations, s.solver.dual_infeasibility), (1000, 2e-7));
+        assert!(s.has_phase_timings());
+        // the oldest: no Newton-step counters, so no phase timings
+        let oldest = old.replace(r#", "newton_steps": 90"#, "");
+        let s: StageOutcome = serde_json::from_str(&oldest).unwrap();
+        assert!(!s.has_phase_timings() && s.solver.time_kkt.is_nan());
+    }
 }

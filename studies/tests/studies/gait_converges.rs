@@ -38,7 +38,10 @@ fn a_reduced_gait_converges_to_walking_with_each_foot_in_stance_in_turn() {
     let mut observer = |_| Box::new(NoObserver) as Box<dyn Observer>;
     let s = solve_stage_from(&cfg, stage, t, y0, &mut observer).unwrap();
     let r = &s.stages[0];
-    eprintln!("{}: {} iterations, {:.1} s, objective {:.6}", r.status, r.iterations, r.time_s, r.objective_value);
+    eprintln!(
+        "{}: {} iterations, {:.1} s, objective {:.6}",
+        r.status, r.solver.iterations, r.solver.time_total, r.objective_value
+    );
     assert!(s.status.is_solved(), "status {:?} after {:?}", s.status, s.stages);
 
     // Every constraint (dynamics, the mirror periodicity of the last interval, the speed

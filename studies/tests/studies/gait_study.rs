@@ -46,7 +46,7 @@ fn reduced_run_writes_every_output_and_shards_resume_to_the_same_summary() {
     }
     for r in &out.records {
         assert!(whole.output.join(&r.trajectory_csv).is_file());
-        assert!(!r.stages.is_empty() && r.stages[0].iterations <= 2);
+        assert!(!r.stages.is_empty() && r.stages[0].solver.iterations <= 2);
         // a random start begins with the contact continuation; a stage cut short names
         // the constraint it left violated most
         assert_eq!(r.stages[0].contact_y0_m, Some(0.05));
