@@ -25,6 +25,7 @@
 #![warn(missing_docs)]
 
 pub mod batch;
+pub mod cli;
 pub mod config_file;
 pub mod correlation;
 pub mod durable;

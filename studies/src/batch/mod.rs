@@ -3,7 +3,7 @@
 //! every finished job's record written atomically and durably to disk, resumable, and
 //! split between any number of worker processes on one folder.
 //!
-//! A job's record is `DIR/<job id>.json` ([`records`]). It is written last, through a
+//! A job's record is `DIR/<job id>.json` (`records`). It is written last, through a
 //! temporary file and a rename, with the size and checksum of the files the job wrote
 //! beside it, so it exists only when everything the job wrote is complete and is read only
 //! while those files still match: a rerun skips every job whose record can be read, and an
@@ -11,23 +11,25 @@
 //! with the reason, set aside as `*.json.corrupt` under the job's claim, and its job runs
 //! again; a record a newer program wrote, or one that cannot be read at all, is left in
 //! place. A job that fails (an error, a panic, workers that die running it) leaves a note
-//! `DIR/<job id>.failed` ([`failures`]) that the summaries list.
+//! `DIR/<job id>.failed` (`failures`) that the summaries list.
 //!
-//! Workers: each job is claimed before it runs ([`claims`]), so processes started on one
+//! Workers: each job is claimed before it runs (`claims`), so processes started on one
 //! folder at any time (no count known in advance) share the jobs, and the jobs of a worker
 //! that stops are taken over once its heartbeat has stood still for the timeout.
 //! `--shard I/N` still restricts a process to jobs I, I+N, I+2N, … (1-based). The summary
 //! is rebuilt from whatever records are on disk.
 
-pub mod claims;
-pub mod failures;
-pub mod files;
-pub mod progress;
-pub mod records;
-pub mod settings;
-pub mod shard;
+mod claims;
+mod failures;
+mod files;
+mod progress;
+mod records;
+mod settings;
+mod shard;
 
-pub use claims::{claim_timeout_from_env, ClaimOutcome, Claims, CLAIM_TIMEOUT_ENV, DEFAULT_CLAIM_TIMEOUT};
+pub use claims::{
+    claim_timeout_from_env, ClaimOutcome, Claims, CLAIM_TIMEOUT_ENV, DEFAULT_CLAIM_TIMEOUT, MAX_CLAIM_TIMEOUT,
+};
 pub use failures::{
     clear_failure, failure_path, failures_json, failures_markdown, read_failure, read_failures, write_failure,
     FailureKind, JobFailure,
@@ -154,48 +156,102 @@ pub struct BatchReport {
     pub time_s: f64,
 }
 
-/// Run `jobs` (id, job) of this shard on `threads` threads, skipping those whose record
-/// `DIR/<id>.json` exists. `run` does the work and returns the record, which is then
-/// written atomically; `success` says whether a record counts as a success for the
-/// progress display.
-///
-/// # Errors
-/// Only for a folder that cannot be created; a job's failure is listed in the report.
-pub fn run_batch<J, R>(
-    jobs: &[(String, J)],
-    dir: &Path,
+/// A batch of jobs (id, job), ready to run on its folder `DIR`: [`Batch::new`], the
+/// options by method, then [`Batch::run`]. By default every job of the batch runs (shard
+/// 1/1) on one thread, every record counts as a success, a record on disk is kept, a job
+/// may start as soon as it is claimed, and the claim timeout is
+/// [`claim_timeout_from_env`]'s.
+pub struct Batch<'a, J, R> {
+    jobs: &'a [(String, J)],
+    dir: &'a Path,
     shard: Shard,
     threads: usize,
-    run: impl Fn(&J, &JobProgress) -> Result<R, StudyError> + Sync,
-    success: impl Fn(&R) -> bool + Sync,
-) -> Result<BatchReport, StudyError>
-where
-    J: Sync,
-    R: Serialize + DeserializeOwned + Send,
-{
-    run_batch_redoing(jobs, dir, shard, threads, run, success, |_| false)
+    success: Box<dyn Fn(&R) -> bool + Sync + 'a>,
+    redo: Box<dyn Fn(&R) -> bool + Sync + 'a>,
+    ready: Option<&'a (dyn Fn(&J) -> bool + Sync)>,
+    permits: Option<&'a Permits>,
+    claim_timeout: Option<Duration>,
 }
 
-/// [`run_batch`], which also runs again the jobs whose record on disk `redo` rejects
-/// (e.g. simulations that did not converge, after the way they start has changed); the
-/// new record replaces the old one only once it is complete.
-///
-/// # Errors
-/// As [`run_batch`].
-pub fn run_batch_redoing<J, R>(
-    jobs: &[(String, J)],
-    dir: &Path,
-    shard: Shard,
-    threads: usize,
-    run: impl Fn(&J, &JobProgress) -> Result<R, StudyError> + Sync,
-    success: impl Fn(&R) -> bool + Sync,
-    redo: impl Fn(&R) -> bool + Sync,
-) -> Result<BatchReport, StudyError>
-where
-    J: Sync,
-    R: Serialize + DeserializeOwned + Send,
-{
-    run_batch_gated(jobs, dir, shard, threads, run, success, redo, Gate::default())
+impl<'a, J: Sync, R: Serialize + DeserializeOwned + Send> Batch<'a, J, R> {
+    /// The jobs, their records in `dir`.
+    pub fn new(jobs: &'a [(String, J)], dir: &'a Path) -> Self {
+        Self {
+            jobs,
+            dir,
+            shard: Shard::default(),
+            threads: 1,
+            success: Box::new(|_| true),
+            redo: Box::new(|_| false),
+            ready: None,
+            permits: None,
+            claim_timeout: None,
+        }
+    }
+
+    /// Only this shard's jobs.
+    pub fn shard(mut self, shard: Shard) -> Self {
+        self.shard = shard;
+        self
+    }
+
+    /// Jobs run at once by this process.
+    pub fn threads(mut self, threads: usize) -> Self {
+        self.threads = threads;
+        self
+    }
+
+    /// Whether a record counts as a success in the progress display.
+    pub fn success(mut self, success: impl Fn(&R) -> bool + Sync + 'a) -> Self {
+        self.success = Box::new(success);
+        self
+    }
+
+    /// Run again the jobs whose record on disk `redo` rejects (e.g. simulations that did
+    /// not converge, after the way they start has changed); the new record replaces the
+    /// old one only once it is complete.
+    pub fn redo(mut self, redo: impl Fn(&R) -> bool + Sync + 'a) -> Self {
+        self.redo = Box::new(redo);
+        self
+    }
+
+    /// Start a job only once `ready` says what it starts from exists: a job that is not
+    /// ready waits, without its claim, and is looked at again after the others.
+    pub fn ready_when(mut self, ready: &'a (dyn Fn(&J) -> bool + Sync)) -> Self {
+        self.ready = Some(ready);
+        self
+    }
+
+    /// Hold one of `permits`, shared with other batches, while a job runs.
+    pub fn permits(mut self, permits: &'a Permits) -> Self {
+        self.permits = Some(permits);
+        self
+    }
+
+    /// How long another worker's claim must stand still before this batch takes its job
+    /// over.
+    pub fn claim_timeout(mut self, timeout: Duration) -> Self {
+        self.claim_timeout = Some(timeout);
+        self
+    }
+
+    /// Run the jobs with `run`, which does the work and returns the record (then written
+    /// atomically), skipping those whose record exists (and is not to be redone).
+    ///
+    /// A job that returns an error, panics, or whose workers die [`MAX_JOB_ATTEMPTS`]
+    /// times ends as a failed job: its note `DIR/<id>.failed` says why (`failures`), it
+    /// is in the report, its claim is released, and the batch goes on. A rerun tries it
+    /// again.
+    ///
+    /// # Errors
+    /// A folder that cannot be created, and jobs whose ids cannot name files or are not
+    /// unique; a job's failure is listed in the report.
+    pub fn run(
+        self,
+        run: impl Fn(&J, &JobProgress) -> Result<R, StudyError> + Sync,
+    ) -> Result<BatchReport, StudyError> {
+        run_jobs(self, run)
+    }
 }
 
 /// A limit on the jobs running at once, shared by batches that run side by side: each job
@@ -232,27 +288,6 @@ impl Drop for Permit<'_> {
     fn drop(&mut self) {
         *self.0.free.lock().unwrap_or_else(|e| e.into_inner()) += 1;
         self.0.freed.notify_one();
-    }
-}
-
-/// When a job of [`run_batch_gated`] may start, beyond its claim: `ready` (none: always)
-/// says whether what it starts from exists yet (a job that is not ready waits, without
-/// its claim, and is looked at again after the others), `permits` (none: the batch's
-/// own threads) limits the jobs running at once together with other batches, and
-/// `claim_timeout` (none: [`claim_timeout_from_env`]) is how long another worker's claim
-/// must stand still before this batch takes its job over.
-pub struct Gate<'a, J> {
-    /// Whether a job can start now.
-    pub ready: Option<&'a (dyn Fn(&J) -> bool + Sync)>,
-    /// Permits shared with other batches.
-    pub permits: Option<&'a Permits>,
-    /// The claim timeout.
-    pub claim_timeout: Option<Duration>,
-}
-
-impl<J> Default for Gate<'_, J> {
-    fn default() -> Self {
-        Self { ready: None, permits: None, claim_timeout: None }
     }
 }
 
@@ -322,33 +357,20 @@ fn check_job_ids<J>(jobs: &[(String, J)]) -> Result<(), StudyError> {
     Ok(())
 }
 
-/// [`run_batch_redoing`] whose jobs also pass a [`Gate`] before they start.
-///
-/// A job that returns an error, panics, or whose workers die [`MAX_JOB_ATTEMPTS`] times
-/// ends as a failed job: its note `DIR/<id>.failed` says why ([`failures`]), it is in the
-/// report, its claim is released, and the batch goes on. A rerun tries it again.
-///
-/// # Errors
-/// As [`run_batch`], and jobs whose ids cannot name files or are not unique.
-#[allow(clippy::too_many_arguments)]
-pub fn run_batch_gated<J, R>(
-    jobs: &[(String, J)],
-    dir: &Path,
-    shard: Shard,
-    threads: usize,
+/// The work of [`Batch::run`].
+fn run_jobs<J, R>(
+    batch: Batch<'_, J, R>,
     run: impl Fn(&J, &JobProgress) -> Result<R, StudyError> + Sync,
-    success: impl Fn(&R) -> bool + Sync,
-    redo: impl Fn(&R) -> bool + Sync,
-    gate: Gate<'_, J>,
 ) -> Result<BatchReport, StudyError>
 where
     J: Sync,
     R: Serialize + DeserializeOwned + Send,
 {
+    let Batch { jobs, dir, shard, threads, success, redo, ready, permits, claim_timeout } = batch;
     let start = Instant::now();
     check_job_ids(jobs)?;
     std::fs::create_dir_all(dir).map_err(|e| StudyError::io("create", dir, e))?;
-    let timeout = match gate.claim_timeout {
+    let timeout = match claim_timeout {
         Some(t) => t,
         None => claim_timeout_from_env()?,
     };
@@ -446,7 +468,7 @@ where
                     let (id, work) = (&job.0, &job.1);
                     let (multi, overall, successes, finished) = (&multi, &overall, &successes, &finished);
                     let (run, success, claims, held, say, look) = (&run, &success, &claims, &held, &say, &look);
-                    let (ran, by_others, waiting, gate, fail) = (&ran, &by_others, &waiting, &gate, &fail);
+                    let (ran, by_others, waiting, fail) = (&ran, &by_others, &waiting, &fail);
                     s.spawn_fifo(move |_| {
                         let finished_elsewhere = || {
                             by_others.fetch_add(1, Ordering::SeqCst);
@@ -457,7 +479,7 @@ where
                         if !matches!(look(id), Look::Todo(_)) {
                             return finished_elsewhere();
                         }
-                        if gate.ready.is_some_and(|ready| !ready(work)) {
+                        if ready.is_some_and(|ready| !ready(work)) {
                             waiting.lock().unwrap_or_else(|e| e.into_inner()).push(*job);
                             return;
                         }
@@ -510,7 +532,7 @@ where
                             b
                         });
                         let progress = JobProgress::new(bar, id, claims.lost_flag(id));
-                        let permit = gate.permits.map(Permits::acquire);
+                        let permit = permits.map(Permits::acquire);
                         let t = Instant::now();
                         let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(work, &progress)));
                         drop(permit);

@@ -29,7 +29,7 @@ fn jobs_start_in_the_order_given() {
         started.lock().unwrap().push(*j);
         Ok(*j)
     };
-    run_batch(&jobs, &dir, Shard::default(), 1, note, |_| true).unwrap();
+    Batch::new(&jobs, &dir).run(note).unwrap();
     assert_eq!(*started.lock().unwrap(), vec![0, 1, 2, 3, 4, 5]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -56,18 +56,15 @@ fn gated_jobs_wait_for_what_they_start_from_and_share_permits() {
     let ready = |k: &u32| *k == 3 || first_done();
     let started_early = Mutex::new(Vec::new());
     std::thread::scope(|s| {
-        let a = s.spawn(|| {
-            let gate = Gate { ready: None, permits: Some(&permits), claim_timeout: None };
-            run_batch_gated(&first, &dir, Shard::default(), 2, |v, _| work(*v), |_| true, |_| false, gate)
-        });
-        let gate = Gate { ready: Some(&ready), permits: Some(&permits), claim_timeout: None };
+        let a = s.spawn(|| Batch::new(&first, &dir).threads(2).permits(&permits).run(|v, _| work(*v)));
+
         let run = |k: &u32, _: &JobProgress| {
             if !first_done() {
                 started_early.lock().unwrap().push(*k);
             }
             work(*k)
         };
-        let b = run_batch_gated(&later, &dir, Shard::default(), 2, run, |_| true, |_| false, gate).unwrap();
+        let b = Batch::new(&later, &dir).threads(2).ready_when(&ready).permits(&permits).run(run).unwrap();
         assert_eq!((b.ran, b.errors.len()), (4, 0));
         assert_eq!(a.join().unwrap().unwrap().ran, 1);
     });
@@ -97,16 +94,16 @@ fn batch_resumes_and_shards_into_one_folder() {
     let _ = std::fs::remove_dir_all(&dir);
     let jobs: Vec<(String, u32)> = (0..7).map(|k| (format!("job_{k:02}"), k)).collect();
     let square = |j: &u32, _: &JobProgress| if *j == 5 { Err(StudyError::run("five fails")) } else { Ok(j * j) };
-    let r1 = run_batch(&jobs, &dir, "1/2".parse().unwrap(), 2, square, |_| true).unwrap();
+    let r1 = Batch::new(&jobs, &dir).shard("1/2".parse().unwrap()).threads(2).run(square).unwrap();
     assert_eq!((r1.in_shard, r1.ran, r1.resumed), (4, 4, 0));
-    let r2 = run_batch(&jobs, &dir, "2/2".parse().unwrap(), 2, square, |_| true).unwrap();
+    let r2 = Batch::new(&jobs, &dir).shard("2/2".parse().unwrap()).threads(2).run(square).unwrap();
     assert_eq!((r2.in_shard, r2.ran), (3, 3));
     let failed: Vec<(&str, FailureKind, &str)> =
         r2.errors.iter().map(|f| (f.job.as_str(), f.kind, f.message.as_str())).collect();
     assert_eq!(failed, [("job_05", FailureKind::Error, "five fails")]);
     assert_eq!(read_failure(&dir, "job_05").map(|f| f.message), Some("five fails".to_string()));
     // a full rerun only does the failed job again
-    let r3 = run_batch(&jobs, &dir, Shard::default(), 1, square, |_| true).unwrap();
+    let r3 = Batch::new(&jobs, &dir).run(square).unwrap();
     assert_eq!((r3.resumed, r3.ran), (6, 1));
     let (records, bad) = read_records::<u32>(&dir);
     assert!(bad.is_empty());
@@ -114,7 +111,7 @@ fn batch_resumes_and_shards_into_one_folder() {
     assert_eq!(values, vec![0, 1, 4, 9, 16, 36]);
     // records the caller rejects are run again, the others kept
     let plus_one = |j: &u32, _: &JobProgress| Ok(j * j + 1);
-    let r4 = run_batch_redoing(&jobs, &dir, Shard::default(), 2, plus_one, |_| true, |v: &u32| *v >= 16).unwrap();
+    let r4 = Batch::new(&jobs, &dir).threads(2).redo(|v: &u32| *v >= 16).run(plus_one).unwrap();
     assert_eq!((r4.resumed, r4.ran), (4, 3));
     let values: Vec<u32> = read_records::<u32>(&dir).0.iter().map(|(_, v)| *v).collect();
     assert_eq!(values, vec![0, 1, 4, 9, 17, 26, 37]);
@@ -148,7 +145,7 @@ fn a_panicking_job_ends_as_a_failed_job_and_the_worker_goes_on() {
             assert!(*j != 1, "job one's model hit a bug");
             Ok(*j)
         };
-        let _ = send.send(run_batch(&jobs, &d, Shard::default(), 2, run, |_| true));
+        let _ = send.send(Batch::new(&jobs, &d).threads(2).run(run));
     });
     let report =
         receive.recv_timeout(Duration::from_secs(60)).expect("the batch returns after a panicking job").unwrap();
@@ -182,8 +179,8 @@ fn a_record_with_nan_is_read_back_and_its_job_not_solved_again() {
         let rates = [("CONT18".to_string(), f64::INFINITY), ("UMB10".to_string(), f64::NEG_INFINITY)];
         Ok(Measured { objective: f64::NAN, rates: rates.into_iter().collect(), violation: Some(f64::NAN) })
     };
-    let first = run_batch(&jobs, &dir, Shard::default(), 1, run, |_| true).unwrap();
-    let second = run_batch(&jobs, &dir, Shard::default(), 1, run, |_| true).unwrap();
+    let first = Batch::new(&jobs, &dir).run(run).unwrap();
+    let second = Batch::new(&jobs, &dir).run(run).unwrap();
     assert_eq!((first.ran, second.ran, second.resumed), (1, 0, 1));
     assert_eq!(solves.load(Ordering::SeqCst), 1);
     let (records, unreadable) = read_records::<Measured>(&dir);
@@ -214,7 +211,7 @@ fn newer_and_unreadable_records_are_left_in_place_and_corrupt_ones_set_aside() {
         ran.lock().unwrap().push(p.label.clone());
         Ok(*j)
     };
-    let r = run_batch(&jobs, &dir, Shard::default(), 1, run, |_| true).unwrap();
+    let r = Batch::new(&jobs, &dir).run(run).unwrap();
     assert_eq!(*ran.lock().unwrap(), ["corrupt", "fresh"]);
     assert_eq!((r.in_shard, r.ran, r.resumed), (4, 2, 0));
     assert_eq!(std::fs::read_to_string(record_path(&dir, "newer")).unwrap(), newer, "left untouched");
@@ -240,7 +237,7 @@ fn a_record_whose_trajectory_changed_is_corrupt_and_solved_again() {
         p.attach(&csv);
         Ok(serde_json::json!({ "value": 1 }))
     };
-    run_batch(&jobs, &dir, Shard::default(), 1, run, |_| true).unwrap();
+    Batch::new(&jobs, &dir).run(run).unwrap();
     assert!(matches!(record_state::<serde_json::Value>(&dir, "start"), RecordState::Read(_)));
     std::fs::write(dir.join("start.csv"), vec![0u8; 19]).unwrap();
     match record_state::<serde_json::Value>(&dir, "start") {
@@ -249,7 +246,7 @@ fn a_record_whose_trajectory_changed_is_corrupt_and_solved_again() {
         }
         other => panic!("{other:?}"),
     }
-    let again = run_batch(&jobs, &dir, Shard::default(), 1, run, |_| true).unwrap();
+    let again = Batch::new(&jobs, &dir).run(run).unwrap();
     assert_eq!(again.ran, 1);
     assert!(matches!(record_state::<serde_json::Value>(&dir, "start"), RecordState::Read(_)));
     std::fs::remove_file(dir.join("start.csv")).unwrap();
@@ -273,8 +270,7 @@ fn a_job_that_kills_its_workers_is_given_up_after_the_attempt_limit() {
         ran.lock().unwrap().push(p.label.clone());
         Ok(0u32)
     };
-    let gate = Gate { claim_timeout: Some(Duration::from_millis(200)), ..Gate::default() };
-    let r = run_batch_gated(&jobs, &dir, Shard::default(), 1, run, |_| true, |_| false, gate).unwrap();
+    let r = Batch::new(&jobs, &dir).claim_timeout(Duration::from_millis(200)).run(run).unwrap();
     assert_eq!(*ran.lock().unwrap(), ["fine"]);
     let f = read_failure(&dir, "oom").expect("a failure note");
     assert_eq!((f.kind, f.attempts), (FailureKind::WorkerDied, MAX_JOB_ATTEMPTS));
@@ -282,7 +278,7 @@ fn a_job_that_kills_its_workers_is_given_up_after_the_attempt_limit() {
     assert_eq!(r.errors.len(), 1);
     assert!(!dir.join("oom.claim").exists());
     // a rerun tries it again (the limit is per line of takeovers), and a record clears the note
-    let r = run_batch(&jobs, &dir, Shard::default(), 1, run, |_| true).unwrap();
+    let r = Batch::new(&jobs, &dir).run(run).unwrap();
     assert_eq!((r.ran, r.errors.len()), (1, 0));
     assert!(read_failure(&dir, "oom").is_none());
     std::fs::remove_dir_all(&dir).unwrap();
@@ -294,10 +290,10 @@ fn job_ids_must_be_unique_file_names() {
     let dir = fresh_dir("ids");
     let run = |_: &(), _: &JobProgress| Ok(0u32);
     let twice = vec![("walking_1.30".to_string(), ()), ("walking_1.30".to_string(), ())];
-    let e = run_batch(&twice, &dir, Shard::default(), 1, run, |_| true).unwrap_err().to_string();
+    let e = Batch::new(&twice, &dir).run(run).unwrap_err().to_string();
     assert!(e.contains("two jobs of the batch are both named `walking_1.30`"), "{e}");
     for bad in ["", ".hidden", "../up", "a/b"] {
-        let e = run_batch(&[(bad.to_string(), ())], &dir, Shard::default(), 1, run, |_| true).unwrap_err();
+        let e = Batch::new(&[(bad.to_string(), ())], &dir).run(run).unwrap_err();
         assert!(e.to_string().contains("cannot name a job's files"), "{bad}: {e}");
     }
     assert!(names_in(&dir).is_empty(), "nothing was run");
@@ -357,8 +353,7 @@ fn a_worker_that_lost_its_claim_writes_nothing() {
         saw_loss.store(p.claim_lost(), Ordering::SeqCst);
         Ok(1u32)
     };
-    let gate = Gate { claim_timeout: Some(Duration::from_millis(200)), ..Gate::default() };
-    let r = run_batch_gated(&jobs, &dir, Shard::default(), 1, run, |_| true, |_| false, gate).unwrap();
+    let r = Batch::new(&jobs, &dir).claim_timeout(Duration::from_millis(200)).run(run).unwrap();
     assert!(saw_loss.load(Ordering::SeqCst), "the heartbeat tells the job its claim is lost");
     assert_eq!((r.ran, r.errors.len()), (1, 0));
     assert!(!record_path(&dir, "start").exists(), "no record written over the new owner's");

@@ -3,8 +3,7 @@
 //! `cargo run --release -p studies --bin correlation -- --help`
 
 use clap::Parser;
-use std::path::PathBuf;
-use studies::batch::Shard;
+use studies::cli::{or_exit, print_config, BatchArgs, StudyArgs};
 use studies::correlation::{cot_rm_corr, report, run, table, CorrelationConfig};
 use studies::StudyError;
 
@@ -24,72 +23,34 @@ stand still for STUDIES_CLAIM_TIMEOUT_S seconds (default 60).";
 #[derive(Parser, Debug)]
 #[command(name = "correlation", version, after_help = EXIT_STATUS)]
 struct Args {
-    /// TOML file with any of the study's settings (`--print-config` shows them all).
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    study: StudyArgs,
+    #[command(flatten)]
+    batch: BatchArgs,
     /// Number of virtual subjects (the paper: 20).
     #[arg(long)]
     subjects: Option<usize>,
     /// Seed of the subjects' generator.
     #[arg(long)]
     subject_seed: Option<u64>,
-    /// Simulations solved at once (default: one per core).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Run only every N-th simulation: I/N (1-based), for several machines sharing one folder.
-    #[arg(long, default_value = "1/1")]
-    shard: Shard,
-    /// SQP iterations per stage.
-    #[arg(long)]
-    max_iter: Option<usize>,
-    /// Wall-time limit per stage in seconds (0: none).
-    #[arg(long)]
-    max_time: Option<f64>,
-    /// Nodes per half cycle.
-    #[arg(long)]
-    nodes: Option<usize>,
-    /// Output folder.
-    #[arg(long)]
-    output: Option<PathBuf>,
-    /// Print the effective configuration as TOML and exit.
-    #[arg(long)]
-    print_config: bool,
     /// Solve again from the data the simulations on disk that started from the reference
     /// subject's solution and did not converge to a plausible gait (unless already retried).
     #[arg(long)]
     retry_failed: bool,
-    /// Solve nothing: rebuild the summary, table, figure and report from the records on
-    /// disk (after shards, or while a run is going).
-    #[arg(long)]
-    report_only: bool,
 }
 
 fn config(a: &Args) -> Result<CorrelationConfig, StudyError> {
-    let mut cfg = match &a.config {
-        Some(p) => CorrelationConfig::read(p)?,
-        None => CorrelationConfig::default(),
-    };
+    let mut cfg = a.study.read(CorrelationConfig::read, |c| &mut c.output)?;
     if let Some(v) = a.subjects {
         cfg.subjects.subjects = v;
     }
     if let Some(v) = a.subject_seed {
         cfg.subjects.seed = v;
     }
-    if let Some(v) = a.threads {
+    if let Some(v) = a.batch.threads {
         cfg.threads = v;
     }
-    if let Some(v) = a.max_iter {
-        cfg.problem.max_iter_per_stage = v;
-    }
-    if let Some(v) = a.max_time {
-        cfg.problem.max_time_per_stage_s = v;
-    }
-    if let Some(v) = a.nodes {
-        cfg.problem.nodes = v;
-    }
-    if let Some(v) = &a.output {
-        cfg.output = v.clone();
-    }
+    a.batch.apply_to(&mut cfg.problem);
     cfg.retry_failed = a.retry_failed;
     cfg.validate()?;
     Ok(cfg)
@@ -97,27 +58,12 @@ fn config(a: &Args) -> Result<CorrelationConfig, StudyError> {
 
 fn main() {
     let args = Args::parse();
-    let cfg = match config(&args) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("correlation: {e}");
-            std::process::exit(e.exit_code());
-        }
-    };
-    if args.print_config {
-        match toml::to_string_pretty(&cfg) {
-            Ok(t) => print!("{t}"),
-            Err(e) => eprintln!("correlation: {e}"),
-        }
+    let cfg = or_exit("correlation", config(&args));
+    if args.study.print_config {
+        print_config("correlation", &cfg);
         return;
     }
-    let out = match if args.report_only { report(&cfg) } else { run(&cfg, args.shard) } {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("correlation: {e}");
-            std::process::exit(e.exit_code());
-        }
-    };
+    let out = or_exit("correlation", if args.batch.report_only { report(&cfg) } else { run(&cfg, args.batch.shard) });
     println!("\n{}", table(&cfg, &out.records));
     let correlation = cot_rm_corr(&out.records, &cfg.original_model, "CONT18");
     out.print_files(&format!(

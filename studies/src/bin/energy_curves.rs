@@ -45,10 +45,7 @@ struct Args {
 }
 
 fn main() {
-    if let Err(e) = run() {
-        eprintln!("energy_curves: {e}");
-        std::process::exit(e.exit_code());
-    }
+    studies::cli::or_exit("energy_curves", run());
 }
 
 fn run() -> Result<(), StudyError> {

@@ -2,8 +2,7 @@
 //! rate versus minimum effort (`studies.md` §3). `cargo run --release -p studies --bin gait -- --help`
 
 use clap::Parser;
-use std::path::PathBuf;
-use studies::batch::Shard;
+use studies::cli::{or_exit, print_config, BatchArgs, StudyArgs};
 use studies::gait::GaitObjective;
 use studies::gait::{objectives_without_success, report, run, GaitStudyConfig, GuessKind};
 use studies::StudyError;
@@ -28,10 +27,10 @@ start to the others once another worker has watched its heartbeat stand still fo
 #[derive(Parser, Debug)]
 #[command(name = "gait", version, after_help = EXIT_STATUS)]
 struct Args {
-    /// TOML file with any of the study's settings (keys as in results/gait/summary.json's
-    /// settings; see README).
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    study: StudyArgs,
+    #[command(flatten)]
+    batch: BatchArgs,
     /// Random starts per objective (the paper: 50).
     #[arg(long)]
     starts: Option<usize>,
@@ -46,38 +45,10 @@ struct Args {
     /// Objectives, comma-separated: effort, metabolic.
     #[arg(long, value_delimiter = ',', value_parser = GaitObjective::parse)]
     objectives: Option<Vec<GaitObjective>>,
-    /// Starts solved at once (default: one per core).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Run only every N-th start: I/N (1-based), for several machines sharing one folder.
-    #[arg(long, default_value = "1/1")]
-    shard: Shard,
-    /// SQP iterations per stage.
-    #[arg(long)]
-    max_iter: Option<usize>,
-    /// Wall-time limit per stage in seconds (0: none).
-    #[arg(long)]
-    max_time: Option<f64>,
-    /// Nodes per half cycle.
-    #[arg(long)]
-    nodes: Option<usize>,
-    /// Output folder.
-    #[arg(long)]
-    output: Option<PathBuf>,
-    /// Print the effective configuration as TOML and exit.
-    #[arg(long)]
-    print_config: bool,
-    /// Solve nothing: rebuild the summary, table, figures and report from the starts on
-    /// disk (after shards, or while a batch is going).
-    #[arg(long)]
-    report_only: bool,
 }
 
 fn config(a: &Args) -> Result<GaitStudyConfig, StudyError> {
-    let mut cfg = match &a.config {
-        Some(p) => GaitStudyConfig::read(p)?,
-        None => GaitStudyConfig::default(),
-    };
+    let mut cfg = a.study.read(GaitStudyConfig::read, |c| &mut c.output)?;
     if let Some(v) = a.starts {
         cfg.starts = v;
     }
@@ -90,48 +61,22 @@ fn config(a: &Args) -> Result<GaitStudyConfig, StudyError> {
     if let Some(v) = &a.objectives {
         cfg.objectives = v.clone();
     }
-    if let Some(v) = a.threads {
+    if let Some(v) = a.batch.threads {
         cfg.threads = v;
     }
-    if let Some(v) = a.max_iter {
-        cfg.problem.max_iter_per_stage = v;
-    }
-    if let Some(v) = a.max_time {
-        cfg.problem.max_time_per_stage_s = v;
-    }
-    if let Some(v) = a.nodes {
-        cfg.problem.nodes = v;
-    }
-    if let Some(v) = &a.output {
-        cfg.output = v.clone();
-    }
+    a.batch.apply_to(&mut cfg.problem);
     cfg.validate()?;
     Ok(cfg)
 }
 
 fn main() {
     let args = Args::parse();
-    let cfg = match config(&args) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("gait: {e}");
-            std::process::exit(e.exit_code());
-        }
-    };
-    if args.print_config {
-        match toml::to_string_pretty(&cfg) {
-            Ok(t) => print!("{t}"),
-            Err(e) => eprintln!("gait: {e}"),
-        }
+    let cfg = or_exit("gait", config(&args));
+    if args.study.print_config {
+        print_config("gait", &cfg);
         return;
     }
-    let out = match if args.report_only { report(&cfg) } else { run(&cfg, args.shard) } {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("gait: {e}");
-            std::process::exit(e.exit_code());
-        }
-    };
+    let out = or_exit("gait", if args.batch.report_only { report(&cfg) } else { run(&cfg, args.batch.shard) });
     println!("\n{}", studies::gait::table(&cfg, &out.records));
     out.print_files(&format!("{}/starts/ (one JSON record and CSV trajectory per start)", cfg.output.display()));
     if !out.failed.is_empty() {

@@ -1,11 +1,11 @@
 //! Study A: single-joint reaching, minimum metabolic rate versus minimum effort
 //! (`studies.md` §2). `cargo run --release -p studies --bin reaching -- --help`
 
-use std::path::PathBuf;
 use studies::reaching::{figures, run, ReachingConfig};
 use studies::StudyError;
 
 use clap::Parser;
+use studies::cli::{or_exit, print_config, StudyArgs};
 
 /// Single-joint reaching: minimum metabolic rate versus minimum effort, with extra metabolic
 /// solutions on other meshes. Every option can also be set in a TOML config (`--config`);
@@ -13,9 +13,8 @@ use clap::Parser;
 #[derive(Parser, Debug)]
 #[command(name = "reaching", version)]
 struct Args {
-    /// TOML file with any of the study's settings (`--print-config` shows them all).
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    study: StudyArgs,
     /// Nodes of the main solutions (even; default 200).
     #[arg(long)]
     nodes: Option<usize>,
@@ -36,15 +35,9 @@ struct Args {
     /// mesh (default 20; 0: off).
     #[arg(long)]
     coarse_nodes: Option<usize>,
-    /// Output folder (default results/reaching).
-    #[arg(long)]
-    output: Option<PathBuf>,
     /// Print the SQP iteration tables.
     #[arg(long)]
     verbose: bool,
-    /// Print the effective configuration as TOML and exit.
-    #[arg(long)]
-    print_config: bool,
 }
 
 /// A list of node counts (clap needs one type for the whole value).
@@ -62,10 +55,7 @@ fn node_list(s: &str) -> Result<NodeList, String> {
 }
 
 fn config(a: &Args) -> Result<ReachingConfig, StudyError> {
-    let mut cfg = match &a.config {
-        Some(p) => ReachingConfig::read(p)?,
-        None => ReachingConfig::default(),
-    };
+    let mut cfg = a.study.read(ReachingConfig::read, |c| &mut c.output)?;
     if let Some(v) = a.nodes {
         cfg.nodes = v;
     }
@@ -84,9 +74,6 @@ fn config(a: &Args) -> Result<ReachingConfig, StudyError> {
     if let Some(v) = a.coarse_nodes {
         cfg.coarse_nodes = v;
     }
-    if let Some(v) = &a.output {
-        cfg.output = v.clone();
-    }
     cfg.verbose = a.verbose;
     cfg.validate()?;
     Ok(cfg)
@@ -94,27 +81,12 @@ fn config(a: &Args) -> Result<ReachingConfig, StudyError> {
 
 fn main() {
     let args = Args::parse();
-    let cfg = match config(&args) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("reaching: {e}");
-            std::process::exit(e.exit_code());
-        }
-    };
-    if args.print_config {
-        match toml::to_string_pretty(&cfg) {
-            Ok(t) => print!("{t}"),
-            Err(e) => eprintln!("reaching: {e}"),
-        }
+    let cfg = or_exit("reaching", config(&args));
+    if args.study.print_config {
+        print_config("reaching", &cfg);
         return;
     }
-    let sols = match run(&cfg) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("reaching: {e}");
-            std::process::exit(e.exit_code());
-        }
-    };
+    let sols = or_exit("reaching", run(&cfg));
     println!(
         "\n{:<22} {:>5} {:<16} {:>6} {:>9} {:>12} {:>9} {:>9} {:>9} {:>9} {:>9} {:>13} {:>11}",
         "solution",

@@ -24,25 +24,25 @@
 //! there ([`reference_guess`]), one batch job per simulation. The subjects differ by a few
 //! per cent, so these starts are close, and all subjects start alike.
 //!
-//! The parts: [`data`] and [`tracking`] (what is tracked, the objective), [`config`],
-//! [`reference`](mod@reference) and [`simulation`] (how one simulation starts and runs), [`continuation`]
-//! and [`retries`] (second chances), [`study`] (the batch), [`records`], [`report`](mod@report) and
-//! [`figures`]. Every item is re-exported here.
+//! The parts: `data` and `tracking` (what is tracked, the objective), `config`,
+//! `reference` and `simulation` (how one simulation starts and runs), `continuation`
+//! and `retries` (second chances), `study` (the batch), `records`, `report` and
+//! `figures`. Every item is re-exported here.
 
-pub mod config;
-pub mod continuation;
-pub mod data;
-pub mod figures;
-pub mod records;
-pub mod reference;
-pub mod report;
-pub mod retries;
-pub mod simulation;
-pub mod start;
-pub mod study;
+mod config;
+mod continuation;
+mod data;
+mod figures;
+mod records;
+mod reference;
+mod report;
+mod retries;
+mod simulation;
+mod start;
+mod study;
 #[cfg(test)]
 mod tests;
-pub mod tracking;
+mod tracking;
 
 pub use config::*;
 pub use continuation::*;

@@ -7,7 +7,7 @@ use super::records::{run_id, GroupRecord, RunRecord};
 use super::simulation::run_simulation;
 use super::start::Start;
 use super::start::{nearest_in_speed, OWN_SOLUTION, SUBJECT_CONTINUATION};
-use crate::batch::{read_records, run_batch_redoing, JobProgress, Shard};
+use crate::batch::{read_records, Batch, JobProgress, Shard};
 use crate::error::StudyError;
 use crate::subjects::Subject;
 use std::collections::BTreeMap;
@@ -102,21 +102,17 @@ fn retry_pass(
         return Ok(crate::batch::BatchReport::default());
     }
     eprintln!("correlation: {} simulations {}", todo.len(), pass.what);
-    run_batch_redoing(
-        &todo,
-        pass.dir,
-        Shard::default(),
-        pass.threads,
-        |(s, cs), p| {
+    Batch::new(&todo, pass.dir)
+        .threads(pass.threads)
+        .success(|g: &GroupRecord| g.runs.iter().all(RunRecord::included))
+        .redo(|g: &GroupRecord| g.runs.iter().any(needs))
+        .run(|(s, cs), p| {
             let id = run_id(s.id, cs[0]);
             let first =
                 on_disk.get(&id).ok_or_else(|| StudyError::run(format!("{id}: its record changed during the run")))?;
             let again = solve(s, cs[0], first, p)?;
             Ok(GroupRecord { subject: s.id, gait: cs[0].gait, runs: vec![again] })
-        },
-        |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
-        |g: &GroupRecord| g.runs.iter().any(needs),
-    )
+        })
 }
 
 /// A simulation that did not converge to a plausible gait and has not been through a

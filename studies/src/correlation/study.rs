@@ -12,8 +12,8 @@ use super::simulation::run_simulation;
 use super::start::{nearest_in_speed, nearest_solution, reference_subject, Solved, Start};
 use super::tracking::build_tracking;
 use crate::batch::{
-    failures_json, failures_markdown, read_failures, read_record, read_records, run_batch_gated, set_aside_records,
-    unreadable_json, unreadable_markdown, write_atomic, Gate, JobProgress, Permits, Shard,
+    failures_json, failures_markdown, read_failures, read_record, read_records, set_aside_records, unreadable_json,
+    unreadable_markdown, write_atomic, Batch, JobProgress, Permits, Shard,
 };
 use crate::error::StudyError;
 use crate::gait::GaitStage;
@@ -192,17 +192,12 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
                 let run = |(s, cs): &(&Subject, Vec<&Condition>), p: &JobProgress| {
                     run_group(&reference_cfg, s, cs, true, earlier(cs).as_ref(), p)
                 };
-                let gate = Gate { ready: None, permits: Some(&permits), claim_timeout: None };
-                let r = run_batch_gated(
-                    &reference_jobs,
-                    &dir,
-                    Shard::default(),
-                    threads,
-                    run,
-                    |g: &GroupRecord| g.runs.iter().all(RunRecord::converged),
-                    group_needs_second_pass,
-                    gate,
-                );
+                let r = Batch::new(&reference_jobs, &dir)
+                    .threads(threads)
+                    .success(|g: &GroupRecord| g.runs.iter().all(RunRecord::converged))
+                    .redo(group_needs_second_pass)
+                    .permits(&permits)
+                    .run(run);
                 references_over.store(true, Ordering::SeqCst);
                 r
             })
@@ -243,23 +238,20 @@ fn run_or_report(cfg: &CorrelationConfig, shard: Option<Shard>) -> Result<Correl
                     run_group(cfg, s, cs, false, None, p)
                 }
             };
-            let gate = Gate { ready: Some(&ready), permits: Some(&permits), claim_timeout: None };
-            run_batch_gated(
-                &jobs,
-                &dir,
-                shard,
-                threads,
-                run,
-                |g: &GroupRecord| g.runs.iter().all(RunRecord::included),
+            Batch::new(&jobs, &dir)
+                .shard(shard)
+                .threads(threads)
+                .success(|g: &GroupRecord| g.runs.iter().all(RunRecord::included))
                 // solved again: a record started from the reference that failed and was not retried
-                |g: &GroupRecord| {
+                .redo(|g: &GroupRecord| {
                     cfg.retry_failed
                         && g.runs.iter().any(|r| {
                             !r.included() && r.earlier_attempts.is_empty() && r.initial_guess != r.gait.data().0
                         })
-                },
-                gate,
-            )
+                })
+                .ready_when(&ready)
+                .permits(&permits)
+                .run(run)
         });
         let references =
             references.map(|h| h.join().unwrap_or_else(|_| Err(StudyError::run("the references' batch panicked"))));

@@ -9,8 +9,8 @@ use super::report::{lowest_minima, report_markdown, summary_json, table};
 use super::solve::{solve_start, InitialGuess};
 use super::study_config::GaitStudyConfig;
 use crate::batch::{
-    failures_json, failures_markdown, read_failures, read_records, run_batch, set_aside_records, unreadable_json,
-    unreadable_markdown, write_atomic, JobProgress, Shard,
+    failures_json, failures_markdown, read_failures, read_records, set_aside_records, unreadable_json,
+    unreadable_markdown, write_atomic, Batch, JobProgress, Shard,
 };
 use crate::error::StudyError;
 use crate::output::{ensure_dir, write_json};
@@ -149,14 +149,12 @@ fn run_or_report(cfg: &GaitStudyConfig, shard: Option<Shard>) -> Result<StudyOut
                 shard.count,
                 cfg.output.join("starts").display()
             );
-            let report = run_batch(
-                &jobs,
-                &cfg.output.join("starts"),
-                shard,
-                threads,
-                |&(o, s), p| run_start(cfg, &params, o, s, p),
-                |r: &StartRecord| r.converged(),
-            )?;
+            let starts = cfg.output.join("starts");
+            let report = Batch::new(&jobs, &starts)
+                .shard(shard)
+                .threads(threads)
+                .success(|r: &StartRecord| r.converged())
+                .run(|&(o, s), p| run_start(cfg, &params, o, s, p))?;
             report.time_s
         }
         None => 0.0,
