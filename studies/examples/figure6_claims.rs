@@ -21,7 +21,8 @@
 
 use std::path::{Path, PathBuf};
 use studies::batch::read_records;
-use studies::gait::{aligned_to_heel_strike, paper_sign, DataTable, GaitObjective, PlausibilityLimits, StartRecord};
+use studies::gait::{aligned_to_heel_strike, paper_sign, StartRecord};
+use studies::gait_problem::{DataTable, GaitObjective, PlausibilityLimits};
 
 const WINTER: &str = include_str!("../../data/winter_normal_walking.csv");
 const DORSCHKY: &str = include_str!("../../data/dorschky2019_P01_walking.csv");

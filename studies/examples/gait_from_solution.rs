@@ -13,7 +13,7 @@
 
 use models::gait2d::Gait2dParams;
 use studies::gait::GaitStudyConfig;
-use studies::gait::{build, evaluate, solve_stage_from, GaitObjective};
+use studies::gait_problem::{build, evaluate, solve_stage_from, GaitObjective};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

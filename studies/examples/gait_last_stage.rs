@@ -25,7 +25,7 @@ use std::hash::{Hash, Hasher};
 use models::gait2d::Gait2dParams;
 use solvers::Nlp;
 use studies::gait::GaitStudyConfig;
-use studies::gait::{
+use studies::gait_problem::{
     build, check_plausibility, full_cycle, solve_stage_from, GaitObjective, GaitProblemConfig, InitialGuess,
 };
 
@@ -70,9 +70,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut earlier = GaitProblemConfig { tolerance: cfg.intermediate_tolerance, ..cfg.clone() };
             earlier.stages.pop();
             println!("solving the {} stages before the last (seed {seed}) ...", stages.len() - 1);
-            let r = studies::gait::solve_start(&earlier, &params, objective, &InitialGuess::Random(seed), &mut |_| {
-                Box::new(solvers::NoObserver)
-            })?;
+            let r = studies::gait_problem::solve_start(
+                &earlier,
+                &params,
+                objective,
+                &InitialGuess::Random(seed),
+                &mut |_| Box::new(solvers::NoObserver),
+            )?;
             for s in &r.stages {
                 println!(
                     "  earlier stage on {:?} nodes: {} after {} iterations, {:.1} s, objective {:.6}",

@@ -7,7 +7,9 @@
 use models::gait2d::{Gait2d, Gait2dParams};
 use models::Model;
 use solvers::Nlp;
-use studies::gait::{solve_start, GaitData, GaitObjective, GaitProblemConfig, InitialGuess, WINTER_WALKING_CSV};
+use studies::gait_problem::{
+    solve_start, GaitData, GaitObjective, GaitProblemConfig, InitialGuess, WINTER_WALKING_CSV,
+};
 use transcription::Transcription;
 
 fn worst_rows(t: &Transcription<Gait2d>, y: &[f64], count: usize) {

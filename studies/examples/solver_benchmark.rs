@@ -14,7 +14,7 @@
 
 use solvers::{NoObserver, SqpStats};
 use studies::gait::GaitStudyConfig;
-use studies::gait::{solve_start, GaitObjective, InitialGuess};
+use studies::gait_problem::{solve_start, GaitObjective, InitialGuess};
 use studies::reaching::{solve, ReachingConfig};
 
 /// The gait configuration whose path the gait rows follow.

@@ -4,7 +4,7 @@
 //! handling of an error or of `--print-config` in `main`.
 
 use crate::error::StudyError;
-use crate::gait::GaitProblemConfig;
+use crate::gait_problem::GaitProblemConfig;
 use serde::Serialize;
 use std::path::PathBuf;
 

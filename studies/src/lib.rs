@@ -31,6 +31,7 @@ pub mod correlation;
 pub mod durable;
 pub mod error;
 pub mod gait;
+pub mod gait_problem;
 pub mod json_nonfinite;
 pub mod output;
 pub mod plot;

@@ -3,8 +3,8 @@
 
 use clap::Parser;
 use studies::cli::{or_exit, print_config, BatchArgs, StudyArgs};
-use studies::gait::GaitObjective;
 use studies::gait::{objectives_without_success, report, run, GaitStudyConfig, GuessKind};
+use studies::gait_problem::GaitObjective;
 use studies::StudyError;
 
 const EXIT_STATUS: &str = "Exit status: 0 when at least one start of every objective converged \

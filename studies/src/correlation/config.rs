@@ -2,7 +2,7 @@
 
 use super::data::{Condition, GaitKind, TrackingSettings};
 use crate::error::StudyError;
-use crate::gait::{GaitProblemConfig, GaitStage, PlausibilityLimits};
+use crate::gait_problem::{GaitProblemConfig, GaitStage, PlausibilityLimits};
 use crate::subjects::SubjectDistribution;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -131,7 +131,11 @@ impl Default for CorrelationConfig {
                 // activations down to −0.5, as in the records of the run in progress
                 // when the gait study's default became −0.01 (the tracking goal gives
                 // negative activations no reward through an energy model)
-                bounds: crate::gait::GaitBounds { hip_x_band_m: 1.0, activation: [-0.5, 1.0], ..Default::default() },
+                bounds: crate::gait_problem::GaitBounds {
+                    hip_x_band_m: 1.0,
+                    activation: [-0.5, 1.0],
+                    ..Default::default()
+                },
                 ..Default::default()
             },
             // A tracked swing foot brushes the ground: the measured swing GRF is 0 with an SD

@@ -1,7 +1,7 @@
 //! The measured gait data the simulations track, by condition (walking or running, speed).
 
 use crate::error::StudyError;
-use crate::gait::{cycle_fraction, cycle_interpolation, DataTable, GaitData, WINTER_WALKING_CSV};
+use crate::gait_problem::{cycle_fraction, cycle_interpolation, DataTable, GaitData, WINTER_WALKING_CSV};
 use serde::{Deserialize, Serialize};
 
 /// The objective weights and tracking details.
@@ -137,7 +137,7 @@ pub fn tracking_data(kind: GaitKind, t: &TrackingSettings) -> Result<TrackingDat
 }
 
 /// The initial guess of a condition: the data's joint angles at each node's cycle
-/// fraction (see [`crate::gait::data_guess`]).
+/// fraction (see [`crate::gait_problem::data_guess`]).
 ///
 /// # Errors
 /// A data file that does not parse.

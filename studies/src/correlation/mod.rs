@@ -6,7 +6,7 @@
 //! original model is then compared with a repeated-measures correlation
 //! ([`crate::stats::rm_corr`]).
 //!
-//! The problems are those of the gait study ([`crate::gait::build_with`]: the half cycle,
+//! The problems are those of the gait study ([`crate::gait_problem::build_with`]: the half cycle,
 //! mirror periodicity, bounds, homotopy stages) with a different objective:
 //!
 //! J = W_effort · mean over nodes of Σ_j a_j² + mean over nodes and tracked signals of

@@ -1,7 +1,7 @@
 //! One record per simulation (and per subject's group of conditions) on disk.
 
 use super::data::{Condition, GaitKind};
-use crate::gait::{Plausibility, StageOutcome};
+use crate::gait_problem::{Plausibility, StageOutcome};
 use serde::{Deserialize, Serialize};
 use solvers::SqpStatus;
 use std::collections::BTreeMap;

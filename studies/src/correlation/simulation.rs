@@ -7,7 +7,7 @@ use super::start::{nearest_solution, reference_subject, Solved, Start};
 use super::tracking::build_tracking;
 use crate::batch::{read_record, JobProgress};
 use crate::error::StudyError;
-use crate::gait::{data_guess, evaluate, solve_stages};
+use crate::gait_problem::{data_guess, evaluate, solve_stages};
 use crate::subjects::Subject;
 use models::gait2d::{Gait2d, Gait2dParams};
 use solvers::Observer;

@@ -72,7 +72,7 @@ pub(super) fn scaled_hip_motion(
 /// Where a simulation starts.
 #[derive(Clone, Copy)]
 pub enum Start<'a> {
-    /// From the tracked data ([`data_guess`](crate::gait::data_guess)).
+    /// From the tracked data ([`data_guess`](crate::gait_problem::data_guess)).
     Data,
     /// From the same subject's solution at another speed of the same gait
     /// ([`speed_continuation_guess`]).

@@ -16,7 +16,7 @@ use crate::batch::{
     unreadable_markdown, write_atomic, Batch, JobProgress, Permits, Shard,
 };
 use crate::error::StudyError;
-use crate::gait::GaitStage;
+use crate::gait_problem::GaitStage;
 use crate::output::{ensure_dir, write_json};
 use crate::subjects::{write_subjects, Subject};
 use models::gait2d::Gait2dParams;

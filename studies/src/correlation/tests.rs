@@ -10,7 +10,7 @@ use super::start::{nearest_in_speed, reference_guess, reference_subject, speed_c
 use super::study::{group_needs_second_pass, run_group};
 use super::tracking::{build_tracking, foot_grf};
 use crate::batch::{JobProgress, Shard};
-use crate::gait::{data_guess, GaitProblemConfig};
+use crate::gait_problem::{data_guess, GaitProblemConfig};
 use models::gait2d::{Gait2d, Gait2dParams};
 use solvers::Observer;
 use solvers::SqpStatus;
@@ -207,7 +207,7 @@ fn reference_guess_scales_the_hip_height_and_keeps_the_rest() {
 /// and a bad one is named.
 #[test]
 fn a_start_from_the_data_begins_on_the_coarse_mesh() {
-    use crate::gait::GaitStage;
+    use crate::gait_problem::GaitStage;
     let dir = std::env::temp_dir().join(format!("correlation_data_stages_{}", std::process::id()));
     let coarse = GaitStage { nodes: Some(4), max_iter: Some(1), ..GaitStage::new(1e-3, 0.0) };
     let as_fine = GaitStage { nodes: Some(6), ..coarse };
@@ -455,7 +455,7 @@ fn foot_grf_is_the_sum_of_the_contact_points() {
     let mut x = vec![0.0; 50];
     x[1] = 0.92; // feet slightly in the ground
     let grf = foot_grf(&model, &x);
-    let loads = crate::gait::contact_loads(&model, &x);
+    let loads = crate::gait_problem::contact_loads(&model, &x);
     let right: f64 = loads[..2].iter().map(|l| l.0).sum();
     assert!((grf[0][1] - right).abs() < 1e-9 * right.abs().max(1.0), "{} vs {right}", grf[0][1]);
 }

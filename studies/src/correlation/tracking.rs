@@ -3,7 +3,7 @@
 use super::config::CorrelationConfig;
 use super::data::{tracking_data, Condition, TrackingData};
 use crate::error::StudyError;
-use crate::gait::GaitStage;
+use crate::gait_problem::GaitStage;
 use crate::subjects::Subject;
 use ad::Scalar;
 use models::gait2d::Gait2d;
@@ -87,7 +87,7 @@ pub fn build_tracking(
     // a mean over the stage's own nodes, so that a coarse stage's objective is on the scale of the problem's
     let n = stage.mesh_nodes(problem.nodes) as f64;
     let w = cfg.tracking.effort_weight;
-    crate::gait::build_with(&problem, &subject.params, stage, &mut |p| {
+    crate::gait_problem::build_with(&problem, &subject.params, stage, &mut |p| {
         p.add_node_goal(TrackingGoal::new(data.clone()), 1.0 / n);
         if w > 0.0 {
             p.add_node_goal(NodeEffort, w / n);

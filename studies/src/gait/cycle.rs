@@ -2,9 +2,9 @@
 //! folder, rotated to start at the right heel strike, its stance phases, and the paper's
 //! sign convention.
 
-use super::plausibility::PlausibilityLimits;
 use super::records::StartRecord;
 use super::study_config::GaitStudyConfig;
+use crate::gait_problem::PlausibilityLimits;
 
 /// The cycle duration of a full-cycle trajectory (nodes at k·h, k < n, cover n·h).
 pub(super) fn cycle_period(t: &transcription::Trajectory) -> f64 {

@@ -1,13 +1,13 @@
 //! The study's figures: joint angles, moments, forces and muscles against measured data; stick figures.
 
 use super::cycle::{aligned_to_heel_strike, cycle_period, paper_sign, read_trajectory, stance_spans};
-use super::data::{DataTable, DORSCHKY_WALKING_CSV, WINTER_WALKING_CSV};
-use super::objective::GaitObjective;
 use super::records::{start_label, StartRecord};
 use super::report::shown;
 use super::study_config::GaitStudyConfig;
 use crate::batch::write_atomic;
 use crate::error::StudyError;
+use crate::gait_problem::GaitObjective;
+use crate::gait_problem::{DataTable, DORSCHKY_WALKING_CSV, WINTER_WALKING_CSV};
 use crate::plot::{Band, Bar, Figure, LegendEntry, Panel, Series};
 use models::gait2d::{Gait2d, Gait2dParams};
 use std::fmt::Write as _;

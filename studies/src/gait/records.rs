@@ -1,8 +1,8 @@
 //! One record per start on disk: what was solved, how, and what it measured.
 
-use super::objective::GaitObjective;
-use super::plausibility::Plausibility;
-use super::solve::StageOutcome;
+use crate::gait_problem::GaitObjective;
+use crate::gait_problem::Plausibility;
+use crate::gait_problem::StageOutcome;
 use serde::{Deserialize, Serialize};
 use solvers::SqpStatus;
 use std::collections::BTreeMap;

@@ -1,10 +1,10 @@
 //! The study's summary (`summary.json`), table and `report.md`, rebuilt from the records on disk.
 
 use super::cycle::{aligned_to_heel_strike, read_trajectory};
-use super::objective::GaitObjective;
 use super::records::{start_label, StartRecord};
-use super::solve::StageOutcome;
 use super::study_config::GaitStudyConfig;
+use crate::gait_problem::GaitObjective;
+use crate::gait_problem::StageOutcome;
 use crate::output::VERSION;
 use models::gait2d::Gait2dParams;
 use serde::Serialize;

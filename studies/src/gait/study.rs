@@ -1,18 +1,18 @@
 //! The gait study as a batch of starts × objectives, resumable and shardable.
 
-use super::data::{GaitData, WINTER_WALKING_CSV};
-use super::evaluate::evaluate;
 use super::figures::figures;
-use super::objective::GaitObjective;
 use super::records::{job_id, StartRecord, WINTER_SEED};
 use super::report::{lowest_minima, report_markdown, summary_json, table};
-use super::solve::{solve_start, InitialGuess};
 use super::study_config::GaitStudyConfig;
 use crate::batch::{
     failures_json, failures_markdown, read_failures, read_records, set_aside_records, unreadable_json,
     unreadable_markdown, write_atomic, Batch, JobProgress, Shard,
 };
 use crate::error::StudyError;
+use crate::gait_problem::evaluate;
+use crate::gait_problem::GaitObjective;
+use crate::gait_problem::{solve_start, InitialGuess};
+use crate::gait_problem::{GaitData, WINTER_WALKING_CSV};
 use crate::output::{ensure_dir, write_json};
 use models::gait2d::Gait2dParams;
 use solvers::{IterInfo, Observer};

@@ -1,10 +1,10 @@
 //! The gait study's settings (TOML file merged onto the defaults, then the command line).
 
-use super::objective::GaitObjective;
-use super::plausibility::PlausibilityLimits;
-use super::problem_config::GaitProblemConfig;
 use super::records::WINTER_SEED;
 use crate::error::StudyError;
+use crate::gait_problem::GaitObjective;
+use crate::gait_problem::GaitProblemConfig;
+use crate::gait_problem::PlausibilityLimits;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -112,7 +112,7 @@ impl GaitStudyConfig {
     /// sets in part (`[problem]` with only `nodes` keeps the paper-study stages and bounds
     /// of [`GaitProblemConfig::paper_study`]). TOML has no "none": `min_vertical_grf_bw =
     /// -inf` in `[problem.bounds]` removes the default bound on the ground's pull
-    /// ([`crate::gait::GaitBounds::min_vertical_grf_bw`]).
+    /// ([`crate::gait_problem::GaitBounds::min_vertical_grf_bw`]).
     pub fn from_toml(text: &str, file: &str) -> Result<Self, StudyError> {
         let err = |e: &dyn std::fmt::Display| crate::config_file::toml_error(file, e);
         // a plain parse first: its errors name the line, the key and the expected type

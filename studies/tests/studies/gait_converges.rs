@@ -13,7 +13,7 @@
 
 use models::gait2d::Gait2dParams;
 use solvers::{Nlp, NoObserver, Observer};
-use studies::gait::{
+use studies::gait_problem::{
     build, check_plausibility, contact_loads, full_cycle, random_guess, solve_stage_from, GaitObjective,
     GaitProblemConfig, GaitStage, PlausibilityLimits,
 };

@@ -5,8 +5,8 @@ use models::gait2d::{Gait2d, Gait2dParams};
 use models::Model;
 use std::path::Path;
 use studies::batch::Shard;
-use studies::gait::{check_plausibility, FullCycle, GaitObjective, PlausibilityLimits};
 use studies::gait::{report, run, GaitStudyConfig, GuessKind};
+use studies::gait_problem::{check_plausibility, FullCycle, GaitObjective, PlausibilityLimits};
 use studies::StudyError;
 
 fn reduced(dir: &str) -> GaitStudyConfig {
@@ -258,7 +258,7 @@ fn plausibility_check_allows_flight_for_running_only() {
 /// The data reader behind the data-based guess and the figures' bands.
 #[test]
 fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
-    use studies::gait::{DataTable, GaitData, WINTER_WALKING_CSV};
+    use studies::gait_problem::{DataTable, GaitData, WINTER_WALKING_CSV};
     let table = DataTable::parse(WINTER_WALKING_CSV, "winter.csv").unwrap();
     let hip = table.column("hip_flexion_r_angle_mean_rad").unwrap()[0];
     let d = GaitData::parse(WINTER_WALKING_CSV, "winter.csv").unwrap();
@@ -291,11 +291,12 @@ fn gait_data_reads_the_winter_file_and_names_what_is_missing() {
 /// seam the backward-Euler intervals do not hold as a collocation point).
 #[test]
 fn full_cycle_starts_at_node_zero_and_mirrors_it_at_half_cycle() {
-    let cfg = studies::gait::GaitProblemConfig { nodes: 6, ..Default::default() };
-    let t = studies::gait::build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &cfg.stages[0]).unwrap();
+    let cfg = studies::gait_problem::GaitProblemConfig { nodes: 6, ..Default::default() };
+    let t = studies::gait_problem::build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &cfg.stages[0])
+        .unwrap();
     let y = t.random_guess(3);
     let nodes = t.unpack(&y);
-    let cycle = studies::gait::full_cycle(&t, &y, &cfg);
+    let cycle = studies::gait_problem::full_cycle(&t, &y, &cfg);
     let col = |name: &str| nodes.column_values(nodes.column(name).unwrap());
     let model = t.problem().model();
     let state = |name: &str| model.layout().states.iter().position(|v| v.name == name).unwrap();
@@ -318,10 +319,11 @@ fn full_cycle_starts_at_node_zero_and_mirrors_it_at_half_cycle() {
 /// guess still draws them in [0, 1], and every other variable within its bounds.
 #[test]
 fn random_guess_draws_activations_in_the_unit_interval() {
-    let cfg = studies::gait::GaitProblemConfig { nodes: 6, ..Default::default() };
+    let cfg = studies::gait_problem::GaitProblemConfig { nodes: 6, ..Default::default() };
     assert!(cfg.bounds.activation[0] < 0.0);
-    let t = studies::gait::build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &cfg.stages[0]).unwrap();
-    let y = studies::gait::random_guess(&t, &cfg, 7);
+    let t = studies::gait_problem::build(&cfg, &Gait2dParams::recommended(), GaitObjective::Effort, &cfg.stages[0])
+        .unwrap();
+    let y = studies::gait_problem::random_guess(&t, &cfg, 7);
     let nodes = t.unpack(&y);
     let b = solvers::Nlp::bounds(&t);
     assert!(y.iter().enumerate().all(|(j, v)| *v >= b.x_lower[j] && *v <= b.x_upper[j]));
@@ -336,12 +338,12 @@ fn random_guess_draws_activations_in_the_unit_interval() {
     let mean = activations.iter().sum::<f64>() / activations.len() as f64;
     assert!((0.35..0.65).contains(&mean), "mean activation {mean}");
     // the same seed gives the same guess
-    assert_eq!(studies::gait::random_guess(&t, &cfg, 7), y);
+    assert_eq!(studies::gait_problem::random_guess(&t, &cfg, 7), y);
 }
 
 #[test]
 fn a_force_flickering_about_the_stance_threshold_is_one_stance_phase() {
-    use studies::gait::stance_nodes;
+    use studies::gait_problem::stance_nodes;
     // the landing of subject 2 at 1.8 m/s (N; threshold 36, release 18): 25, 40, 30, 419
     let landing = [17.0, 25.0, 40.0, 30.0, 419.0, 900.0, 600.0, 84.0, 30.0, 10.0, 0.0, 5.0];
     let on = stance_nodes(&landing, 36.0, 18.0);
@@ -359,7 +361,7 @@ fn a_force_flickering_about_the_stance_threshold_is_one_stance_phase() {
 /// A stage's contact transition width reaches the model of that stage only.
 #[test]
 fn a_stage_can_widen_the_contact_transition() {
-    use studies::gait::{build, GaitProblemConfig, GaitStage};
+    use studies::gait_problem::{build, GaitProblemConfig, GaitStage};
     let cfg = GaitProblemConfig { nodes: 6, ..Default::default() };
     let params = Gait2dParams::recommended();
     let soft = GaitStage { contact_y0_m: Some(0.05), ..GaitStage::new(1e-2, 0.012) };
@@ -373,7 +375,7 @@ fn a_stage_can_widen_the_contact_transition() {
 /// problem's), and the next stage starts from its solution interpolated onto its mesh.
 #[test]
 fn stages_on_coarser_meshes_hand_on_their_solution_interpolated() {
-    use studies::gait::{solve_start, GaitProblemConfig, GaitStage, InitialGuess};
+    use studies::gait_problem::{solve_start, GaitProblemConfig, GaitStage, InitialGuess};
     let cfg = GaitProblemConfig {
         nodes: 8,
         max_iter_per_stage: 2,
@@ -405,8 +407,8 @@ fn shipped_configurations_are_valid() {
     assert_eq!(nodes, [Some(10), Some(10), Some(10), Some(15), None]);
     assert_eq!(cfg.problem.bounds.min_vertical_grf_bw, Some(-0.05));
     // the other bounds are the defaults
-    let bounds = studies::gait::GaitBounds { min_vertical_grf_bw: None, ..cfg.problem.bounds };
-    assert_eq!(bounds, studies::gait::GaitBounds::default());
+    let bounds = studies::gait_problem::GaitBounds { min_vertical_grf_bw: None, ..cfg.problem.bounds };
+    assert_eq!(bounds, studies::gait_problem::GaitBounds::default());
     // the metabolic batch: the same problem and stages, its own objective and folder
     let text = include_str!("../../configs/gait_metabolic_coarse_mesh.toml");
     let metabolic = GaitStudyConfig::from_toml(text, "gait_metabolic_coarse_mesh.toml").unwrap();
@@ -423,13 +425,16 @@ fn shipped_configurations_are_valid() {
     let winter = GaitStudyConfig::from_toml(text, "gait_winter_guess.toml").unwrap();
     winter.validate().unwrap();
     assert!(winter.winter_guess());
-    assert_eq!(winter.problem.stages, studies::gait::GaitProblemConfig::default().stages);
+    assert_eq!(winter.problem.stages, studies::gait_problem::GaitProblemConfig::default().stages);
     assert_eq!(winter.problem.bounds.min_vertical_grf_bw, None);
     // the threshold-recruitment configuration changes the energy model alone
     let text = include_str!("../../configs/gait_metabolic_threshold_recruitment.toml");
     let tr = GaitStudyConfig::from_toml(text, "gait_metabolic_threshold_recruitment.toml").unwrap();
     tr.validate().unwrap();
-    assert_eq!(tr.problem, studies::gait::GaitProblemConfig { energy_model: "CONT18TR".into(), ..default.problem });
+    assert_eq!(
+        tr.problem,
+        studies::gait_problem::GaitProblemConfig { energy_model: "CONT18TR".into(), ..default.problem }
+    );
 }
 
 /// A config file that sets part of `[problem]` changes only what it names: every other
@@ -454,7 +459,7 @@ fn vertical_force_bound_matches_the_contact_model_and_finite_differences() {
     use ad::check::{check_hessian, check_jacobian, FdOptions};
     use ad::{Evaluator, Scalar, VectorFn};
     use solvers::Nlp;
-    use studies::gait::{build, contact_loads, GaitProblemConfig, GaitStage, VerticalGroundForce};
+    use studies::gait_problem::{build, contact_loads, GaitProblemConfig, GaitStage, VerticalGroundForce};
     struct Forces(Gait2d);
     impl VectorFn for Forces {
         fn n_in(&self) -> usize {
