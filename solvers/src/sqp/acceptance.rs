@@ -111,10 +111,10 @@ impl<P: Nlp, Q: QpSolver> Run<'_, P, Q> {
                     // violation of 3e-2 instead of 2.5e-4 (larger radii, larger constraint
                     // errors), too high to hand on to stage 2.
                     let r = if kind == StepKind::Objective { f_ratio } else { 0.1 };
-                    self.glob.radius = update_radius(self.glob.radius, r, c.step, &self.set);
+                    self.glob.radius = update_radius(self.glob.radius, r, c.step, self.set);
                 } else if plain_ok {
                     self.glob.null_steps = usize::from(c.negligible);
-                    self.glob.radius = update_radius(self.glob.radius, ratio, c.step, &self.set);
+                    self.glob.radius = update_radius(self.glob.radius, ratio, c.step, self.set);
                 } else {
                     // the radius stays: the step is taken, but the model was poor
                     self.glob.null_steps = 0;
@@ -135,7 +135,7 @@ impl<P: Nlp, Q: QpSolver> Run<'_, P, Q> {
         if let Some(acc) = corrected {
             self.log.soc = true;
             self.glob.null_steps = 0;
-            self.glob.radius = update_radius(self.glob.radius, acc.ratio, c.step.max(acc.step), &self.set);
+            self.glob.radius = update_radius(self.glob.radius, acc.ratio, c.step.max(acc.step), self.set);
             return Ok(Some(acc));
         }
         if c.negligible {
@@ -163,7 +163,7 @@ impl<P: Nlp, Q: QpSolver> Run<'_, P, Q> {
         }
         self.stats.projections += 1;
         self.glob.null_steps = 0;
-        self.glob.radius = update_radius(self.glob.radius, rp, c.step, &self.set);
+        self.glob.radius = update_radius(self.glob.radius, rp, c.step, self.set);
         let active = self.problem.es.active_set(&c.sol.y, &c.lo, &c.hi, &self.problem.bounds, &self.iterate.pt.x);
         Some(Accepted {
             pt: pp,
@@ -313,7 +313,7 @@ impl<P: Nlp, Q: QpSolver> Run<'_, P, Q> {
             self.stats.backtracking_steps += 1;
         }
         let step_a = alpha * c.step;
-        self.glob.radius = update_radius(step_a, ratio_a, step_a, &self.set);
+        self.glob.radius = update_radius(step_a, ratio_a, step_a, self.set);
         let active = self.problem.es.active_set(&c.sol.y, &c.lo, &c.hi, &self.problem.bounds, &self.iterate.pt.x);
         let lam_qp = self.problem.es.multipliers(&c.sol.y, self.problem.m);
         let lambda: Vec<f64> = self.iterate.lambda.iter().zip(&lam_qp).map(|(l, q)| l + alpha * (q - l)).collect();

@@ -93,7 +93,7 @@ impl<P: Nlp, Q: QpSolver> Run<'_, P, Q> {
         let (l0, inf_pr) = self.problem.bounds.violation(&self.iterate.pt.c);
         self.glob.violation_history.push(inf_pr);
         self.glob.penalty =
-            stalled_penalty(&self.glob.violation_history, &mut self.glob.last_raise, self.glob.penalty, &self.set);
+            stalled_penalty(&self.glob.violation_history, &mut self.glob.last_raise, self.glob.penalty, self.set);
         let p = &self.iterate.pt;
         let (inf_du, compl, z) =
             kkt_errors(&self.deriv.grad, &self.deriv.jac, &self.iterate.lambda, &p.x, &p.c, &self.problem.bounds);

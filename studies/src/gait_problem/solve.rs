@@ -229,26 +229,35 @@ pub fn solve_stages<'o>(
             (None, _) => first_guess(&t),
         };
         let tolerance = if s + 1 == cfg.stages.len() { cfg.tolerance } else { cfg.intermediate_tolerance };
-        let mut settings = SqpSettings::default();
-        settings.termination = solvers::Termination {
-            max_iter: stage.max_iter.map_or(cfg.max_iter_per_stage, |m| m.min(cfg.max_iter_per_stage)),
-            max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
-            tol_primal: tolerance,
-            tol_dual: tolerance,
-            tol_compl: tolerance,
-            ..Default::default()
+        let defaults = SqpSettings::default();
+        let settings = SqpSettings {
+            termination: solvers::Termination {
+                max_iter: stage.max_iter.map_or(cfg.max_iter_per_stage, |m| m.min(cfg.max_iter_per_stage)),
+                max_time_s: (cfg.max_time_per_stage_s > 0.0).then_some(cfg.max_time_per_stage_s),
+                tol_primal: tolerance,
+                tol_dual: tolerance,
+                tol_compl: tolerance,
+                ..defaults.termination
+            },
+            restoration: solvers::Restoration { at_start: cfg.restore_at_start && s == 0, ..defaults.restoration },
+            experimental: solvers::Experimental {
+                penalty_watchdog_window: cfg.penalty_stall_window,
+                ..defaults.experimental
+            },
+            // Projections from any violation: measured from the Winter guess, effort
+            // stage 1 ends at the acceptable level after 213 iterations (objective
+            // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
+            acceptance: solvers::Acceptance { projection_max_violation: f64::INFINITY, ..defaults.acceptance },
+            // A later stage starts near the radius the last one ended with: its solution
+            // is feasible, and from a radius of 1 the first step of stage 2 took 13 trial
+            // steps (25 QPs, 11.8 s) to shrink to an acceptable 4e-5 (measured from the
+            // Winter guess, effort; the carry-over itself was not timed apart).
+            trust_region: solvers::TrustRegion {
+                initial_radius: radius.map_or(1.0, |r| (4.0 * r).min(1.0)),
+                ..defaults.trust_region
+            },
+            ..defaults
         };
-        settings.restoration.at_start = cfg.restore_at_start && s == 0;
-        settings.experimental.penalty_watchdog_window = cfg.penalty_stall_window;
-        // Projections from any violation: measured from the Winter guess, effort
-        // stage 1 ends at the acceptable level after 213 iterations (objective
-        // 0.519947) instead of ~450 (0.520465) with the library's limit of 1e-2.
-        settings.acceptance.projection_max_violation = f64::INFINITY;
-        // A later stage starts near the radius the last one ended with: its solution
-        // is feasible, and from a radius of 1 the first step of stage 2 took 13 trial
-        // steps (25 QPs, 11.8 s) to shrink to an acceptable 4e-5 (measured from the
-        // Winter guess, effort; the carry-over itself was not timed apart).
-        settings.trust_region.initial_radius = radius.map_or(1.0, |r| (4.0 * r).min(1.0));
         let mut obs = observer(s);
         let mut sqp = Sqp::new(settings.clone());
         sqp.qp.factor = cfg.kkt_factor()?;

@@ -73,9 +73,12 @@ pub fn solve_reusing(
     name: &str,
     coarse: &mut Option<CoarseStages>,
 ) -> Result<ReachingSolution, StudyError> {
-    let mut settings = SqpSettings::default();
-    settings.termination.max_iter = cfg.max_iter;
-    settings.newton.enabled = cfg.newton_steps;
+    let defaults = SqpSettings::default();
+    let settings = SqpSettings {
+        termination: solvers::Termination { max_iter: cfg.max_iter, ..defaults.termination },
+        newton: solvers::NewtonSteps { enabled: cfg.newton_steps, ..defaults.newton },
+        ..defaults
+    };
     let start = Instant::now();
     let eps_stages: Vec<Option<f64>> =
         if objective == "effort" { vec![None] } else { cfg.eps_schedule.iter().map(|&e| Some(e)).collect() };
@@ -157,7 +160,7 @@ pub fn solve_reusing(
         records.push(StageRecord {
             nodes: n,
             epsilon: eps,
-            status: r.status.clone(),
+            status: r.status,
             iterations: r.stats.iterations,
             objective_value: r.objective,
             solve_time_s: r.stats.time_total,
@@ -186,7 +189,7 @@ pub fn solve_reusing(
         objective: objective.into(),
         nodes,
         epsilon: eps,
-        status: r.status.clone(),
+        status: r.status,
         iterations,
         qp_solves: qps,
         solver_stats,
