@@ -1,6 +1,8 @@
 //! The batch layer: order, gates, shards, resumes, and the faults a cluster meets.
 
 use super::*;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
 
 #[test]
 fn a_folder_refuses_jobs_solved_with_other_settings() {
