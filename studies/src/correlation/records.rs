@@ -20,6 +20,7 @@ pub struct RunRecord {
     /// Where the solve started: the data file, or the solution at a slower speed.
     pub initial_guess: String,
     /// Each stage.
+    #[serde(deserialize_with = "crate::gait_problem::read_stages")]
     pub stages: Vec<StageOutcome>,
     /// Wall time \[s\], earlier attempts included.
     pub time_s: f64,

@@ -19,6 +19,7 @@ pub struct StartRecord {
     /// stages only supply its guess and may stop at their iteration limit).
     pub status: SqpStatus,
     /// Each stage.
+    #[serde(deserialize_with = "crate::gait_problem::read_stages")]
     pub stages: Vec<StageOutcome>,
     /// Wall time of all stages \[s\].
     pub time_s: f64,

@@ -13,12 +13,10 @@ use std::time::Instant;
 use transcription::Transcription;
 
 /// How one stage of a start ended: the stage, the solver's status (and why, for a
-/// failure), the objective, and the solver's own statistics, flattened into the record
-/// (`iterations`, `qp_solves`, `time_total`, … as [`SqpStats`] names them). Records of
-/// schema version 2 and before, which named the timings `time_s`, `time_derivatives_s`, …,
-/// read through [`StageOnDisk`].
+/// failure), the objective, and the solver's own statistics (`solver`: `iterations`,
+/// `qp_solves`, `time_total`, … as [`SqpStats`] names them). A record's stages are read
+/// with [`read_stages`], which also reads the layout of schema version 2 and before.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(from = "StageOnDisk")]
 pub struct StageOutcome {
     /// ε of the stage.
     pub epsilon: f64,
@@ -38,13 +36,13 @@ pub struct StageOutcome {
     /// Solver status (written `converged`, `iteration_limit`, …).
     pub status: SqpStatus,
     /// Why it failed, if it did.
+    #[serde(default)]
     pub message: Option<String>,
     /// Objective at the end of the stage (with its regularisation).
     pub objective_value: f64,
     /// The solver's counters and timings. In records of schema version 2 and before
     /// without the Newton-system timings, `time_kkt` and `time_functions` are NaN (not
     /// measured).
-    #[serde(flatten)]
     pub solver: SqpStats,
 }
 
@@ -56,76 +54,89 @@ impl StageOutcome {
     }
 }
 
-/// A stage as read from disk, in any schema version: today's layout (the solver's
-/// statistics under their own names) or that of version 2 and before (the timings named
-/// `time_s`, `time_derivatives_s` — derivatives and convexification together —,
-/// `time_qp_assembly_s`, `time_qp_solve_s`, `time_newton_systems_s`,
-/// `time_trial_points_s`, `time_qp_tight_s`; the Newton-step counters absent in the
-/// oldest).
-#[derive(Deserialize)]
-pub struct StageOnDisk {
-    epsilon: f64,
-    regularization: f64,
-    #[serde(default)]
-    contact_y0_m: Option<f64>,
-    #[serde(default)]
-    nodes: Option<usize>,
-    #[serde(default)]
-    worst_constraint: Option<String>,
-    status: SqpStatus,
-    #[serde(default)]
-    message: Option<String>,
-    objective_value: f64,
-    #[serde(default)]
-    newton_steps: Option<usize>,
-    #[serde(default)]
-    time_s: Option<f64>,
-    #[serde(default)]
-    time_derivatives_s: Option<f64>,
-    #[serde(default)]
-    time_qp_assembly_s: Option<f64>,
-    #[serde(default)]
-    time_qp_solve_s: Option<f64>,
-    #[serde(default)]
-    time_newton_systems_s: Option<f64>,
-    #[serde(default)]
-    time_trial_points_s: Option<f64>,
-    #[serde(default)]
-    time_qp_tight_s: Option<f64>,
-    #[serde(flatten)]
-    solver: SqpStats,
-}
+/// The statistics a stage record of schema version 2 and before kept beside its other
+/// fields, under the solver's names.
+const SCHEMA_2_STATS: [&str; 21] = [
+    "iterations",
+    "qp_solves",
+    "primal_infeasibility",
+    "dual_infeasibility",
+    "newton_steps",
+    "qp_iterations",
+    "factorisations",
+    "symbolic_analyses",
+    "qp_kkt_dim",
+    "qp_factor_nnz",
+    "qp_retries",
+    "qp_tight",
+    "qp_tight_failed",
+    "qp_tight_iterations",
+    "feasibility_lps",
+    "feasibility_lps_skipped",
+    "newton_stalls",
+    "projected_backtracks",
+    "soc_tries",
+    "soc_accepted",
+    "soc_skipped",
+];
 
-impl From<StageOnDisk> for StageOutcome {
-    fn from(d: StageOnDisk) -> Self {
-        let mut solver = d.solver;
-        if let Some(n) = d.newton_steps {
-            solver.newton_steps = n;
-        }
-        if let Some(total) = d.time_s {
-            // schema version 2 and before
-            solver.time_total = total;
-            solver.time_derivatives = d.time_derivatives_s.unwrap_or(f64::NAN);
-            solver.time_convexify = 0.0;
-            solver.time_qp_assembly = d.time_qp_assembly_s.unwrap_or(f64::NAN);
-            solver.time_qp_solve = d.time_qp_solve_s.unwrap_or(f64::NAN);
-            let timed = d.newton_steps.is_some();
-            solver.time_kkt = d.time_newton_systems_s.filter(|_| timed).unwrap_or(f64::NAN);
-            solver.time_functions = d.time_trial_points_s.filter(|_| timed).unwrap_or(f64::NAN);
-            solver.time_qp_tight = d.time_qp_tight_s.unwrap_or(0.0);
-        }
-        StageOutcome {
-            epsilon: d.epsilon,
-            regularization: d.regularization,
-            contact_y0_m: d.contact_y0_m,
-            nodes: d.nodes,
-            worst_constraint: d.worst_constraint,
-            status: d.status,
-            message: d.message,
-            objective_value: d.objective_value,
-            solver,
+/// The timings of schema version 2 and before, and the solver's names for them
+/// (`time_derivatives_s` counted derivatives and convexification together).
+const SCHEMA_2_TIMES: [(&str, &str); 7] = [
+    ("time_s", "time_total"),
+    ("time_derivatives_s", "time_derivatives"),
+    ("time_qp_assembly_s", "time_qp_assembly"),
+    ("time_qp_solve_s", "time_qp_solve"),
+    ("time_newton_systems_s", "time_kkt"),
+    ("time_trial_points_s", "time_functions"),
+    ("time_qp_tight_s", "time_qp_tight"),
+];
+
+/// A stage record in the layout of schema version 2 and before (the statistics beside
+/// the other fields, the timings named `time_s`, …) moved into today's (`solver`); the
+/// oldest, without the Newton-step counters, get NaN for the timings they did not
+/// measure.
+fn upgrade_schema_2(stage: &mut serde_json::Map<String, serde_json::Value>) {
+    use serde_json::Value;
+    let mut solver = serde_json::Map::new();
+    for key in SCHEMA_2_STATS {
+        if let Some(v) = stage.remove(key) {
+            solver.insert(key.to_string(), v);
         }
     }
+    let timed = solver.contains_key("newton_steps");
+    for (old, new) in SCHEMA_2_TIMES {
+        if let Some(v) = stage.remove(old) {
+            solver.insert(new.to_string(), v);
+        }
+    }
+    for key in ["time_kkt", "time_functions"] {
+        if !timed || !solver.contains_key(key) {
+            solver.insert(key.to_string(), Value::String("NaN".into()));
+        }
+    }
+    stage.insert("solver".into(), Value::Object(solver));
+}
+
+/// A record's stages, in any schema version: each stage without a `solver` object (the
+/// layout of version 2 and before) moved into today's layout first.
+///
+/// # Errors
+/// A stage that is not a stage record.
+pub fn read_stages<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<StageOutcome>, D::Error> {
+    use serde::de::Error as _;
+    let stages = Vec::<serde_json::Value>::deserialize(d)?;
+    stages
+        .into_iter()
+        .map(|mut stage| {
+            if let serde_json::Value::Object(map) = &mut stage {
+                if !map.contains_key("solver") {
+                    upgrade_schema_2(map);
+                }
+            }
+            crate::json_nonfinite::from_value(stage).map_err(D::Error::custom)
+        })
+        .collect()
 }
 
 /// The result of one start: its stages and the final point.
@@ -320,6 +331,18 @@ mod tests {
     use super::StageOutcome;
     use solvers::{SqpStats, SqpStatus};
 
+    /// A record's `stages`, read as the records read them.
+    #[derive(serde::Deserialize)]
+    struct Stages {
+        #[serde(deserialize_with = "super::read_stages")]
+        stages: Vec<StageOutcome>,
+    }
+
+    fn read(stage: &str) -> StageOutcome {
+        let text = format!(r#"{{"stages": [{stage}]}}"#);
+        crate::json_nonfinite::from_str::<Stages>(&text).unwrap().stages.remove(0)
+    }
+
     #[test]
     fn a_stage_reads_back_as_written_and_a_schema_2_stage_reads_with_its_timings_renamed() {
         let stage = StageOutcome {
@@ -331,17 +354,29 @@ mod tests {
             status: SqpStatus::Acceptable,
             message: None,
             objective_value: 0.158,
-            solver: SqpStats { iterations: 150, qp_solves: 90, time_total: 12.5, time_kkt: 2.0, ..Default::default() },
+            solver: SqpStats {
+                iterations: 150,
+                qp_solves: 90,
+                time_total: 12.5,
+                dual_infeasibility: f64::NAN,
+                ..Default::default()
+            },
         };
-        let text = serde_json::to_string(&stage).unwrap();
+        let text = serde_json::to_string(&crate::json_nonfinite::to_value(&stage).unwrap()).unwrap();
         assert!(text.contains(r#""status":"acceptable""#) && text.contains(r#""time_total":12.5"#), "{text}");
-        assert_eq!(serde_json::from_str::<StageOutcome>(&text).unwrap(), stage);
+        assert!(text.contains(r#""dual_infeasibility":"NaN""#), "{text}");
+        let back = read(&text);
+        assert!(back.solver.dual_infeasibility.is_nan());
+        assert_eq!(
+            StageOutcome { solver: SqpStats { dual_infeasibility: 0.0, ..back.solver.clone() }, ..back },
+            StageOutcome { solver: SqpStats { dual_infeasibility: 0.0, ..stage.solver.clone() }, ..stage.clone() }
+        );
         let old = r#"{"epsilon": 0.01, "regularization": 0.012, "nodes": 30, "status": "iteration_limit",
             "message": null, "iterations": 150, "qp_solves": 224, "objective_value": 1.9,
-            "primal_infeasibility": 1e-7, "dual_infeasibility": 2e-7, "time_s": 30.0, "time_derivatives_s": 13.0,
+            "primal_infeasibility": null, "dual_infeasibility": 2e-7, "time_s": 30.0, "time_derivatives_s": 13.0,
             "time_qp_assembly_s": 0.5, "time_qp_solve_s": 10.0, "time_newton_systems_s": 4.0,
             "time_trial_points_s": 1.5, "newton_steps": 90, "qp_iterations": 1000}"#;
-        let s: StageOutcome = serde_json::from_str(old).unwrap();
+        let s = read(old);
         assert_eq!(
             (s.status, s.solver.iterations, s.solver.qp_solves, s.solver.newton_steps),
             (SqpStatus::IterationLimit, 150, 224, 90)
@@ -351,10 +386,10 @@ mod tests {
             (30.0, 13.0, 4.0, 1.5)
         );
         assert_eq!((s.solver.qp_iterations, s.solver.dual_infeasibility), (1000, 2e-7));
+        assert!(s.solver.primal_infeasibility.is_nan(), "null, written before NaN was kept, reads as NaN");
         assert!(s.has_phase_timings());
         // the oldest: no Newton-step counters, so no phase timings
-        let oldest = old.replace(r#", "newton_steps": 90"#, "");
-        let s: StageOutcome = serde_json::from_str(&oldest).unwrap();
+        let s = read(&old.replace(r#", "newton_steps": 90"#, ""));
         assert!(!s.has_phase_timings() && s.solver.time_kkt.is_nan());
     }
 }
