@@ -5,27 +5,16 @@
 //! (`cargo bench -p transcription --bench kkt_factor`). A plain timing harness: every
 //! figure is the median of repeated runs in this process.
 
-use models::gait2d::{Gait2d, Gait2dParams};
 use solvers::kkt::{KktMatrix, KktOrder, Supernodes};
 use solvers::Nlp;
-use transcription::{Boundary, OcpProblem, Transcription};
 
 #[path = "common/gait_cycle.rs"]
 mod gait_cycle;
+#[path = "common/kkt_shapes.rs"]
+mod kkt_shapes;
 #[path = "common/timing.rs"]
 mod timing;
 use timing::time;
-
-fn problem(regularization: f64) -> Transcription<Gait2d> {
-    let gait = Gait2d::new(Gait2dParams::recommended());
-    let map = gait_cycle::mirror_map(&gait);
-    let mut p = OcpProblem::new(gait, 30, 0.5 * gait_cycle::CYCLE_S);
-    p.boundary(Boundary::Periodic(map));
-    if regularization > 0.0 {
-        p.add_regularization(regularization);
-    }
-    p.transcribe().expect("the gait NLP transcribes")
-}
 
 fn main() {
     newton_systems(0.012);
@@ -37,7 +26,7 @@ fn main() {
 /// The Newton system of the gait NLP with the given regularisation weight, per order, and
 /// clarabel's KKT of the SQP's elastic QP on the same Hessian and Jacobian patterns.
 fn newton_systems(regularization: f64) {
-    let t = problem(regularization);
+    let t = kkt_shapes::gait_nlp(30, regularization);
     let (n, m) = (t.n(), t.m());
     let y = t.random_guess(1);
     let lambda: Vec<f64> = (0..m).map(|i| ((i * 7) % 11) as f64 / 11.0 - 0.5).collect();
@@ -48,8 +37,7 @@ fn newton_systems(regularization: f64) {
     t.hessian_values(&y, 1.0, &lambda, &mut hv).expect("Hessian");
     t.jacobian_values(&y, &mut jv).expect("Jacobian");
     // the Newton system with every variable free and every row held
-    let mut entries: Vec<(usize, usize)> = hp.entries().map(|(r, c)| (r.min(c), r.max(c))).collect();
-    entries.extend(jp.entries().map(|(i, j)| (j, n + i)));
+    let entries = kkt_shapes::newton_entries(&t);
     let vals: Vec<f64> = hv.iter().chain(&jv).copied().collect();
     let kkt_nnz = {
         let mut e = entries.clone();
@@ -126,29 +114,8 @@ fn newton_systems(regularization: f64) {
         }
     }
 
-    // clarabel's KKT of the SQP's elastic QP: variables [d, p, q] (two slacks per
-    // equality row), rows [J d − p + q = −c | ±d ≤ box | −p, −q ≤ 0]; every row of A
-    // becomes a dual row of the quasi-definite KKT matrix, as clarabel assembles it
-    let nz = n + 2 * m;
-    let mut qe: Vec<(usize, usize)> = hp.entries().map(|(r, c)| (r.min(c), r.max(c))).collect();
-    let mut row = nz;
-    for (i, j) in jp.entries() {
-        qe.push((j, row + i));
-    }
-    for i in 0..m {
-        qe.push((n + 2 * i, row + i));
-        qe.push((n + 2 * i + 1, row + i));
-    }
-    row += m;
-    for j in 0..n {
-        qe.push((j, row + 2 * j));
-        qe.push((j, row + 2 * j + 1));
-    }
-    row += 2 * n;
-    for k in 0..2 * m {
-        qe.push((n + k, row + k));
-    }
-    row += 2 * m;
+    // clarabel's KKT of the SQP's elastic QP, as clarabel assembles it
+    let (qe, row, nz) = kkt_shapes::elastic_qp_entries(&t);
     let (k, _) = KktMatrix::with_options(row, nz, &qe, KktOrder::Amd, Supernodes::Relaxed).expect("QP KKT");
     println!(
         "clarabel's KKT of the elastic QP (AMD, relaxed supernodes): order {row} ({nz} variables, {} rows), nnz(L) {}, {:.1} Mflop",
