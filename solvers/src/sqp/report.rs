@@ -13,7 +13,7 @@ pub enum SqpStatus {
     Converged,
     /// Feasible within the tolerance, with dual infeasibility and complementarity within
     /// the acceptable tolerances and the objective unchanged for
-    /// [`SqpSettings::acceptable_iter`](super::SqpSettings::acceptable_iter) iterations (IPOPT's "solved to acceptable level").
+    /// [`Termination::acceptable_iter`](super::settings::Termination::acceptable_iter) iterations (IPOPT's "solved to acceptable level").
     Acceptable,
     /// The iteration limit was reached.
     IterationLimit,
@@ -278,7 +278,7 @@ pub struct IterInfo {
     /// Iteration number (0 = the initial point).
     pub iter: usize,
     /// f(x) of the problem the iterations run on: with
-    /// [`SqpSettings::gradient_scaling`](super::SqpSettings::gradient_scaling) the scaled one (the final [`SqpResult`], also
+    /// [`Scaling::enabled`](super::settings::Scaling::enabled) the scaled one (the final [`SqpResult`], also
     /// given to [`Observer::on_finish`], is the caller's).
     pub objective: f64,
     /// Constraint violation (max norm, of the same problem).
