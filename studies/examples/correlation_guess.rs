@@ -16,12 +16,10 @@ use std::collections::BTreeMap;
 use studies::correlation::{build_tracking, reference_guess, reference_subject, simulation_on_disk, CorrelationConfig};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let a: Vec<String> = std::env::args().collect();
-    let number = |k: usize, default: usize| -> Result<usize, String> {
-        a.get(k).map_or(Ok(default), |s| s.parse().map_err(|_| format!("argument {k}: `{s}` is not a whole number")))
-    };
+    let a = studies::cli::Positional::from_env();
+    let number = |k: usize, default: usize| a.number(k, default);
     let (subject, condition) = (number(1, 1)?, number(2, 2)?);
-    let folder = std::path::PathBuf::from(a.get(3).map_or("results/correlation", |s| s));
+    let folder = std::path::PathBuf::from(a.text(3, "results/correlation"));
     let cfg = CorrelationConfig {
         subjects: studies::subjects::SubjectDistribution {
             subjects: subject.max(1),

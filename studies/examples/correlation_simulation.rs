@@ -14,12 +14,10 @@ use studies::batch::JobProgress;
 use studies::correlation::{simulation_on_disk, solve_by_subject_continuation, CorrelationConfig};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let a: Vec<String> = std::env::args().collect();
-    let number = |k: usize, default: usize| -> Result<usize, String> {
-        a.get(k).map_or(Ok(default), |s| s.parse().map_err(|_| format!("argument {k}: `{s}` is not a whole number")))
-    };
+    let a = studies::cli::Positional::from_env();
+    let number = |k: usize, default: usize| a.number(k, default);
     let (subject, condition, steps) = (number(1, 1)?, number(2, 2)?, number(3, 3)?);
-    let folder = std::path::PathBuf::from(a.get(4).map_or("results/correlation", |s| s));
+    let folder = std::path::PathBuf::from(a.text(4, "results/correlation"));
     let cfg = CorrelationConfig {
         subjects: studies::subjects::SubjectDistribution {
             subjects: subject.max(1),

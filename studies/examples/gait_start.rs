@@ -29,11 +29,9 @@ fn worst_rows(t: &Transcription<Gait2d>, y: &[f64], count: usize) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let a: Vec<String> = std::env::args().collect();
-    let objective = GaitObjective::parse(a.get(1).map_or("effort", |s| s))?;
-    let number = |k: usize, default: usize| -> Result<usize, String> {
-        a.get(k).map_or(Ok(default), |s| s.parse().map_err(|_| format!("argument {k}: `{s}` is not a whole number")))
-    };
+    let a = studies::cli::Positional::from_env();
+    let objective = GaitObjective::parse(a.text(1, "effort"))?;
+    let number = |k: usize, default: usize| a.number(k, default);
     let seed = number(2, 1)? as u64;
     let mut cfg = GaitProblemConfig::default();
     cfg.stages.truncate(number(3, 3)?.max(1));

@@ -8,11 +8,9 @@
 use studies::gait_problem::{solve_start, GaitObjective, GaitProblemConfig, InitialGuess};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let a: Vec<String> = std::env::args().collect();
-    let objective = GaitObjective::parse(a.get(1).map_or("effort", |s| s))?;
-    let number = |k: usize, default: usize| -> Result<usize, String> {
-        a.get(k).map_or(Ok(default), |s| s.parse().map_err(|_| format!("argument {k}: `{s}` is not a whole number")))
-    };
+    let a = studies::cli::Positional::from_env();
+    let objective = GaitObjective::parse(a.text(1, "effort"))?;
+    let number = |k: usize, default: usize| a.number(k, default);
     let seed = number(2, 1)? as u64;
     let mut cfg = studies::gait::GaitStudyConfig::default().problem;
     cfg.nodes = number(3, cfg.nodes)?;

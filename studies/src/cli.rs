@@ -102,3 +102,29 @@ pub fn print_config(program: &str, cfg: &impl Serialize) {
         Err(e) => eprintln!("{program}: {e}"),
     }
 }
+
+/// The positional arguments of a small program (the examples): `text(k, default)` and
+/// `number(k, default)` for argument `k` (1-based), the default where it is absent.
+pub struct Positional(Vec<String>);
+
+impl Positional {
+    /// The process's arguments.
+    pub fn from_env() -> Self {
+        Self(std::env::args().collect())
+    }
+
+    /// Argument `k`, or `default`.
+    pub fn text<'a>(&'a self, k: usize, default: &'a str) -> &'a str {
+        self.0.get(k).map_or(default, String::as_str)
+    }
+
+    /// Argument `k` as a whole number, or `default`.
+    ///
+    /// # Errors
+    /// An argument that is not a whole number, named by its position.
+    pub fn number(&self, k: usize, default: usize) -> Result<usize, String> {
+        self.0
+            .get(k)
+            .map_or(Ok(default), |s| s.parse().map_err(|_| format!("argument {k}: `{s}` is not a whole number")))
+    }
+}
