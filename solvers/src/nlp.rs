@@ -20,14 +20,6 @@ pub struct NlpBounds<'a> {
 }
 
 impl NlpBounds<'_> {
-    /// Variables.
-    pub fn n(&self) -> usize {
-        self.x_lower.len()
-    }
-    /// Constraints.
-    pub fn m(&self) -> usize {
-        self.g_lower.len()
-    }
     /// The ℓ1 violation of g_L ≤ c ≤ g_U and its max norm.
     pub fn violation(&self, c: &[f64]) -> (f64, f64) {
         violation(c, self.g_lower, self.g_upper)

@@ -5,7 +5,7 @@
 //!
 //! `cargo run --release -p studies --example gait_unit_costs -- [effort|metabolic] [SEED] [NODES]`
 
-use studies::gait_problem::{solve_start, GaitObjective, GaitProblemConfig, InitialGuess};
+use studies::gait_problem::{solve_start, GaitObjective, InitialGuess};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a = studies::cli::Positional::from_env();
@@ -14,7 +14,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed = number(2, 1)? as u64;
     let mut cfg = studies::gait::GaitStudyConfig::default().problem;
     cfg.nodes = number(3, cfg.nodes)?;
-    let cfg: GaitProblemConfig = cfg;
     let params = models::gait2d::Gait2dParams::recommended();
     let sol =
         solve_start(&cfg, &params, objective, &InitialGuess::Random(seed), &mut |_| Box::new(solvers::NoObserver))?;

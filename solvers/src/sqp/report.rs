@@ -51,23 +51,6 @@ impl SqpStatus {
             Self::InvalidInput => "invalid_input",
         }
     }
-    /// Every status, in declaration order.
-    pub const ALL: [SqpStatus; 10] = [
-        Self::Converged,
-        Self::Acceptable,
-        Self::IterationLimit,
-        Self::TimeLimit,
-        Self::Infeasible,
-        Self::StepFailed,
-        Self::QpFailed,
-        Self::EvaluationError,
-        Self::Interrupted,
-        Self::InvalidInput,
-    ];
-    /// The status of a [`SqpStatus::as_str`] name.
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|s| s.as_str() == name)
-    }
     /// Whether the solve converged to the tolerances.
     pub fn is_converged(&self) -> bool {
         *self == Self::Converged
@@ -236,9 +219,7 @@ impl SqpStats {
         self.time_kkt += c.time_kkt;
         self.time_functions += c.time_functions;
     }
-}
 
-impl SqpStats {
     /// Wall time not in any measured phase \[s\].
     pub fn time_other(&self) -> f64 {
         (self.time_total

@@ -258,12 +258,13 @@ impl<'a, P: Nlp, Q: QpSolver> Run<'a, P, Q> {
             if let Some(r) = run.restore() {
                 if let Ok(f) = nlp.objective(&r.x) {
                     run.iterate.pt = Point { x: r.x, f, c: r.c };
+                    // the filter and the active set start from the point the iterations
+                    // start from
+                    run.glob.filter = Filter::new(b.violation(&run.iterate.pt.c).0);
+                    run.newton.active_now = run.active_of(&run.iterate.pt);
                 }
             }
         }
-        // the filter and the active set start from the point the iterations start from
-        run.glob.filter = Filter::new(b.violation(&run.iterate.pt.c).0);
-        run.newton.active_now = run.active_of(&run.iterate.pt);
         Ok(run)
     }
 
